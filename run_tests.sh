@@ -1,0 +1,59 @@
+#!/usr/bin/env bash
+# The whole test suite, set-up included: ./run_tests.sh
+#   1. ./setup.sh (apt, venv, catkin workspace; fast when nothing changed)
+#   2. pytest on the library (no ROS master)
+#   3. every rostest .test under test/ via catkin's run_tests, then catkin_test_results
+# Exits non-zero when any pytest or rostest test fails.
+set -uo pipefail
+ROOT="$(cd "$(dirname "${BASH_SOURCE[0]}")" && pwd)"
+cd "$ROOT"
+"$ROOT/setup.sh" || { echo "set-up failed" >&2; exit 1; }
+set +u; source "$ROOT/env.sh"; set -u
+RESULTS="$ROOT/.ws/test_results_pytest"
+rm -rf "$RESULTS" "$ROOT/.ws/build/test_results"
+mkdir -p "$RESULTS"
+start=$(date +%s)
+
+echo "=== pytest (library) ==="
+python -m pytest -q --junitxml="$RESULTS/pytest.xml" "$@"
+py_rc=$?
+[ $py_rc -eq 5 ] && { echo "pytest collected no tests"; py_rc=1; }
+
+echo "=== rostest (nodes) ==="
+( cd "$ROOT/.ws" && catkin_make run_tests -DPYTHON_EXECUTABLE="$VIRTUAL_ENV/bin/python" > "$ROOT/.ws/run_tests.log" 2>&1 )
+mk_rc=$?
+grep -E "^\[ROSTEST\]|^SUMMARY|FAILURE|ERROR:" "$ROOT/.ws/run_tests.log" | head -50
+catkin_test_results --verbose "$ROOT/.ws/build/test_results" > "$ROOT/.ws/rostest_summary.txt" 2>&1
+rt_rc=$?
+tail -3 "$ROOT/.ws/rostest_summary.txt"
+n_rt=$(ls "$ROOT"/test/*.test 2>/dev/null | wc -l)
+n_res=$(ls "$ROOT"/.ws/build/test_results/tradedctl/rostest-*.xml 2>/dev/null | wc -l)
+if [ "$n_res" -lt "$n_rt" ]; then
+  echo "rostest: only $n_res result files for $n_rt .test files (see .ws/run_tests.log)"; rt_rc=1
+fi
+[ $mk_rc -ne 0 ] && { echo "catkin_make run_tests failed (exit $mk_rc, see .ws/run_tests.log)"; tail -20 "$ROOT/.ws/run_tests.log"; rt_rc=1; }
+
+python - "$RESULTS/pytest.xml" "$ROOT/.ws/build/test_results" <<'PY'
+import sys, glob, xml.etree.ElementTree as ET
+def count(files):
+    t = f = 0
+    for fn in files:
+        try:
+            r = ET.parse(fn).getroot()
+        except Exception:
+            continue
+        for s in ([r] if r.tag == "testsuite" else r.iter("testsuite")):
+            t += int(s.get("tests", 0)); f += int(s.get("failures", 0)) + int(s.get("errors", 0))
+    return t, f
+pt, pf = count([sys.argv[1]])
+# per-test results are in rosunit-*.xml; rostest-*.xml fail only when a launch breaks
+rt, rf = count(glob.glob(sys.argv[2] + "/**/rosunit-*.xml", recursive=True))
+lt, lf = count(glob.glob(sys.argv[2] + "/**/rostest-*.xml", recursive=True))
+rt, rf = rt + lf, rf + lf
+print(f"pytest: {pt - pf} passed, {pf} failed; rostest: {rt - rf} passed, {rf} failed")
+print(f"{pt + rt - pf - rf} passed, {pf + rf} failed")
+PY
+echo "suite took $(( $(date +%s) - start )) s"
+[ $py_rc -eq 0 ] && [ $rt_rc -eq 0 ] && exit 0
+echo "TEST SUITE FAILED (pytest exit $py_rc, rostest exit $rt_rc)"
+exit 1

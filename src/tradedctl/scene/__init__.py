@@ -1,0 +1,1 @@
+"""The shared models of the world: object catalogue, workspace, camera, Baxter."""
