@@ -62,6 +62,7 @@ fi
 
 # 3. catkin workspace ------------------------------------------------------
 mkdir -p "$WS/src"
+exec 9>"$WS/.build.lock"; flock 9   # one build at a time (parallel shells, tests)
 [ -L "$WS/src/tradedctl" ] || ln -sfn "$ROOT" "$WS/src/tradedctl"
 build_hash=$(cat package.xml CMakeLists.txt setup.py msg/*.msg srv/*.srv | sha256sum | cut -d' ' -f1)
 nodes_hash=$(ls scripts | sha256sum | cut -d' ' -f1)
