@@ -1,0 +1,58 @@
+"""ADD-S / AUC metrics against hand-computed toolbox values."""
+import numpy as np
+import pytest
+
+from tradedctl.geometry import make_pose, rot_z
+from tradedctl.perception import metrics as M
+
+
+def test_perfect_and_misses():
+    assert M.auc([0.0] * 10) == pytest.approx(100.0)
+    assert M.lt2cm([0.0] * 10) == pytest.approx(100.0)
+    # half the detections missed: n counts them
+    assert M.auc([0.0] * 5 + [np.inf] * 5) == pytest.approx(50.0)
+    assert M.lt2cm([0.0, np.inf]) == pytest.approx(50.0)
+    assert M.auc([]) == 0.0 and M.auc([np.inf, 0.5]) == 0.0
+
+
+def test_vocap_right_endpoint_rule():
+    # toolbox: d=[0.02,0.05], acc=[.5,1]; mrec=[0,.02,.05,.1], mpre=[0,.5,1,1]
+    # ap = (.02*.5 + .03*1 + .05*1)*10 = 0.9
+    assert M.auc([0.05, 0.02]) == pytest.approx(90.0)
+    # the quirk: exact step area would be 85.0 (exceeds by max d/(0.1 n) = 25)
+    # errors above 0.1 are failures
+    assert M.auc([0.02, 0.2]) == pytest.approx((0.02 * 0.5 + 0.08 * 0.5) * 1000)
+    # strict < 2 cm
+    assert M.lt2cm([0.02, 0.0199]) == pytest.approx(50.0)
+
+
+def test_add_s_direction_and_symmetry():
+    rng = np.random.default_rng(0)
+    # a ring symmetric about z: ADD-S under a z rotation ~ 0, ADD large
+    a = np.linspace(0, 2 * np.pi, 360, endpoint=False)
+    pts = np.c_[0.05 * np.cos(a), 0.05 * np.sin(a), np.zeros_like(a)]
+    T_gt = make_pose(t=[0.1, 0.2, 0.8])
+    T_est = T_gt @ make_pose(rot_z(0.7))
+    assert M.add_s(pts, T_est, T_gt) < 1e-3
+    assert M.add(pts, T_est, T_gt) > 0.02
+    # translation offset: ADD-S == offset for a single point
+    one = np.zeros((1, 3))
+    assert M.add_s(one, make_pose(t=[0.03, 0, 0]), np.eye(4)) == pytest.approx(0.03)
+    # direction: gt points query est tree. est = a subset cloud => gt points far
+    gt_pts = rng.normal(size=(50, 3))
+    est_pose = make_pose(t=[0.5, 0, 0])
+    d = M.add_s(gt_pts, est_pose, np.eye(4))
+    assert d <= 0.5 + 1e-9
+    assert M.add_s(pts, None, T_gt) == np.inf
+
+
+def test_t_and_r_errors():
+    pts = np.array([[0.1, 0, 0], [-0.1, 0, 0], [0, 0.05, 0]])
+    T_gt = make_pose(t=[0, 0, 1])
+    T_est = make_pose(rot_z(np.pi / 2), [0.01, 0, 1])
+    assert M.t_error(T_est, T_gt) == pytest.approx(0.01)
+    r = M.r_error(pts, T_est, T_gt)
+    assert r == pytest.approx(M.add_s(pts, make_pose(rot_z(np.pi / 2), [0, 0, 1]), T_gt))
+    assert r > 0.01
+    th, acc = M.accuracy_curve([0.0, 0.05, np.inf])
+    assert acc[0] == pytest.approx(100 / 3) and acc[-1] == pytest.approx(200 / 3)
