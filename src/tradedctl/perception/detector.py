@@ -1,0 +1,210 @@
+"""The object detector: torchvision's Mask R-CNN with a small backbone.
+
+Model: :class:`torchvision.models.detection.MaskRCNN` (its RPN, RoIAlign,
+box and mask heads, losses and post-processing, unchanged) on top of a
+*small* backbone defined here, ``TinyBackbone``: five stride-2 stages of
+3x3 conv + BatchNorm + ReLU with 16/32/48/64/96 channels (about 0.25 M
+parameters), joined by torchvision's ``BackboneWithFPN`` (64 channels, four
+levels at strides 4/8/16/32 plus the max-pool level).
+
+Why this backbone and not ResNet-50 or MobileNetV3: the detector is trained
+*from scratch* (no pretrained weights may be downloaded) on two CPU cores
+shared by five people, in well under an hour. A ResNet-50-FPN needs hours
+per epoch on that budget and MobileNetV3-Large-FPN (~3 M backbone params,
+stride-32 output only) still learns slowly from scratch and loses the
+small objects (a 3 cm lego toy is ~8 px at the working resolution). The
+seven objects are rigid, untextured and have distinct colours, so a few
+hundred thousand parameters of low-level colour/shape features suffice, and
+a stride-4 FPN level keeps the small objects. The heads are slimmed to
+match (box MLP 256, mask head 2x64 channels, few RoIs), and the working
+resolution is 320x240 (``min_size=240``): images of any size are resized by
+MaskRCNN's transform and the masks come back at the input size.
+
+Labels are the catalogue class ids 1..7 (0 = background).
+"""
+from __future__ import annotations
+
+import json
+from collections import OrderedDict
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import torch
+from torch import nn
+from torchvision.models.detection import MaskRCNN
+from torchvision.models.detection.anchor_utils import AnchorGenerator
+from torchvision.models.detection.backbone_utils import BackboneWithFPN
+from torchvision.models.detection.faster_rcnn import FastRCNNPredictor, TwoMLPHead
+from torchvision.models.detection.mask_rcnn import MaskRCNNHeads, MaskRCNNPredictor
+from torchvision.models.detection.rpn import RPNHead
+from torchvision.ops import MultiScaleRoIAlign
+
+from tradedctl import PACKAGE_ROOT
+from tradedctl.scene.catalogue import OBJECT_NAMES, name_of_class
+
+NUM_CLASSES = len(OBJECT_NAMES) + 1
+DEFAULT_WEIGHTS = PACKAGE_ROOT / "models" / "maskrcnn_tiny.pt"
+
+DEFAULT_CONFIG = {
+    "channels": [16, 32, 48, 64, 96],
+    "fpn_channels": 64,
+    "min_size": 240,
+    "max_size": 320,
+    "anchor_sizes": [8, 16, 32, 64, 128],
+}
+
+
+def _stage(cin, cout, blocks=2):
+    layers = [nn.Conv2d(cin, cout, 3, 2, 1, bias=False), nn.BatchNorm2d(cout), nn.ReLU(inplace=True)]
+    for _ in range(blocks - 1):
+        layers += [nn.Conv2d(cout, cout, 3, 1, 1, bias=False), nn.BatchNorm2d(cout), nn.ReLU(inplace=True)]
+    return nn.Sequential(*layers)
+
+
+class TinyBackbone(nn.Module):
+    """Five stride-2 conv stages; ``s1``..``s4`` are strides 4..32."""
+
+    def __init__(self, channels=(16, 32, 48, 64, 96)):
+        super().__init__()
+        c = list(channels)
+        self.stem = _stage(3, c[0], 1)
+        self.s1 = _stage(c[0], c[1])
+        self.s2 = _stage(c[1], c[2])
+        self.s3 = _stage(c[2], c[3])
+        self.s4 = _stage(c[3], c[4])
+
+    def forward(self, x):
+        x = self.stem(x)
+        x = self.s1(x)
+        x = self.s2(x)
+        x = self.s3(x)
+        return self.s4(x)
+
+
+def build_model(config: dict | None = None) -> MaskRCNN:
+    """An untrained Mask R-CNN with the small backbone (see module doc)."""
+    cfg = dict(DEFAULT_CONFIG, **(config or {}))
+    ch = cfg["channels"]
+    fpn = cfg["fpn_channels"]
+    body = TinyBackbone(ch)
+    backbone = BackboneWithFPN(body, {"s1": "0", "s2": "1", "s3": "2", "s4": "3"},
+                               in_channels_list=ch[1:], out_channels=fpn)
+    anchors = AnchorGenerator(tuple((s,) for s in cfg["anchor_sizes"]),
+                              ((0.5, 1.0, 2.0),) * len(cfg["anchor_sizes"]))
+    levels = ["0", "1", "2", "3"]
+    model = MaskRCNN(
+        backbone, num_classes=None,
+        min_size=cfg["min_size"], max_size=cfg["max_size"],
+        rpn_anchor_generator=anchors, rpn_head=RPNHead(fpn, 3),
+        rpn_pre_nms_top_n_train=600, rpn_post_nms_top_n_train=200,
+        rpn_pre_nms_top_n_test=300, rpn_post_nms_top_n_test=100,
+        rpn_batch_size_per_image=128,
+        box_roi_pool=MultiScaleRoIAlign(levels, 7, 2),
+        box_head=TwoMLPHead(fpn * 7 * 7, 256),
+        box_predictor=FastRCNNPredictor(256, NUM_CLASSES),
+        box_batch_size_per_image=128, box_detections_per_img=20,
+        mask_roi_pool=MultiScaleRoIAlign(levels, 14, 2),
+        mask_head=MaskRCNNHeads(fpn, [64, 64], 1),
+        mask_predictor=MaskRCNNPredictor(64, 64, NUM_CLASSES),
+    )
+    return model
+
+
+def save_checkpoint(path, model, config=None, optimizer=None, extra=None):
+    """Write model (and optionally optimizer) state atomically."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    state = {"model": model.state_dict(), "config": dict(DEFAULT_CONFIG, **(config or {})),
+             "extra": extra or {}}
+    if optimizer is not None:
+        state["optimizer"] = optimizer.state_dict()
+    tmp = path.with_suffix(path.suffix + ".tmp")
+    torch.save(state, tmp)
+    tmp.replace(path)
+
+
+def save_weights(path, model, config=None, info=None):
+    """Compact weights for the repo (fp16 state dict) plus a json beside."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    sd = {k: (v.half() if v.is_floating_point() else v) for k, v in model.state_dict().items()}
+    torch.save({"model": sd, "config": dict(DEFAULT_CONFIG, **(config or {}))}, path)
+    if info is not None:
+        path.with_suffix(".json").write_text(json.dumps(info, indent=2) + "\n")
+
+
+@dataclass
+class Detection:
+    label: int          # catalogue class id 1..7
+    name: str           # catalogue name
+    score: float
+    box: np.ndarray     # (4,) x0 y0 x1 y1 in input pixels
+    mask: np.ndarray    # (H, W) bool at input size
+
+
+class Detector:
+    """Loaded Mask R-CNN in eval mode; ``detect(rgb)`` -> [Detection]."""
+
+    def __init__(self, model: MaskRCNN, score_threshold: float = 0.5, mask_threshold: float = 0.5):
+        self.model = model.eval()
+        self.score_threshold = float(score_threshold)
+        self.mask_threshold = float(mask_threshold)
+
+    @classmethod
+    def load(cls, path=None, **kw) -> "Detector":
+        path = Path(path or DEFAULT_WEIGHTS)
+        if not path.is_file():
+            raise FileNotFoundError(f"detector weights {path} not found "
+                                    "(train them with python -m tradedctl.perception.train_detector)")
+        state = torch.load(path, map_location="cpu", weights_only=False)
+        model = build_model(state.get("config"))
+        sd = {k: v.float() if v.is_floating_point() else v for k, v in state["model"].items()}
+        model.load_state_dict(sd)
+        return cls(model, **kw)
+
+    @torch.no_grad()
+    def detect(self, rgb, one_per_class: bool = True) -> list:
+        """Detections above the score threshold, best first. With
+        ``one_per_class`` (every catalogue object exists once) only the best
+        detection of each class is kept."""
+        rgb = np.asarray(rgb)
+        if rgb.ndim != 3 or rgb.shape[2] != 3:
+            raise ValueError(f"expected an (H, W, 3) RGB image, got shape {rgb.shape}")
+        x = torch.from_numpy(np.ascontiguousarray(rgb)).permute(2, 0, 1).float() / 255.0
+        out = self.model([x])[0]
+        dets, seen = [], set()
+        for i in torch.argsort(out["scores"], descending=True).tolist():
+            s = float(out["scores"][i])
+            lab = int(out["labels"][i])
+            if s < self.score_threshold or lab < 1 or lab >= NUM_CLASSES:
+                continue
+            if one_per_class and lab in seen:
+                continue
+            seen.add(lab)
+            m = (out["masks"][i, 0] >= self.mask_threshold).numpy()
+            dets.append(Detection(lab, name_of_class(lab), s, out["boxes"][i].numpy().astype(float), m))
+        return dets
+
+
+def targets_from_seg(seg, min_pixels: int = 1):
+    """Mask R-CNN targets from a class-id segmentation (one instance per
+    class id): dict(boxes (N,4) float, labels (N,) int64, masks (N,H,W) uint8)."""
+    seg = np.asarray(seg)
+    labels, masks, boxes = [], [], []
+    for c in np.unique(seg):
+        if c <= 0 or c >= NUM_CLASSES:
+            continue
+        m = seg == c
+        if m.sum() < min_pixels:
+            continue
+        ys, xs = np.nonzero(m)
+        boxes.append([xs.min(), ys.min(), xs.max() + 1, ys.max() + 1])
+        labels.append(int(c))
+        masks.append(m)
+    h, w = seg.shape
+    return {
+        "boxes": torch.tensor(np.array(boxes, dtype=np.float32).reshape(-1, 4)),
+        "labels": torch.tensor(np.array(labels, dtype=np.int64)),
+        "masks": torch.from_numpy(np.array(masks, dtype=np.uint8).reshape(-1, h, w)),
+    }

@@ -1,0 +1,246 @@
+"""Initial object poses from a masked depth cloud: ``mask_pose`` and
+``mesh_pose`` (paper, "Automated Object Tracker Initialization").
+
+* ``mask_pose``: the centroid of the masked depth points plus the paper's
+  2 cm offset along the camera z axis (the visible surface is in front of
+  the object's centre), no rotation (identity in the camera frame).
+* ``mesh_pose``: rigid coherent point drift (Myronenko & Song 2010) of the
+  masked cloud against points sampled from the labelled mesh, initialised
+  at the centroid, run from several initial rotations; the hypothesis that
+  best explains the depth image wins.
+
+CPD comes from pycpd (``pycpd.RigidRegistration``: its E-step, outlier
+weight ``w`` and variance update), subclassed only to hold the scale at 1:
+pycpd 2.0.0 always estimates a scale, which shrinks the model onto a
+partial view. The observed cloud is CPD's data ``X`` and the posed model
+points are the GMM centroids ``Y``: every observed point must be explained
+by some model point, model points on the hidden back side simply get no
+responsibility — that is what makes it work on single-view, partial data.
+
+Robustness to symmetric and partial views:
+* several initial rotations: yaw steps about the table's up axis when the
+  caller knows it (``up_cam``, the base z axis in the camera frame — the
+  objects rest on the table), else the 24 rotations of the cube group;
+* a coarse pass (few points, few iterations) for every hypothesis, then the
+  best few are refined with more points;
+* hypotheses are scored by the mean observed-to-model distance plus a
+  free-space term: posed model points that face the camera and project
+  into the image must not lie clearly in front of the measured depth there
+  (which rejects poses that put e.g. a handle where the camera sees table).
+  Symmetric objects give equally good hypotheses; any of them is right
+  under ADD-S.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+from functools import lru_cache
+
+import numpy as np
+from pycpd import RigidRegistration
+from scipy.spatial import cKDTree
+from scipy.spatial.transform import Rotation
+
+from tradedctl.geometry import make_pose
+from tradedctl.scene.catalogue import load_mesh, spec
+
+MASK_Z_OFFSET = 0.02
+
+
+def _sqdist(Y, X):
+    """(M, N) squared distances by the matmul identity (pycpd broadcasts an
+    (M, N, 3) array, which dominates its run time)."""
+    d2 = (Y * Y).sum(1)[:, None] + (X * X).sum(1)[None, :] - 2.0 * (Y @ X.T)
+    return np.maximum(d2, 0.0)
+
+
+class FixedScaleRigidCPD(RigidRegistration):
+    """pycpd's rigid CPD with the scale held at 1 (see module doc) and a
+    faster distance computation in the E-step (same formula as pycpd)."""
+
+    def expectation(self):
+        P = np.exp(-_sqdist(self.TY, self.X) / (2 * self.sigma2))
+        c = (2 * np.pi * self.sigma2) ** (self.D / 2) * self.w / (1 - self.w) * self.M / self.N
+        den = np.sum(P, axis=0)
+        den[den == 0] = np.finfo(float).eps
+        self.P = P / (den + c)[None, :]
+        self.Pt1 = np.sum(self.P, axis=0)
+        self.P1 = np.sum(self.P, axis=1)
+        self.Np = np.sum(self.P1)
+
+    def update_transform(self):
+        super().update_transform()
+        # redo the translation for s = 1 (pycpd's formula with self.s = 1)
+        muX = np.sum(np.dot(self.P, self.X), axis=0) / self.Np
+        muY = np.sum(np.dot(self.P.T, self.Y), axis=0) / self.Np
+        self.s = 1.0
+        self.t = muX - np.dot(self.R.T, muY)
+
+    def update_variance(self):
+        # sigma2 for s = 1: sum P ||x - (R y + t)||^2 / (Np D)
+        #                 = (xPx - 2 tr(A R) + YPY) / (Np D)   (centred sums)
+        qprev = self.q
+        trAR = np.trace(self.A @ self.R)
+        xPx = self.Pt1 @ np.sum(self.X_hat * self.X_hat, axis=1)
+        r2 = max(xPx - 2.0 * trAR + self.YPY, 0.0)
+        self.q = r2 / (2 * self.sigma2) + self.D * self.Np / 2 * np.log(self.sigma2)
+        self.diff = np.abs(self.q - qprev)
+        self.sigma2 = max(r2 / (self.Np * self.D), 1e-8)
+
+    def iterate(self):
+        self.expectation()
+        self.maximization()
+        self.iteration += 1
+
+
+@lru_cache(maxsize=None)
+def model_points(name: str, n: int = 2000, seed: int = 0) -> np.ndarray:
+    """(n, 3) points sampled uniformly on the object's mesh surface (object
+    frame), with their outward normals as ``model_normals``. Cached."""
+    return _sample(name, n, seed)[0]
+
+
+@lru_cache(maxsize=None)
+def _sample(name, n, seed):
+    import trimesh
+    mesh = load_mesh(name)
+    pts, fidx = trimesh.sample.sample_surface(mesh, n, seed=seed)
+    normals = mesh.face_normals[fidx]
+    return np.asarray(pts, float), np.asarray(normals, float)
+
+
+def model_normals(name: str, n: int = 2000, seed: int = 0) -> np.ndarray:
+    return _sample(name, n, seed)[1]
+
+
+def mask_pose(points_cam, z_offset: float = MASK_Z_OFFSET) -> np.ndarray:
+    """Centroid of the masked points + ``z_offset`` along camera z, identity
+    rotation; a 4x4 ``T_camera_object``."""
+    P = np.asarray(points_cam, dtype=float).reshape(-1, 3)
+    if P.shape[0] == 0:
+        raise ValueError("no depth points in the mask")
+    c = P.mean(axis=0)
+    c[2] += z_offset
+    return make_pose(np.eye(3), c)
+
+
+def clean_cloud(points_cam, name: str) -> np.ndarray:
+    """Drop mask-edge outliers: points farther from the median than the
+    object's half diagonal (plus a margin)."""
+    P = np.asarray(points_cam, dtype=float).reshape(-1, 3)
+    if P.shape[0] < 10:
+        return P
+    r = 0.5 * float(np.linalg.norm(spec(name).extents)) + 0.01
+    med = np.median(P, axis=0)
+    keep = np.linalg.norm(P - med, axis=1) < r
+    return P[keep] if keep.sum() >= 10 else P
+
+
+def _cube_group():
+    rots = []
+    for R in Rotation.create_group("O").as_matrix():
+        rots.append(R)
+    return np.array(rots)
+
+
+def _up_rotations(up_cam, n_yaw):
+    """Rotations R_cam_obj whose object z axis is ``up_cam``, at n_yaw yaws."""
+    z = np.asarray(up_cam, float)
+    z = z / np.linalg.norm(z)
+    a = np.array([1.0, 0, 0]) if abs(z[0]) < 0.9 else np.array([0, 1.0, 0])
+    x = a - z * (a @ z)
+    x /= np.linalg.norm(x)
+    y = np.cross(z, x)
+    B = np.column_stack([x, y, z])
+    out = []
+    for k in range(n_yaw):
+        c, s = np.cos(2 * np.pi * k / n_yaw), np.sin(2 * np.pi * k / n_yaw)
+        out.append(B @ np.array([[c, -s, 0], [s, c, 0], [0, 0, 1.0]]))
+    return np.array(out)
+
+
+@dataclass
+class MeshPoseResult:
+    T: np.ndarray          # 4x4 T_camera_object
+    score: float           # lower is better (m)
+    fit: float             # mean observed-to-model distance (m)
+    hypotheses: int
+
+
+def _score(T, name, obs, obs_tree_unused, depth, camera, n_model=400, margin=0.01):
+    pts = model_points(name)[:n_model]
+    nrm = model_normals(name)[:n_model]
+    R, t = T[:3, :3], T[:3, 3]
+    P = pts @ R.T + t
+    fit = float(np.mean(cKDTree(P).query(obs, k=1)[0]))
+    viol = 0.0
+    if depth is not None and camera is not None:
+        N = nrm @ R.T
+        front = np.einsum("ij,ij->i", N, P) < 0  # normal faces the camera
+        Q = P[front & (P[:, 2] > 0.05)]
+        if Q.shape[0]:
+            uv = camera.project(Q)
+            u = np.round(uv[:, 0]).astype(int)
+            v = np.round(uv[:, 1]).astype(int)
+            h, w = depth.shape
+            ok = (u >= 0) & (u < w) & (v >= 0) & (v < h)
+            d = np.full(Q.shape[0], np.nan)
+            d[ok] = depth[v[ok], u[ok]]
+            good = np.isfinite(d)
+            if good.any():
+                viol = float(np.mean(Q[good, 2] < d[good] - margin))
+    return fit + 0.02 * viol, fit
+
+
+def mesh_pose(points_cam, name: str, up_cam=None, depth=None, camera=None, n_yaw: int = 8,
+              n_obs: int = 100, n_model: int = 150, coarse_iters: int = 10, refine_iters: int = 20,
+              n_refine: int = 2, w: float = 0.1, seed: int = 0) -> MeshPoseResult:
+    """Rigid CPD of the masked cloud (camera frame) against the mesh of
+    ``name`` from several initial rotations; returns the best
+    ``T_camera_object`` (see module doc). ``depth``/``camera`` (the full
+    depth image and its CameraModel) enable the free-space score."""
+    rng = np.random.default_rng(seed)
+    obs_all = clean_cloud(points_cam, name)
+    if obs_all.shape[0] < 10:
+        raise ValueError(f"only {obs_all.shape[0]} depth points for {name}")
+    M_all = model_points(name)
+    c_model = M_all.mean(axis=0)
+
+    def sub(A, n):
+        return A if A.shape[0] <= n else A[rng.choice(A.shape[0], n, replace=False)]
+
+    obs_c = sub(obs_all, n_obs)
+    obs_f = sub(obs_all, 2 * n_obs)
+    Ym_c = sub(M_all, n_model)
+    Ym_f = sub(M_all, 2 * n_model)
+    centroid = obs_all.mean(axis=0)
+    # the visible surface is in front: push the model centre back a bit
+    ray = centroid / np.linalg.norm(centroid)
+    radius = 0.25 * float(np.min(spec(name).extents[:2]) + spec(name).extents[2]) / 2
+    centre = centroid + ray * radius
+    rots = _up_rotations(up_cam, n_yaw) if up_cam is not None else _cube_group()
+
+    def run(R0, X, Y, iters, t0=None, sigma2=None):
+        # CPD transforms Y (object points) with TY = Y @ R + t (pycpd's row
+        # convention); start with object points rotated by R0 about the centre
+        t = (centre - R0 @ c_model) if t0 is None else t0
+        reg = FixedScaleRigidCPD(X=X, Y=Y, t=t.reshape(1, 3).copy(), s=1.0,
+                                 max_iterations=iters, tolerance=1e-9, w=w, sigma2=sigma2)
+        reg.R = R0.T.copy()  # set after construction: pycpd demands a PSD R
+        reg.transform_point_cloud()
+        reg.register()
+        R = reg.R.T
+        return make_pose(R, np.asarray(reg.t).reshape(3))
+
+    hyps = []
+    for R0 in rots:
+        T = run(R0, obs_c, Ym_c, coarse_iters)
+        s, f = _score(T, name, obs_c, None, depth, camera)
+        hyps.append((s, T))
+    hyps.sort(key=lambda h: h[0])
+    best = None
+    for s0, T0 in hyps[:n_refine]:
+        T = run(T0[:3, :3], obs_f, Ym_f, refine_iters, t0=T0[:3, 3], sigma2=1e-4)
+        s, f = _score(T, name, obs_f, None, depth, camera)
+        if best is None or s < best.score:
+            best = MeshPoseResult(T, s, f, len(rots))
+    return best
