@@ -32,6 +32,9 @@ RIGHT_POSES = {
     "neutral": (0.0, -0.55, 0.0, 0.75, 0.0, 1.26, 0.0),
     "untuck": (0.08, -1.0, 1.19, 1.94, -0.67, 1.03, 0.50),
     "tuck": (1.0, -2.07, -3.0, 2.55, 0.0, 0.01, 0.0),
+    # tradedctl's sim start pose: arm out to the side, TCP at base (0.19, -0.69, 0.01),
+    # out of the head camera's view of the table (chosen by rendering; sim/world.py)
+    "ready": (-0.5, -1.2, 0.0, 2.2, 0.0, 0.6, 0.0),
 }
 
 

@@ -1,0 +1,507 @@
+"""The simulated world: headless pybullet Baxter, a table, the seven objects and the head RGB-D camera.
+
+Usable in-process without ROS (experiments, dataset generation) and wrapped
+by the ``sim`` node. pybullet's world frame is tradedctl's ``world`` frame
+(the floor); every pose this class returns is in the ``base`` frame
+(``T_base_obj``) as the rest of the package uses.
+
+* Baxter: the URDF of ``scene.baxter`` (Rethink's description with the
+  electric gripper), fixed base 0.93 m above the floor. Arm joints are
+  position-controlled motors (gains below) that track a joint trajectory
+  in sim time; gripper fingers are position-controlled with the URDF's
+  20 N effort.
+* Objects: visual = ``meshes/<name>.obj``; collision = a box / sphere for
+  cube / sphere, the convex hull for the lego brick and the V-HACD
+  decomposition ``meshes/<name>_vhacd.obj`` for the concave ones.
+* Grasp: closing a gripper drives the fingers shut; when both fingers
+  touch the same object a fixed constraint between the gripper base link and
+  the object is added (friction alone is unreliable in pybullet), so the
+  object follows the hand when lifted; opening removes it.
+* Camera: ``scene.camera.CameraModel``; the OpenGL view and projection
+  matrices are built from its ``K`` and ``T_base_camera`` so that a point
+  projected with camera_info + tf lands on the pixel where it is rendered.
+  Depth is the z-buffer linearised to metres (distance along the optical
+  axis, as a Kinect reports), NaN where nothing is seen or outside
+  ``[near, far]``; optional Kinect noise (``CameraModel.add_noise``).
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import pybullet as p
+
+from tradedctl.geometry import invert, make_pose, pose_from_pq, pq_from_pose
+from tradedctl.scene import baxter, workspace
+from tradedctl.scene.camera import CameraModel
+from tradedctl.scene.catalogue import CATALOGUE, OBJECT_NAMES, spec
+from tradedctl.scene.scenes import place
+
+#: Start pose of each arm [s0, s1, e0, e1, w0, w1, w2]: arms held out to the
+#: sides, grippers down, out of the head camera's view of the placement
+#: region (``baxter.named_pose("ready")``).
+START_POSE = "ready"
+#: Physics step (s).
+TIME_STEP = 1.0 / 240.0
+#: Motor force scale over the URDF effort (the arms carry no gravity
+#: compensation in pybullet, Baxter's own controller does that).
+FORCE_SCALE = 4.0
+POSITION_GAIN = 0.3
+VELOCITY_GAIN = 1.0
+#: Gripper: opening of the l finger joint (r = minus it) when open / closed.
+FINGER_OPEN = 0.020833
+FINGER_CLOSED = 0.0
+GRIPPER_FORCE = 20.0
+GRIPPER_TIME = 0.6
+#: Rendering z-buffer planes (the valid depth range is the camera's near/far).
+RENDER_NEAR = 0.05
+RENDER_FAR = 8.0
+PARK_Z = -5.0
+
+
+@dataclass
+class Frame:
+    rgb: np.ndarray      # (H, W, 3) uint8
+    depth: np.ndarray    # (H, W) float32 metres, NaN = no return
+    seg: np.ndarray      # (H, W) int32 catalogue class id, 0 = other
+    camera: CameraModel
+    time: float
+
+
+def projection_matrix(cam: CameraModel, near: float = RENDER_NEAR, far: float = RENDER_FAR) -> np.ndarray:
+    """4x4 OpenGL projection reproducing the pinhole ``K`` (pixel (u, v) centre at integer u, v)."""
+    W, H = cam.width, cam.height
+    P = np.zeros((4, 4))
+    P[0, 0] = 2 * cam.fx / W
+    P[0, 2] = 1 - 2 * (cam.cx + 0.5) / W
+    P[1, 1] = 2 * cam.fy / H
+    P[1, 2] = 2 * (cam.cy + 0.5) / H - 1
+    P[2, 2] = -(far + near) / (far - near)
+    P[2, 3] = -2 * far * near / (far - near)
+    P[3, 2] = -1
+    return P
+
+
+def view_matrix(T_world_camera: np.ndarray) -> np.ndarray:
+    """4x4 OpenGL view (world -> GL camera: x right, y up, looking along -z) of an optical frame."""
+    return np.diag([1.0, -1.0, -1.0, 1.0]) @ invert(T_world_camera)
+
+
+def _gl(M):
+    return [float(v) for v in np.asarray(M).T.reshape(-1)]  # column-major
+
+
+class World:
+    """Headless pybullet world; see the module docstring."""
+
+    def __init__(self, seed: int = 0, noise: bool = False, gui: bool = False,
+                 camera: CameraModel | None = None, time_step: float = TIME_STEP):
+        self.rng = np.random.default_rng(seed)
+        self.seed = seed
+        self.noise = noise
+        self.camera = camera or CameraModel()
+        self.time_step = time_step
+        self.time = 0.0
+        self.cid = p.connect(p.GUI if gui else p.DIRECT)
+        self._p = dict(physicsClientId=self.cid)
+        p.setGravity(0, 0, -9.81, **self._p)
+        p.setTimeStep(time_step, **self._p)
+        p.setPhysicsEngineParameter(numSolverIterations=50, **self._p)
+        self.T_world_base = workspace.WORLD_T_BASE.copy()
+        self.T_base_world = invert(self.T_world_base)
+        self._shapes = {}
+        self.bodies = {}           # name -> body id of the current scene
+        self._class_of_body = {}   # body id -> class id
+        self._grasps = {}          # arm -> (object name, constraint id)
+        self._traj = None          # the active trajectory (see start_trajectory)
+        self._traj_duration = 0.0
+        self._gripper_cmd = {a: (False, 0.0) for a in baxter.ARMS}  # arm -> (closed, busy until)
+        self._build_static()
+        self._build_robot()
+
+    # ------------------------------------------------------------------ build
+    def _build_static(self):
+        floor = p.createCollisionShape(p.GEOM_PLANE, **self._p)
+        self.floor = p.createMultiBody(0, floor, **self._p)
+        p.changeVisualShape(self.floor, -1, rgbaColor=(0.55, 0.55, 0.55, 1), **self._p)
+        c = workspace.TABLE_CENTER
+        s = workspace.TABLE_SIZE
+        top_w = self.T_world_base @ np.r_[c, 1.0]
+        col = p.createCollisionShape(p.GEOM_BOX, halfExtents=list(s / 2), **self._p)
+        vis = p.createVisualShape(p.GEOM_BOX, halfExtents=list(s / 2), rgbaColor=(0.62, 0.47, 0.32, 1),
+                                  **self._p)
+        self.table = p.createMultiBody(0, col, vis, basePosition=list(top_w[:3]), **self._p)
+        p.changeDynamics(self.table, -1, lateralFriction=0.8, **self._p)
+        leg_h = top_w[2] - s[2] / 2
+        leg_col = p.createCollisionShape(p.GEOM_BOX, halfExtents=[0.025, 0.025, leg_h / 2], **self._p)
+        leg_vis = p.createVisualShape(p.GEOM_BOX, halfExtents=[0.025, 0.025, leg_h / 2],
+                                      rgbaColor=(0.45, 0.33, 0.22, 1), **self._p)
+        self.legs = []
+        for dx in (-1, 1):
+            for dy in (-1, 1):
+                pos = [top_w[0] + dx * (s[0] / 2 - 0.05), top_w[1] + dy * (s[1] / 2 - 0.05), leg_h / 2]
+                self.legs.append(p.createMultiBody(0, leg_col, leg_vis, basePosition=pos, **self._p))
+
+    def _build_robot(self):
+        pos, quat = pq_from_pose(self.T_world_base)
+        self.robot = p.loadURDF(str(baxter.urdf_path()), list(pos), list(quat), useFixedBase=True,
+                                flags=p.URDF_USE_INERTIA_FROM_FILE, **self._p)
+        self.joint_index = {}
+        self.link_index = {}
+        self.movable = []
+        for i in range(p.getNumJoints(self.robot, **self._p)):
+            ji = p.getJointInfo(self.robot, i, **self._p)
+            name, jtype = ji[1].decode(), ji[2]
+            self.link_index[ji[12].decode()] = i
+            if jtype != p.JOINT_FIXED:
+                self.joint_index[name] = i
+                self.movable.append(name)
+        self.arm_joints = baxter.arm_joint_names("right") + baxter.arm_joint_names("left")
+        self.finger_joints = {a: baxter.GRIPPER_JOINTS[a] for a in baxter.ARMS}
+        lims = baxter.joints()
+        self.lower = {n: lims[n].lower for n in self.movable}
+        self.upper = {n: lims[n].upper for n in self.movable}
+        self.vmax = {n: lims[n].velocity for n in self.movable}
+        self.effort = {n: lims[n].effort for n in self.movable}
+        q0 = {}
+        for arm in baxter.ARMS:
+            q0.update(dict(zip(baxter.arm_joint_names(arm), baxter.named_pose(START_POSE, arm))))
+            l, r = self.finger_joints[arm]
+            q0[l], q0[r] = FINGER_OPEN, -FINGER_OPEN
+        self.set_joint_positions(q0)
+        self.hold_all()
+
+    def hold_all(self):
+        """Motors of every movable joint hold their current positions."""
+        self._hold(self.joint_positions())
+
+    def _shape(self, name):
+        if name not in self._shapes:
+            sp = spec(name)
+            mesh = str(sp.mesh_path)
+            vis = p.createVisualShape(p.GEOM_MESH, fileName=mesh, rgbaColor=list(sp.rgba), **self._p)
+            if name == "cube":
+                e = np.asarray(sp.extents) / 2
+                col = p.createCollisionShape(p.GEOM_BOX, halfExtents=list(e),
+                                             collisionFramePosition=[0, 0, e[2]], **self._p)
+            elif name == "sphere":
+                r = sp.extents[2] / 2
+                col = p.createCollisionShape(p.GEOM_SPHERE, radius=r, collisionFramePosition=[0, 0, r],
+                                             **self._p)
+            else:
+                f = sp.mesh_path.with_name(f"{name}_vhacd.obj") if sp.concave else sp.mesh_path
+                col = p.createCollisionShape(p.GEOM_MESH, fileName=str(f), **self._p)
+            self._shapes[name] = (col, vis)
+        return self._shapes[name]
+
+    # ------------------------------------------------------------------ scene
+    def set_scene(self, names, seed: int = 0, settle: float = 0.25) -> dict:
+        """Replace the objects by a seeded random placement of ``names``; returns {name: T_base_obj}.
+
+        ValueError (world unchanged) for unknown / repeated names or an unplaceable scene.
+        """
+        poses = place(names, seed)   # validates first: the world is untouched on error
+        return self.set_object_poses(poses, settle=settle)
+
+    def set_object_poses(self, poses: dict, settle: float = 0.25) -> dict:
+        """Replace the objects by the given ones at ``{name: T_base_obj}`` and let them settle."""
+        for n in poses:
+            spec(n)
+        self._release_all()
+        for b in self.bodies.values():
+            p.removeBody(b, **self._p)
+        self.bodies, self._class_of_body = {}, {}
+        for n, T in poses.items():
+            col, vis = self._shape(n)
+            Tw = self.T_world_base @ np.asarray(T, dtype=float)
+            pos, quat = pq_from_pose(Tw)
+            pos = pos + [0, 0, 0.001]
+            b = p.createMultiBody(spec(n).mass, col, vis, basePosition=list(pos), baseOrientation=list(quat),
+                                  **self._p)
+            p.changeDynamics(b, -1, lateralFriction=1.0, spinningFriction=0.001, rollingFriction=0.0005,
+                             **self._p)
+            self.bodies[n] = b
+            self._class_of_body[b] = spec(n).class_id
+        self.step(settle)
+        return self.object_poses()
+
+    def object_poses(self) -> dict:
+        """Ground truth ``{name: T_base_obj}``."""
+        out = {}
+        for n, b in self.bodies.items():
+            pos, quat = p.getBasePositionAndOrientation(b, **self._p)
+            out[n] = self.T_base_world @ pose_from_pq(pos, quat)
+        return out
+
+    def object_velocities(self) -> dict:
+        """``{name: (linear (3,), angular (3,))}`` in the base frame (per second)."""
+        R = self.T_base_world[:3, :3]
+        out = {}
+        for n, b in self.bodies.items():
+            v, w = p.getBaseVelocity(b, **self._p)
+            out[n] = (R @ np.asarray(v), R @ np.asarray(w))
+        return out
+
+    # ------------------------------------------------------------------ camera
+    def T_world_camera(self) -> np.ndarray:
+        return self.T_world_base @ self.camera.T_base_camera
+
+    def render(self, noise: bool | None = None, rgb_only_light: bool = False) -> Frame:
+        """RGB-D + segmentation frame of the head camera at the current sim time."""
+        cam = self.camera
+        view = view_matrix(self.T_world_camera())
+        proj = projection_matrix(cam)
+        _, _, rgba, zbuf, segbuf = p.getCameraImage(
+            cam.width, cam.height, _gl(view), _gl(proj), renderer=p.ER_TINY_RENDERER, shadow=0,
+            lightDirection=[0.4, -0.3, 1.0], flags=p.ER_NO_SEGMENTATION_MASK * 0, **self._p)
+        rgba = np.asarray(rgba, dtype=np.uint8).reshape(cam.height, cam.width, 4)
+        zbuf = np.asarray(zbuf, dtype=np.float64).reshape(cam.height, cam.width)
+        segbuf = np.asarray(segbuf, dtype=np.int64).reshape(cam.height, cam.width)
+        n, f = RENDER_NEAR, RENDER_FAR
+        depth = (f * n / (f - (f - n) * zbuf)).astype(np.float32)
+        body = np.where(segbuf >= 0, segbuf & ((1 << 24) - 1), -1)
+        depth[(body < 0) | ~(depth >= cam.near) | ~(depth <= cam.far)] = np.nan
+        seg = np.zeros(body.shape, dtype=np.int32)
+        for b, cid in self._class_of_body.items():
+            seg[body == b] = cid
+        if self.noise if noise is None else noise:
+            depth = cam.add_noise(depth, self.rng)
+            depth[~((depth >= cam.near) & (depth <= cam.far))] = np.nan
+        return Frame(rgba[..., :3].copy(), depth, seg, cam, self.time)
+
+    # ------------------------------------------------------------------ joints
+    def joint_positions(self) -> dict:
+        """``{joint name: position}`` of every movable joint."""
+        idx = [self.joint_index[n] for n in self.movable]
+        st = p.getJointStates(self.robot, idx, **self._p)
+        return {n: s[0] for n, s in zip(self.movable, st)}
+
+    def joint_velocities(self) -> dict:
+        idx = [self.joint_index[n] for n in self.movable]
+        st = p.getJointStates(self.robot, idx, **self._p)
+        return {n: s[1] for n, s in zip(self.movable, st)}
+
+    def _check_joints(self, names, values=None, tol=1e-6):
+        unknown = [n for n in names if n not in self.joint_index]
+        if unknown:
+            raise ValueError(f"unknown joints {unknown}")
+        if len(set(names)) != len(names):
+            raise ValueError(f"repeated joint names in {list(names)}")
+        if values is not None:
+            v = np.asarray(values, dtype=float)
+            if not np.all(np.isfinite(v)):
+                raise ValueError("joint positions contain NaN or inf")
+            lo = np.array([self.lower[n] for n in names]) - tol
+            hi = np.array([self.upper[n] for n in names]) + tol
+            bad = np.nonzero(np.any((v < lo) | (v > hi), axis=0) if v.ndim == 2 else ((v < lo) | (v > hi)))[0]
+            if len(bad):
+                raise ValueError("joint limits exceeded: " + ", ".join(
+                    f"{names[i]} in [{lo[i] + tol:.4f}, {hi[i] - tol:.4f}]" for i in bad))
+
+    def set_joint_positions(self, q: dict):
+        """Teleport joints (no physics); motors then hold the new positions. ValueError on bad input."""
+        names = list(q)
+        self._check_joints(names, [q[n] for n in names])
+        for n in names:
+            p.resetJointState(self.robot, self.joint_index[n], float(q[n]), 0.0, **self._p)
+        self._hold({n: float(q[n]) for n in names})
+        self._traj = None
+
+    def _hold(self, targets: dict, velocities: dict | None = None):
+        names = list(targets)
+        idx = [self.joint_index[n] for n in names]
+        forces = [self.effort[n] * (1.0 if n.startswith(("r_gripper", "l_gripper")) else FORCE_SCALE)
+                  for n in names]
+        kw = {}
+        if velocities is not None:
+            kw["targetVelocities"] = [velocities[n] for n in names]
+        p.setJointMotorControlArray(self.robot, idx, p.POSITION_CONTROL, targetPositions=[targets[n] for n in names],
+                                    forces=forces, positionGains=[POSITION_GAIN] * len(idx),
+                                    velocityGains=[VELOCITY_GAIN] * len(idx), **kw, **self._p)
+
+    # ------------------------------------------------------------------ trajectories
+    def check_trajectory(self, joint_names, times, positions, speed_tolerance: float = 1.1):
+        """Validate a trajectory; returns (names, times (N,), positions (N, J)); ValueError says why."""
+        names = list(joint_names)
+        if not names:
+            raise ValueError("trajectory has no joint names")
+        t = np.asarray(times, dtype=float).reshape(-1)
+        Q = np.asarray(positions, dtype=float)
+        if len(t) == 0:
+            raise ValueError("trajectory has no points")
+        if Q.ndim != 2 or Q.shape != (len(t), len(names)):
+            raise ValueError(f"positions have shape {Q.shape}, expected ({len(t)}, {len(names)})")
+        if not np.all(np.isfinite(t)):
+            raise ValueError("time_from_start contains NaN or inf")
+        if t[0] < 0 or np.any(np.diff(t) <= 0):
+            raise ValueError("time_from_start must be non-negative and strictly increasing")
+        self._check_joints(names, Q)
+        q_now = self.joint_positions()
+        q0 = np.array([q_now[n] for n in names])
+        if t[0] == 0 and np.max(np.abs(Q[0] - q0)) > 0.05:
+            j = int(np.argmax(np.abs(Q[0] - q0)))
+            raise ValueError(f"first point at t=0 is {abs(Q[0, j] - q0[j]):.3f} rad away from the current "
+                             f"{names[j]}; start at the current position or give it time")
+        tt = np.r_[0.0, t] if t[0] > 0 else t
+        QQ = np.vstack([q0, Q]) if t[0] > 0 else Q
+        if len(tt) > 1:
+            v = np.abs(np.diff(QQ, axis=0)) / np.diff(tt)[:, None]
+            vmax = np.array([self.vmax[n] for n in names]) * speed_tolerance
+            bad = np.nonzero(np.any(v > vmax, axis=0))[0]
+            if len(bad):
+                raise ValueError("velocity limits exceeded: " + ", ".join(
+                    f"{names[i]} {v[:, i].max():.2f} > {vmax[i] / speed_tolerance:.2f} rad/s" for i in bad))
+        return names, tt, QQ
+
+    def start_trajectory(self, joint_names, times, positions):
+        """Start following a trajectory (position control, sim time); ``step`` advances it.
+
+        ValueError (and nothing changes) on unknown joints, NaN, limits exceeded.
+        """
+        names, t, Q = self.check_trajectory(joint_names, times, positions)
+        self._traj = dict(names=names, t=t, Q=Q, t0=self.time)
+
+    def trajectory_active(self) -> bool:
+        return self._traj is not None
+
+    def cancel_trajectory(self):
+        self._traj = None
+
+    def execute_trajectory(self, joint_names, times, positions, settle: float = 0.2):
+        """Follow a trajectory in sim time (blocking); returns (ok, message)."""
+        try:
+            self.start_trajectory(joint_names, times, positions)
+        except ValueError as e:
+            return False, str(e)
+        names, Q = self._traj["names"], self._traj["Q"]
+        while self._traj is not None:
+            self.step(self.time_step)
+        self.step(settle)
+        q = self.joint_positions()
+        err = max(abs(q[n] - Q[-1, i]) for i, n in enumerate(names))
+        return True, f"executed {len(Q)} points over {self._traj_duration:.2f} s; final error {err:.4f} rad"
+
+    def _advance_trajectory(self):
+        tr = self._traj
+        if tr is None:
+            return
+        t = self.time - tr["t0"]
+        T, Q = tr["t"], tr["Q"]
+        if t >= T[-1]:
+            q = Q[-1]
+            v = np.zeros(len(tr["names"]))
+            self._traj_duration = float(T[-1])
+            self._traj = None
+        else:
+            k = int(np.clip(np.searchsorted(T, t, side="right") - 1, 0, len(T) - 2))
+            a = (t - T[k]) / (T[k + 1] - T[k])
+            q = Q[k] + a * (Q[k + 1] - Q[k])
+            v = (Q[k + 1] - Q[k]) / (T[k + 1] - T[k])
+        self._hold(dict(zip(tr["names"], q)), dict(zip(tr["names"], v)))
+
+    # ------------------------------------------------------------------ gripper
+    def _finger_links(self, arm):
+        pre = "r" if arm == "right" else "l"
+        return {self.link_index[f"{pre}_gripper_{s}"] for s in ("l_finger", "r_finger", "l_finger_tip",
+                                                                 "r_finger_tip")}
+
+    def _touching(self, arm):
+        """Name of the object touched by both fingers of ``arm`` (or None)."""
+        pre = "r" if arm == "right" else "l"
+        left = {self.link_index[f"{pre}_gripper_l_finger"], self.link_index[f"{pre}_gripper_l_finger_tip"]}
+        right = {self.link_index[f"{pre}_gripper_r_finger"], self.link_index[f"{pre}_gripper_r_finger_tip"]}
+        for n, b in self.bodies.items():
+            links = {c[3] for c in p.getContactPoints(self.robot, b, **self._p)}
+            if links & left and links & right:
+                return n
+        return None
+
+    def start_gripper(self, arm: str, closed: bool):
+        if arm not in baxter.ARMS:
+            raise ValueError(f"unknown arm {arm!r}; known: {baxter.ARMS}")
+        l, r = self.finger_joints[arm]
+        target = FINGER_CLOSED if closed else FINGER_OPEN
+        if not closed:
+            self._release(arm)
+        self._hold({l: target, r: -target})
+        self._gripper_cmd[arm] = (bool(closed), self.time + GRIPPER_TIME)
+
+    def gripper_busy(self, arm: str) -> bool:
+        return self.time < self._gripper_cmd.get(arm, (False, 0.0))[1]
+
+    def set_gripper(self, arm: str = "right", closed: bool = True):
+        """Close (grasp what both fingers touch) or open (release) a gripper; returns (ok, message)."""
+        try:
+            self.start_gripper(arm, closed)
+        except ValueError as e:
+            return False, str(e)
+        while self.gripper_busy(arm):
+            self.step(self.time_step)
+        if closed:
+            held = self.held_object(arm)
+            return True, f"{arm} gripper closed" + (f", holding {held}" if held else ", nothing grasped")
+        return True, f"{arm} gripper open"
+
+    def held_object(self, arm: str = "right"):
+        g = self._grasps.get(arm)
+        return g[0] if g else None
+
+    def _try_grasp(self, arm):
+        if arm in self._grasps:
+            return
+        n = self._touching(arm)
+        if n is None:
+            return
+        pre = "r" if arm == "right" else "l"
+        link = self.link_index[f"{pre}_gripper_base_link"] if f"{pre}_gripper_base_link" in self.link_index \
+            else self.link_index[f"{arm}_gripper_base"]
+        ls = p.getLinkState(self.robot, link, computeForwardKinematics=True, **self._p)
+        T_w_link = pose_from_pq(ls[4], ls[5])
+        pos, quat = p.getBasePositionAndOrientation(self.bodies[n], **self._p)
+        T_link_obj = invert(T_w_link) @ pose_from_pq(pos, quat)
+        pp, qq = pq_from_pose(T_link_obj)
+        c = p.createConstraint(self.robot, link, self.bodies[n], -1, p.JOINT_FIXED, [0, 0, 0],
+                               list(pp), [0, 0, 0], list(qq), [0, 0, 0, 1], **self._p)
+        p.changeConstraint(c, maxForce=200, **self._p)
+        self._grasps[arm] = (n, c)
+
+    def _release(self, arm):
+        g = self._grasps.pop(arm, None)
+        if g:
+            p.removeConstraint(g[1], **self._p)
+
+    def _release_all(self):
+        for arm in list(self._grasps):
+            self._release(arm)
+
+    # ------------------------------------------------------------------ time
+    def step(self, seconds: float = TIME_STEP):
+        """Advance physics by ``seconds`` (whole steps, at least one)."""
+        n = max(1, int(round(seconds / self.time_step)))
+        for _ in range(n):
+            self._advance_trajectory()
+            for arm, (closed, _) in self._gripper_cmd.items():
+                if closed:
+                    self._try_grasp(arm)
+            p.stepSimulation(**self._p)
+            self.time += self.time_step
+
+    def close(self):
+        if self.cid is not None and p.isConnected(self.cid):
+            p.disconnect(self.cid)
+        self.cid = None
+
+    def __del__(self):
+        try:
+            self.close()
+        except Exception:
+            pass
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *a):
+        self.close()
+
+
+__all__ = ["World", "Frame", "projection_matrix", "view_matrix", "START_POSE", "OBJECT_NAMES", "CATALOGUE"]

@@ -1,0 +1,93 @@
+"""The simulated world (library side, no ROS): scenes, camera, joints, trajectories, grasp."""
+import numpy as np
+import pytest
+
+from tradedctl.geometry import invert, transform_points
+from tradedctl.scene import baxter, workspace
+from tradedctl.scene.catalogue import OBJECT_NAMES, spec
+from tradedctl.sim.world import World
+
+
+@pytest.fixture(scope="module")
+def world():
+    w = World(seed=0)
+    yield w
+    w.close()
+
+
+def test_scene_is_seeded_on_table_and_in_region(world):
+    a = world.set_scene(["cup", "cube", "bowl"], seed=3)
+    from tradedctl.scene.scenes import place
+    c = place(["cup", "cube", "bowl"], 3)
+    for n in a:
+        assert np.allclose(a[n][:3, 3][:2], c[n][:3, 3][:2], atol=0.01), n   # settling moves < 1 cm
+        assert abs(a[n][2, 3] - workspace.TABLE_TOP_Z) < 0.005, n
+        assert a[n][2, 2] > 0.99, n                                           # upright
+        x, y = a[n][:2, 3]
+        assert workspace.PLACEMENT_X[0] - 0.01 <= x <= workspace.PLACEMENT_X[1] + 0.01
+        assert workspace.PLACEMENT_Y[0] - 0.01 <= y <= workspace.PLACEMENT_Y[1] + 0.01
+
+
+def test_bad_scene_leaves_world_unchanged(world):
+    before = world.set_scene(["cup", "cube"], seed=1)
+    with pytest.raises(ValueError, match="unknown object"):
+        world.set_scene(["cup", "banana"], seed=1)
+    with pytest.raises(ValueError, match="cannot place"):
+        from tradedctl.scene import scenes
+        scenes.place(list(OBJECT_NAMES), 0, x_range=(0.5, 0.55), y_range=(-0.3, -0.25))
+    after = world.object_poses()
+    assert set(after) == set(before)
+    for n in before:
+        assert np.allclose(after[n], before[n], atol=1e-3)
+
+
+def test_render_camera_model_and_segmentation(world):
+    poses = world.set_scene(list(OBJECT_NAMES), seed=2)
+    f = world.render()
+    assert f.rgb.shape == (480, 640, 3) and f.rgb.dtype == np.uint8
+    assert f.depth.shape == (480, 640) and f.depth.dtype == np.float32
+    assert f.seg.shape == (480, 640)
+    cam = f.camera
+    T_cam_base = invert(cam.T_base_camera)
+    seen = 0
+    for n, T in poses.items():
+        # a point on the object's top (centre of its top surface, where the camera sees it)
+        top = T @ np.r_[0, 0, spec(n).extents[2] * 0.5, 1.0]
+        pc = transform_points(T_cam_base, top[None, :3])[0]
+        u, v = np.round(cam.project(pc[None])[0]).astype(int)
+        assert 0 <= u < 640 and 0 <= v < 480, n
+        if f.seg[v, u] == spec(n).class_id:
+            seen += 1
+        assert (f.seg == spec(n).class_id).sum() > 100, n
+    assert seen >= 5
+    # depth: back-projected object pixels lie on the mesh surface (within 1 cm)
+    import trimesh
+    from scipy.spatial import cKDTree
+    from tradedctl.scene.catalogue import load_mesh
+    for n in ("cube", "bowl"):
+        m = (f.seg == spec(n).class_id)
+        pts_c = cam.backproject(f.depth, m)
+        pts_o = transform_points(invert(poses[n]) @ cam.T_base_camera, pts_c)
+        surf, _ = trimesh.sample.sample_surface(load_mesh(n), 40000, seed=0)
+        d = cKDTree(surf).query(pts_o[::7])[0]
+        assert np.median(d) < 0.003 and np.percentile(d, 95) < 0.01, (n, np.median(d))
+
+
+def test_trajectory_follows_and_rejects_bad_input(world):
+    names = baxter.arm_joint_names("right")
+    q0 = world.joint_positions()
+    qa = np.array([q0[n] for n in names])
+    qb = qa + np.array([0.2, 0.2, 0.0, -0.2, 0.0, 0.2, 0.3])
+    ts = np.linspace(0.1, 1.5, 15)
+    Q = qa + (qb - qa) * (ts / ts[-1])[:, None]
+    ok, msg = world.execute_trajectory(names, ts, Q)
+    assert ok, msg
+    q = world.joint_positions()
+    assert np.max(np.abs([q[n] for n in names] - qb)) < 0.01
+    before = world.joint_positions()
+    for bad in ((["nope"], [1.0], [[0.0]]), (names, [1.0], [[np.nan] * 7]), (names, [1.0], [[5.0] * 7]),
+                (names, [0.01], [qa])):  # last: far too fast
+        ok, msg = world.execute_trajectory(*bad)
+        assert not ok and msg
+    after = world.joint_positions()
+    assert max(abs(after[n] - before[n]) for n in names) < 1e-3
