@@ -1,0 +1,187 @@
+"""Grasp poses of the seven objects for Baxter's electric gripper.
+
+The TCP frame is ``right_gripper`` (0.27125 m out of the wrist): its z axis
+is the approach direction (from the gripper toward the object), its y axis
+the axis along which the fingers close. The finger pads (half-round tips)
+cover the last 3.7 cm before the TCP; the fingers reach 5 mm beyond it.
+Fully open, the tips leave a **4.6 cm** gap and the finger boxes 6.0 cm
+(measured with pybullet on the URDF; fully closed: 0.45 cm).
+
+What fits between the fingers, and how each object is taken
+(object frame = centre of the bottom face, z up):
+
+========  ==================  ==============================================
+object    width across tips   grasp point (TCP) and closing axis
+========  ==================  ==============================================
+cube      5.0 cm  (> 4.6)     top: centre, TCP 2 cm above the table, closing
+                              along a face normal. Wider than the open tips:
+                              the fingers land on its faces (the sim's grasp
+                              decides whether it holds) -- reported as
+                              ``fits=False``.
+sphere    5.5 cm  (> 4.6)     top: centre, TCP 1.8 cm above the table, any
+                              yaw. ``fits=False`` like the cube.
+lego_toy  3.2 cm  (fits)      top: centre, TCP 1.2 cm up, closing along the
+                              brick's short (y) side.
+cup       wall 4 mm (fits)    rim pinch: one finger inside, one outside the
+                              wall at r = 3.8 cm, TCP 3 cm below the rim,
+                              closing radially; never on the handle (+x).
+bowl      wall 5 mm (fits)    rim pinch at r = 7.25 cm, TCP 2.5 cm below the
+                              rim (z 3.5 cm).
+jug       wall 4 mm (fits)    rim pinch at r = 3.7 cm, TCP 3 cm below the rim
+                              (z 15 cm); not on the handle (-x) or lip (+x).
+teapot    knob 2.4 cm (fits)  the lid knob, TCP at z 11.8 cm.
+========  ==================  ==============================================
+
+Directions (base frame: x forward, y left, z up):
+
+* ``top``: the gripper points straight down (TCP z = -z_base); the yaw of
+  the closing axis is free where the object allows (candidates every 30 deg).
+* ``right``: approached from the robot's right side, moving toward +y.
+  Baxter cannot bring its wrist horizontal next to the table (the 6 cm wrist
+  cylinder would sink into it; baxter-planning-intent.md section 7 measured
+  0/22 plain horizontal side grasps), so the side grasp is defined with a
+  **bounded tilt and azimuth**: approach a = (sin psi cos theta,
+  cos psi cos theta, -sin theta) with the downward tilt theta in
+  [20, 65] deg and the azimuth psi in [-20, 60] deg from +y toward +x (the
+  arm comes in from the right-rear, where it reaches). For compact objects
+  the closing axis is horizontal and perpendicular to the approach; for the
+  rim pinches (cup, bowl, jug) the fingers straddle the rim at its point
+  nearest to the gripper, closing along the wall normal projected
+  perpendicular to the approach (tilt >= 50 deg so the pads reach over the
+  rim). The teapot knob is taken the compact way.
+
+Every candidate carries the pre-grasp pose 10 cm back along the approach.
+The planner tries the candidates in order of joint-space distance of their
+IK solutions.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from tradedctl.geometry import make_pose
+from tradedctl.scene.catalogue import spec
+
+DIRECTIONS = ("top", "right")
+PRE_GRASP_DISTANCE = 0.10
+TIP_GAP_OPEN = 0.046
+
+# (kind, params): kind "centre" (compact), "rim" (pinch at radius r)
+_FEATURES = {
+    "cube": dict(kind="centre", z_top=0.020, z_side=0.028, width=0.050, sym=90),
+    "sphere": dict(kind="centre", z_top=0.018, z_side=0.028, width=0.055, sym=None),
+    "lego_toy": dict(kind="centre", z_top=0.012, z_side=0.014, width=0.032, sym=180, axis=(0, 1)),
+    "cup": dict(kind="rim", r=0.038, z=0.070, width=0.004, forbid=(0.0,)),
+    "bowl": dict(kind="rim", r=0.0725, z=0.035, width=0.005, forbid=()),
+    "jug": dict(kind="rim", r=0.037, z=0.150, width=0.004, forbid=(0.0, np.pi)),
+    "teapot": dict(kind="centre", z_top=0.118, z_side=0.121, width=0.024, sym=None),
+}
+TOP_YAWS = np.deg2rad(np.arange(0, 180, 30))
+SIDE_TILTS = np.deg2rad([20, 35, 50, 65])
+RIM_SIDE_TILTS = np.deg2rad([50, 65])
+SIDE_AZIMUTHS = np.deg2rad([-20, 0, 20, 40, 60])
+
+
+@dataclass
+class GraspPose:
+    T_grasp: np.ndarray          # base-frame TCP pose at the grasp
+    T_pre: np.ndarray            # base-frame TCP pose 10 cm back
+    label: str
+    fits: bool                   # the feature fits between the open fingers
+
+
+def tcp_frame(approach, closing, position) -> np.ndarray:
+    z = np.asarray(approach, dtype=float)
+    z = z / np.linalg.norm(z)
+    y = np.asarray(closing, dtype=float)
+    y = y - z * (y @ z)
+    y = y / np.linalg.norm(y)
+    x = np.cross(y, z)
+    return make_pose(np.column_stack([x, y, z]), position)
+
+
+def _pre(T, dist=PRE_GRASP_DISTANCE):
+    P = T.copy()
+    P[:3, 3] = T[:3, 3] - dist * T[:3, 2]
+    return P
+
+
+def _side_approach(psi, theta):
+    return np.array([np.sin(psi) * np.cos(theta), np.cos(psi) * np.cos(theta), -np.sin(theta)])
+
+
+def feature(name: str) -> dict:
+    spec(name)  # ValueError for unknown names
+    return _FEATURES[name]
+
+
+def grasp_candidates(name: str, T_base_obj, direction: str):
+    """All grasp poses of object ``name`` at ``T_base_obj`` for ``direction``."""
+    if direction not in DIRECTIONS:
+        raise ValueError(f"unknown direction {direction!r}; known: {', '.join(DIRECTIONS)}")
+    f = feature(name)
+    T = np.asarray(T_base_obj, dtype=float)
+    R, o = T[:3, :3], T[:3, 3]
+    fits = f["width"] <= TIP_GAP_OPEN
+    out = []
+    down = np.array([0.0, 0.0, -1.0])
+    if f["kind"] == "centre":
+        if direction == "top":
+            p = o + R @ np.array([0, 0, f["z_top"]])
+            if "axis" in f:
+                base_axis = R @ np.array([*f["axis"], 0.0])
+                yaws = [0.0, np.pi]
+            elif f["sym"] == 90:
+                base_axis = R @ np.array([1.0, 0, 0])
+                yaws = [0.0, np.pi / 2, np.pi, 3 * np.pi / 2]
+            else:
+                base_axis = np.array([1.0, 0, 0])
+                yaws = list(TOP_YAWS) + list(TOP_YAWS + np.pi)
+            for yw in yaws:
+                c, s = np.cos(yw), np.sin(yw)
+                closing = np.array([c * base_axis[0] - s * base_axis[1],
+                                    s * base_axis[0] + c * base_axis[1], 0.0])
+                Tg = tcp_frame(down, closing, p)
+                out.append(GraspPose(Tg, _pre(Tg), f"top yaw {np.rad2deg(yw):.0f}", fits))
+        else:
+            p = o + R @ np.array([0, 0, f["z_side"]])
+            for th in SIDE_TILTS:
+                for psi in SIDE_AZIMUTHS:
+                    a = _side_approach(psi, th)
+                    closing_h = np.cross(np.array([0, 0, 1.0]), a)
+                    if "axis" in f:  # the brick: close along its short side only
+                        ax = R @ np.array([*f["axis"], 0.0])
+                        if abs(ax @ closing_h) / np.linalg.norm(closing_h) < np.cos(np.deg2rad(25)):
+                            continue
+                    for sgn in (1.0, -1.0):
+                        Tg = tcp_frame(a, sgn * closing_h, p)
+                        out.append(GraspPose(Tg, _pre(Tg), f"right tilt {np.rad2deg(th):.0f} "
+                                             f"az {np.rad2deg(psi):.0f}", fits))
+    else:  # rim pinch
+        if direction == "top":
+            for phi in np.deg2rad(np.arange(0, 360, 30)):
+                if any(abs(np.angle(np.exp(1j * (phi - fb)))) < np.deg2rad(40) for fb in f["forbid"]):
+                    continue
+                radial = R @ np.array([np.cos(phi), np.sin(phi), 0.0])
+                p = o + R @ np.array([f["r"] * np.cos(phi), f["r"] * np.sin(phi), f["z"]])
+                for sgn in (1.0, -1.0):
+                    Tg = tcp_frame(down, sgn * radial, p)
+                    out.append(GraspPose(Tg, _pre(Tg), f"top rim {np.rad2deg(phi):.0f}", fits))
+        else:
+            for th in RIM_SIDE_TILTS:
+                for psi in SIDE_AZIMUTHS:
+                    a = _side_approach(psi, th)
+                    ah = a[:2] / np.linalg.norm(a[:2])
+                    # rim point nearest the incoming gripper (object frame angle)
+                    radial_b = -np.array([ah[0], ah[1], 0.0])
+                    rl = R.T @ radial_b
+                    phi = np.arctan2(rl[1], rl[0])
+                    if any(abs(np.angle(np.exp(1j * (phi - fb)))) < np.deg2rad(40) for fb in f["forbid"]):
+                        continue
+                    p = o + R @ np.array([f["r"] * np.cos(phi), f["r"] * np.sin(phi), f["z"]])
+                    for sgn in (1.0, -1.0):
+                        Tg = tcp_frame(a, sgn * radial_b, p)
+                        out.append(GraspPose(Tg, _pre(Tg), f"right rim tilt {np.rad2deg(th):.0f} "
+                                             f"az {np.rad2deg(psi):.0f}", fits))
+    return out
