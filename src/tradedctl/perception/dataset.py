@@ -9,8 +9,8 @@ segmentation (class id per pixel; every object appears at most once).
 
 Storage (never committed; default ``datasets/<name>/``): shards
 ``shard_00000.npz`` with ``rgb`` (K, h, w, 3) uint8 and ``seg`` (K, h, w)
-uint8, downscaled by ``--scale`` (2: 640x480 -> 320x240, the detector's
-working resolution; rgb by 2x2 area mean, seg by nearest), plus
+uint8, rendered by the head camera at 1/``--scale`` resolution (2: 320x240,
+the detector's working resolution, which also halves the render cost), plus
 ``meta.json``. Generation is resumable: existing complete shards are kept.
 
 CLI::
@@ -63,6 +63,8 @@ def downscale(rgb: np.ndarray, seg: np.ndarray, scale: int):
 def render_sample(world, rng: np.random.Generator, p_arms: float, seed: int, home: dict | None):
     """One random scene -> (rgb, seg, names) at full resolution."""
     names = random_objects(rng)
+    if home is not None:
+        world.set_joint_positions(home)
     for _ in range(5):
         try:
             world.set_scene(names, seed=seed)
@@ -70,8 +72,6 @@ def render_sample(world, rng: np.random.Generator, p_arms: float, seed: int, hom
         except ValueError:
             names = names[:-1] or [names[0]]
             seed += 7919
-    if home is not None:
-        world.set_joint_positions(home)
     if rng.random() < p_arms:
         world.set_joint_positions(random_arm_pose(rng))
     f = world.render()
@@ -81,10 +81,12 @@ def render_sample(world, rng: np.random.Generator, p_arms: float, seed: int, hom
 def generate(out, n: int, seed: int, p_arms: float = 0.5, scale: int = 2, noise: bool = False,
              progress: bool = True):
     """Render ``n`` samples into shards under ``out`` (resumable)."""
+    from tradedctl.scene.camera import CameraModel
     from tradedctl.sim.world import World
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
-    world = World(seed=seed, noise=noise, gui=False)
+    # render straight at the working resolution (the same camera, 1/scale)
+    world = World(seed=seed, noise=noise, gui=False, camera=CameraModel().scaled(scale))
     home = world.joint_positions()
     n_shards = (n + SHARD - 1) // SHARD
     bar = tqdm(total=n, desc=f"render {out.name}", disable=not progress)
@@ -99,9 +101,8 @@ def generate(out, n: int, seed: int, p_arms: float = 0.5, scale: int = 2, noise:
             i = s * SHARD + j
             rng = np.random.default_rng([seed, i])
             rgb, seg, _ = render_sample(world, rng, p_arms, seed * 1_000_003 + i, home)
-            r, g = downscale(rgb, seg, scale)
-            rgbs.append(r)
-            segs.append(g.astype(np.uint8))
+            rgbs.append(rgb)
+            segs.append(seg.astype(np.uint8))
             bar.update(1)
         tmp = out / f"shard_{s:05d}.tmp.npz"
         np.savez_compressed(tmp, rgb=np.stack(rgbs), seg=np.stack(segs))

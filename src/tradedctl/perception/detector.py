@@ -208,3 +208,50 @@ def targets_from_seg(seg, min_pixels: int = 1):
         "labels": torch.tensor(np.array(labels, dtype=np.int64)),
         "masks": torch.from_numpy(np.array(masks, dtype=np.uint8).reshape(-1, h, w)),
     }
+
+
+def mask_iou(a: np.ndarray, b: np.ndarray) -> float:
+    inter = np.count_nonzero(a & b)
+    union = np.count_nonzero(a | b)
+    return inter / union if union else 0.0
+
+
+def match_detections(dets: list, seg, min_pixels: int = 20, iou_threshold: float = 0.5) -> dict:
+    """Score one image's detections against the class-id segmentation.
+
+    Ground-truth objects are the instances with at least ``min_pixels``
+    pixels. Detections, best score first, are matched to the unmatched
+    ground-truth instance of highest mask IoU (>= ``iou_threshold``),
+    whatever its class. Returns counts: ``gt`` objects, ``classified``
+    (matched), ``correct`` / ``wrong`` (label of the match), ``false_pos``
+    (detections that match nothing). The paper's detection rate is
+    classified / gt, its error rate wrong / classified."""
+    seg = np.asarray(seg)
+    gts = [(int(c), seg == c) for c in np.unique(seg) if 0 < c < NUM_CLASSES]
+    gts = [(c, m) for c, m in gts if m.sum() >= min_pixels]
+    used = set()
+    out = {"gt": len(gts), "classified": 0, "correct": 0, "wrong": 0, "false_pos": 0}
+    for d in sorted(dets, key=lambda d: -d.score):
+        best, bi = 0.0, None
+        for j, (c, m) in enumerate(gts):
+            if j in used:
+                continue
+            iou = mask_iou(d.mask, m)
+            if iou > best:
+                best, bi = iou, j
+        if bi is None or best < iou_threshold:
+            out["false_pos"] += 1
+            continue
+        used.add(bi)
+        out["classified"] += 1
+        out["correct" if gts[bi][0] == d.label else "wrong"] += 1
+    return out
+
+
+def detection_rates(counts: list) -> dict:
+    """Sum per-image counts; detection_rate and error_rate in percent."""
+    tot = {k: sum(c[k] for c in counts) for k in ("gt", "classified", "correct", "wrong", "false_pos")}
+    tot["detection_rate"] = 100.0 * tot["classified"] / tot["gt"] if tot["gt"] else 0.0
+    tot["error_rate"] = 100.0 * tot["wrong"] / tot["classified"] if tot["classified"] else 0.0
+    tot["images"] = len(counts)
+    return tot

@@ -1,0 +1,177 @@
+"""Train the Mask R-CNN detector from scratch on rendered scenes.
+
+Seeded, tqdm progress, a checkpoint every ``--ckpt-minutes`` and at every
+epoch end (``<out>/last.pt`` with the optimizer and the position in the
+schedule; ``--resume`` continues from it), the best validation checkpoint
+(``<out>/best.pt``, by the paper's detection rate on a held-out slice of the
+data) and with ``--export`` the compact fp16 weights for the repo
+(``models/maskrcnn_tiny.pt`` plus ``models/maskrcnn_tiny.json`` saying how
+they were made).
+
+AdamW with a linear warm-up and a cosine decay over the planned epochs;
+one thread by default (the machine is shared). Example::
+
+    python -m tradedctl.perception.dataset --out datasets/det_train --n 2500 --seed 1
+    python -m tradedctl.perception.train_detector --data datasets/det_train \\
+        --out datasets/det_run --epochs 8 --export models/maskrcnn_tiny.pt
+"""
+from __future__ import annotations
+
+import argparse
+import math
+import random
+import time
+from pathlib import Path
+
+import numpy as np
+import torch
+from tqdm import tqdm
+
+from tradedctl.perception.dataset import DetectionDataset, collate, load_shards
+from tradedctl.perception.detector import (DEFAULT_CONFIG, Detector, build_model, detection_rates,
+                                           match_detections, save_checkpoint, save_weights)
+
+
+def seed_all(seed: int):
+    random.seed(seed)
+    np.random.seed(seed)
+    torch.manual_seed(seed)
+
+
+def validate(model, rgb, seg, min_pixels=20) -> dict:
+    det = Detector(model)
+    counts = []
+    with torch.no_grad():
+        for r, s in zip(rgb, seg):
+            counts.append(match_detections(det.detect(r), s, min_pixels=min_pixels))
+    model.train()
+    return detection_rates(counts)
+
+
+def train(data, out, epochs=8, batch=4, lr=2e-3, seed=0, n_val=100, ckpt_minutes=4.0,
+          resume=False, export=None, max_minutes=None, threads=1, augment=True, limit=None,
+          progress=True, config=None):
+    torch.set_num_threads(threads)
+    seed_all(seed)
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    rgb, seg = load_shards(data)
+    if limit:
+        rgb, seg = rgb[:limit], seg[:limit]
+    n_val = min(n_val, max(1, len(rgb) // 10))
+    tr_rgb, tr_seg = rgb[:-n_val], seg[:-n_val]
+    va_rgb, va_seg = rgb[-n_val:], seg[-n_val:]
+    ds = DetectionDataset(tr_rgb, tr_seg, augment=augment, seed=seed)
+    cfg = dict(DEFAULT_CONFIG, **(config or {}))
+    model = build_model(cfg)
+    params = [p for p in model.parameters() if p.requires_grad]
+    opt = torch.optim.AdamW(params, lr=lr, weight_decay=1e-4)
+    steps_per_epoch = math.ceil(len(ds) / batch)
+    total = epochs * steps_per_epoch
+    warm = min(200, total // 10 + 1)
+
+    def lr_at(step):
+        if step < warm:
+            return lr * (0.1 + 0.9 * step / warm)
+        return lr * 0.5 * (1 + math.cos(math.pi * min(1.0, (step - warm) / max(1, total - warm))))
+
+    state = {"epoch": 0, "step": 0, "best": -1.0, "history": []}
+    last = out / "last.pt"
+    if resume and last.is_file():
+        ck = torch.load(last, map_location="cpu", weights_only=False)
+        model.load_state_dict(ck["model"])
+        opt.load_state_dict(ck["optimizer"])
+        state.update(ck["extra"])
+        print(f"resumed from {last}: epoch {state['epoch']} step {state['step']}")
+    model.train()
+    t_start = time.time()
+    t_ckpt = time.time()
+    info = {"data": str(data), "seed": seed, "epochs": epochs, "batch": batch, "lr": lr,
+            "train_images": len(ds), "val_images": n_val, "augment": augment, "config": cfg}
+
+    def checkpoint():
+        save_checkpoint(last, model, cfg, opt, extra=state)
+
+    stop = False
+    while state["epoch"] < epochs and not stop:
+        ep = state["epoch"]
+        ds.epoch = ep
+        g = torch.Generator().manual_seed(seed * 1000 + ep)
+        order = torch.randperm(len(ds), generator=g).tolist()
+        start = state["step"] - ep * steps_per_epoch  # resume mid-epoch
+        bar = tqdm(range(start, steps_per_epoch), desc=f"epoch {ep + 1}/{epochs}", disable=not progress)
+        run = None
+        for b in bar:
+            idx = order[b * batch:(b + 1) * batch]
+            imgs, tgts = collate([ds[i] for i in idx])
+            keep = [k for k, t in enumerate(tgts) if len(t["labels"])]
+            if not keep:
+                state["step"] += 1
+                continue
+            for gparam in opt.param_groups:
+                gparam["lr"] = lr_at(state["step"])
+            losses = model([imgs[k] for k in keep], [tgts[k] for k in keep])
+            loss = sum(losses.values())
+            if not torch.isfinite(loss):
+                print("non-finite loss, batch skipped")
+                opt.zero_grad()
+                state["step"] += 1
+                continue
+            opt.zero_grad()
+            loss.backward()
+            torch.nn.utils.clip_grad_norm_(params, 10.0)
+            opt.step()
+            state["step"] += 1
+            run = float(loss) if run is None else 0.95 * run + 0.05 * float(loss)
+            bar.set_postfix(loss=f"{run:.3f}", lr=f"{lr_at(state['step']):.1e}")
+            if time.time() - t_ckpt > ckpt_minutes * 60:
+                checkpoint()
+                t_ckpt = time.time()
+            if max_minutes and time.time() - t_start > max_minutes * 60:
+                stop = True
+                break
+        if not stop:
+            state["epoch"] += 1
+        val = validate(model, va_rgb, va_seg)
+        state["history"].append({"epoch": state["epoch"], "step": state["step"], "loss": run,
+                                 "detection_rate": val["detection_rate"], "error_rate": val["error_rate"],
+                                 "false_pos": val["false_pos"], "minutes": (time.time() - t_start) / 60})
+        print(f"epoch {state['epoch']} val: detection {val['detection_rate']:.2f}% "
+              f"error {val['error_rate']:.2f}% false_pos {val['false_pos']} loss {run}")
+        score = val["detection_rate"] - 10 * val["error_rate"]
+        if score > state["best"]:
+            state["best"] = score
+            save_checkpoint(out / "best.pt", model, cfg, extra=dict(state))
+            if export:
+                save_weights(export, model, cfg, dict(info, **{"epoch": state["epoch"], "step": state["step"],
+                                                              "val": {k: val[k] for k in ("detection_rate", "error_rate",
+                                                                                            "false_pos", "gt")},
+                                                              "history": state["history"]}))
+        checkpoint()
+        t_ckpt = time.time()
+    return model, state
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description="train the Mask R-CNN detector from scratch")
+    ap.add_argument("--data", default="datasets/det_train")
+    ap.add_argument("--out", default="datasets/det_run")
+    ap.add_argument("--epochs", type=int, default=8)
+    ap.add_argument("--batch", type=int, default=4)
+    ap.add_argument("--lr", type=float, default=2e-3)
+    ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--n-val", type=int, default=100)
+    ap.add_argument("--ckpt-minutes", type=float, default=4.0)
+    ap.add_argument("--max-minutes", type=float, default=None)
+    ap.add_argument("--threads", type=int, default=1)
+    ap.add_argument("--limit", type=int, default=None, help="use only the first N images")
+    ap.add_argument("--no-augment", action="store_true")
+    ap.add_argument("--resume", action="store_true")
+    ap.add_argument("--export", default=None, help="write compact weights here (e.g. models/maskrcnn_tiny.pt)")
+    a = ap.parse_args(argv)
+    train(a.data, a.out, a.epochs, a.batch, a.lr, a.seed, a.n_val, a.ckpt_minutes, a.resume, a.export,
+          a.max_minutes, a.threads, not a.no_augment, a.limit)
+
+
+if __name__ == "__main__":
+    main()
