@@ -91,3 +91,44 @@ def test_trajectory_follows_and_rejects_bad_input(world):
         assert not ok and msg
     after = world.joint_positions()
     assert max(abs(after[n] - before[n]) for n in names) < 1e-3
+
+
+def _move(world, arm, T_target, duration):
+    names = baxter.arm_joint_names(arm)
+    q_goal = world.inverse_kinematics(arm, T_target)
+    q0 = world.joint_positions()
+    qa = np.array([q0[n] for n in names])
+    qb = np.array([q_goal[n] for n in names])
+    ts = np.linspace(0.05, duration, 30)
+    ok, msg = world.execute_trajectory(names, ts, qa + (qb - qa) * (ts / duration)[:, None])
+    assert ok, msg
+
+
+def top_grasp_pose(T_obj, height):
+    """TCP pointing down above the object's origin, fingers closing along the object's y axis."""
+    from tradedctl.geometry import make_pose, rot_z
+    yaw = np.arctan2(T_obj[1, 0], T_obj[0, 0])
+    return make_pose(rot_z(yaw) @ np.diag([1.0, -1.0, -1.0]), T_obj[:3, 3] + [0, 0, height])
+
+
+def test_grasp_holds_the_cube_when_lifted(world):
+    poses = world.set_scene(["cube"], seed=0)
+    T = poses["cube"]
+    ok, msg = world.set_gripper("right", closed=False)
+    assert ok, msg
+    _move(world, "right", top_grasp_pose(T, 0.15), 3.0)
+    _move(world, "right", top_grasp_pose(T, 0.02), 1.5)
+    assert np.linalg.norm(world.tcp_pose("right")[:3, 3] - (T[:3, 3] + [0, 0, 0.02])) < 0.01
+    ok, msg = world.set_gripper("right", closed=True)
+    assert ok and world.held_object("right") == "cube", msg
+    z0 = world.object_poses()["cube"][2, 3]
+    hand0 = world.tcp_pose("right")[2, 3]
+    _move(world, "right", top_grasp_pose(T, 0.12), 1.5)
+    world.step(0.5)
+    rise = world.object_poses()["cube"][2, 3] - z0
+    assert abs(rise - (world.tcp_pose("right")[2, 3] - hand0)) < 0.01 and rise > 0.08, rise
+    ok, msg = world.set_gripper("right", closed=False)
+    assert ok and world.held_object("right") is None
+    world.step(1.0)
+    assert abs(world.object_poses()["cube"][2, 3] - workspace.TABLE_TOP_Z) < 0.01   # back on the table
+    assert world.set_gripper("middle", closed=True)[0] is False

@@ -8,7 +8,8 @@ of the bottom face with z up, so an object resting on the table has its
 frame on the table top.
 
 Every mesh is procedural (trimesh builders), sized like the real objects:
-a 5 cm cube, a 5.5 cm ball (fits Baxter's narrow gripper), a Duplo-sized
+a 4 cm toy block and a 4 cm ball (Baxter's electric gripper with the
+extended narrow fingers opens to a 4.6 cm gap between the finger tips), a Duplo-sized
 2x4 brick, a 8 cm x 10 cm mug, a 15 cm x 6 cm bowl, a jug with a handle and
 a teapot with body, lid knob, spout and handle. The one small helper here,
 ``_tube`` (a circle swept along a polyline), exists because trimesh's
@@ -77,11 +78,11 @@ def _handle(x0, z_low, z_high, reach, radius):
 
 
 def cube():
-    return trimesh.creation.box((0.05, 0.05, 0.05)).apply_translation((0, 0, 0.025))
+    return trimesh.creation.box((0.04, 0.04, 0.04)).apply_translation((0, 0, 0.02))
 
 
 def sphere():
-    r = 0.0275
+    r = 0.02
     return trimesh.creation.icosphere(subdivisions=3, radius=r).apply_translation((0, 0, r))
 
 

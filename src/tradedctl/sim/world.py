@@ -319,6 +319,31 @@ class World:
                                     forces=forces, positionGains=[POSITION_GAIN] * len(idx),
                                     velocityGains=[VELOCITY_GAIN] * len(idx), **kw, **self._p)
 
+    def link_pose(self, link: str) -> np.ndarray:
+        """``T_base_link`` of a robot link (URDF link frame), from the sim's own forward kinematics."""
+        ls = p.getLinkState(self.robot, self.link_index[link], computeForwardKinematics=True, **self._p)
+        return self.T_base_world @ pose_from_pq(ls[4], ls[5])
+
+    def tcp_pose(self, arm: str = "right") -> np.ndarray:
+        """``T_base_tcp`` of an arm's tool centre point (``baxter.TCP_LINK``)."""
+        return self.link_pose(baxter.TCP_LINK[arm])
+
+    def inverse_kinematics(self, arm: str, T_base_tcp, iterations: int = 200) -> dict:
+        """Arm joint positions putting the TCP at ``T_base_tcp`` (pybullet's damped IK, from the
+        current state, within the joint limits). A convenience for tests and scripted demos; the
+        planner has its own kinematics. Returns {joint: position}; check the result with
+        ``tcp_pose`` after setting it."""
+        pos, quat = pq_from_pose(self.T_world_base @ np.asarray(T_base_tcp, dtype=float))
+        lo = [self.lower[n] for n in self.movable]
+        hi = [self.upper[n] for n in self.movable]
+        q = self.joint_positions()
+        sol = p.calculateInverseKinematics(
+            self.robot, self.link_index[baxter.TCP_LINK[arm]], list(pos), list(quat), lowerLimits=lo,
+            upperLimits=hi, jointRanges=list(np.subtract(hi, lo)), restPoses=[q[n] for n in self.movable],
+            maxNumIterations=iterations, residualThreshold=1e-6, **self._p)
+        full = dict(zip(self.movable, sol))
+        return {n: float(np.clip(full[n], self.lower[n], self.upper[n])) for n in baxter.arm_joint_names(arm)}
+
     # ------------------------------------------------------------------ trajectories
     def check_trajectory(self, joint_names, times, positions, speed_tolerance: float = 1.1):
         """Validate a trajectory; returns (names, times (N,), positions (N, J)); ValueError says why."""
@@ -452,11 +477,9 @@ class World:
         n = self._touching(arm)
         if n is None:
             return
-        pre = "r" if arm == "right" else "l"
-        link = self.link_index[f"{pre}_gripper_base_link"] if f"{pre}_gripper_base_link" in self.link_index \
-            else self.link_index[f"{arm}_gripper_base"]
+        link = self.link_index[f"{arm}_gripper_base_link"]
         ls = p.getLinkState(self.robot, link, computeForwardKinematics=True, **self._p)
-        T_w_link = pose_from_pq(ls[4], ls[5])
+        T_w_link = pose_from_pq(ls[0], ls[1])   # constraint frames are relative to the link's inertial frame
         pos, quat = p.getBasePositionAndOrientation(self.bodies[n], **self._p)
         T_link_obj = invert(T_w_link) @ pose_from_pq(pos, quat)
         pp, qq = pq_from_pose(T_link_obj)
@@ -464,6 +487,9 @@ class World:
                                list(pp), [0, 0, 0], list(qq), [0, 0, 0, 1], **self._p)
         p.changeConstraint(c, maxForce=200, **self._p)
         self._grasps[arm] = (n, c)
+        # the fingers stay where they touched: no fight between the motors and the constraint
+        q = self.joint_positions()
+        self._hold({j: q[j] for j in self.finger_joints[arm]})
 
     def _release(self, arm):
         g = self._grasps.pop(arm, None)
