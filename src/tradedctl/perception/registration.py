@@ -193,7 +193,7 @@ def _score(T, name, obs, obs_tree_unused, depth, camera, n_model=400, margin=0.0
 
 def mesh_pose(points_cam, name: str, up_cam=None, depth=None, camera=None, n_yaw: int = 8,
               n_obs: int = 100, n_model: int = 150, coarse_iters: int = 10, refine_iters: int = 20,
-              n_refine: int = 2, w: float = 0.1, seed: int = 0) -> MeshPoseResult:
+              n_refine: int = 2, w: float = 0.1, upright: bool = False, seed: int = 0) -> MeshPoseResult:
     """Rigid CPD of the masked cloud (camera frame) against the mesh of
     ``name`` from several initial rotations; returns the best
     ``T_camera_object`` (see module doc). ``depth``/``camera`` (the full
@@ -243,4 +243,26 @@ def mesh_pose(points_cam, name: str, up_cam=None, depth=None, camera=None, n_yaw
         s, f = _score(T, name, obs_f, None, depth, camera)
         if best is None or s < best.score:
             best = MeshPoseResult(T, s, f, len(rots))
+    if upright and up_cam is not None:
+        T = upright_projection(best.T, up_cam, c_model)
+        s, f = _score(T, name, obs_f, None, depth, camera)
+        if s <= best.score + 0.002:
+            best = MeshPoseResult(T, s, f, best.hypotheses)
     return best
+
+
+def upright_projection(T, up_cam, centre_obj) -> np.ndarray:
+    """The pose nearest to ``T`` whose object z axis is ``up_cam``, turned
+    about the object point ``centre_obj`` (which stays where it was)."""
+    z = np.asarray(up_cam, float)
+    z = z / np.linalg.norm(z)
+    R = T[:3, :3]
+    x = R[:, 0] - z * (R[:, 0] @ z)
+    if np.linalg.norm(x) < 1e-6:        # x along up: use y to fix the yaw
+        y = R[:, 1] - z * (R[:, 1] @ z)
+        y /= np.linalg.norm(y)
+        x = np.cross(y, z)
+    x /= np.linalg.norm(x)
+    Ru = np.column_stack([x, np.cross(z, x), z])
+    c_cam = R @ centre_obj + T[:3, 3]
+    return make_pose(Ru, c_cam - Ru @ centre_obj)

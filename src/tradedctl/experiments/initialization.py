@@ -1,0 +1,173 @@
+"""Table I's ``mask`` and ``mesh`` columns and the initialisation time.
+
+Renders held-out scenes with all seven objects (seeded, Kinect depth noise
+on, arms at the start pose as in the paper's evaluation images), runs the
+full initialiser (Mask R-CNN -> masked cloud -> ``mask_pose`` /
+``mesh_pose``) on each frame and scores every object that is visible
+(>= 100 ground-truth pixels) against the sim's ground truth with the
+YCB-Video toolbox rules (``perception.metrics``): the paper's separate
+translation (t) and rotation (R) accuracies as AUCs, the ADD-S AUC and the
+<2 cm share; a missed object counts as an infinite error. The MEAN row is
+the mean over the seven classes (as Table I). The time is the wall time
+of one ``find`` call for the seven objects (detection + registration),
+median over the scenes, in this process (one thread).
+
+    python -m tradedctl.experiments.initialization --seed 0
+"""
+from __future__ import annotations
+
+import argparse
+import csv
+import statistics
+from pathlib import Path
+
+import numpy as np
+import torch
+from tqdm import tqdm
+
+from tradedctl.geometry import invert
+from tradedctl.perception import metrics as M
+from tradedctl.perception import registration
+from tradedctl.perception.initializer import Detections, ObjectInitializer
+from tradedctl.scene.catalogue import OBJECT_NAMES, spec
+
+#: Table I of the paper: mask t, mesh t, mesh R, mesh ADD-S AUC, mesh <2cm.
+PAPER = {
+    "cube": (89.1, 90.3, 96.0, 93.8, 100.0),
+    "sphere": (76.1, 79.2, 97.0, 88.6, 100.0),
+    "lego_toy": (66.7, 80.2, 90.2, 90.8, 99.3),
+    "teapot": (77.8, 80.0, 90.7, 88.2, 100.0),
+    "cup": (90.9, 90.2, 95.0, 92.9, 100.0),
+    "jug": (69.8, 77.3, 90.2, 84.6, 98.8),
+    "bowl": (69.3, 70.4, 84.4, 80.4, 78.7),
+    "MEAN": (77.1, 81.1, 91.9, 88.5, 96.7),
+}
+COLS = ("mask_t", "mesh_t", "mesh_R", "mesh_auc", "mesh_lt2cm")
+MIN_PIXELS = 100
+
+
+def evaluate(n_scenes: int, seed: int, gt_masks: bool = False, weights=None, noise: bool = True,
+             progress: bool = True) -> dict:
+    from tradedctl.sim.world import World
+    torch.set_num_threads(1)
+    if gt_masks:
+        det = Detections()
+    else:
+        from tradedctl.perception.detector import Detector
+        det = Detector.load(weights)
+    world = World(seed=seed, noise=noise)
+    init = ObjectInitializer(det, camera=world.camera, mesh_kwargs={"upright": True})
+    errs = {n: {c: [] for c in ("mask_t", "mesh_t", "mesh_R", "mesh_adds")} for n in OBJECT_NAMES}
+    times, det_times, reg_times, missed = [], [], [], 0
+    for i in tqdm(range(n_scenes), desc="initialization", disable=not progress):
+        poses = world.set_scene(list(OBJECT_NAMES), seed=seed * 100_003 + i)
+        f = world.render()
+        det.seg = f.seg  # only used by the ground-truth 'detector'
+        res = init.find(f.rgb, f.depth, camera=f.camera)
+        if i > 0 or n_scenes == 1:   # the first call warms caches
+            times.append(res.seconds)
+            det_times.append(res.detect_s)
+            reg_times.append(res.register_s)
+        found = res.by_name()
+        T_cam_base = invert(f.camera.T_base_camera)
+        for name in OBJECT_NAMES:
+            if np.count_nonzero(f.seg == spec(name).class_id) < MIN_PIXELS:
+                continue  # not visible: no camera-based method can initialise it
+            T_gt = T_cam_base @ poses[name]
+            o = found.get(name)
+            pts = registration.model_points(name)
+            if o is None:
+                missed += 1
+            e = errs[name]
+            e["mask_t"].append(M.t_error(o.T_mask if o else None, T_gt))
+            e["mesh_t"].append(M.t_error(o.T_mesh if o else None, T_gt))
+            e["mesh_R"].append(M.r_error(pts, o.T_mesh if o else None, T_gt))
+            e["mesh_adds"].append(M.add_s(pts, o.T_mesh if o else None, T_gt))
+    rows = {}
+    for name in OBJECT_NAMES:
+        e = errs[name]
+        rows[name] = (M.auc(e["mask_t"]), M.auc(e["mesh_t"]), M.auc(e["mesh_R"]), M.auc(e["mesh_adds"]),
+                      M.lt2cm(e["mesh_adds"]), len(e["mesh_adds"]))
+    have = [n for n in OBJECT_NAMES if rows[n][5] > 0]
+    rows["MEAN"] = tuple(float(np.mean([rows[n][k] for n in have])) for k in range(5)) + (
+        sum(rows[n][5] for n in have),)
+    return {"rows": rows, "errors": errs, "times": times, "det_times": det_times, "reg_times": reg_times,
+            "missed": missed}
+
+
+def print_table(rows):
+    head = f"{'':12s}" + "".join(f"{c:>11s}" for c in COLS) + f"{'n':>6s}"
+    print(head)
+    p = PAPER["MEAN"]
+    print(f"{'paper MEAN':12s}" + "".join(f"{v:11.1f}" for v in p) + f"{'':>6s}")
+    for name in list(OBJECT_NAMES) + ["MEAN"]:
+        r = rows[name]
+        print(f"{name:12s}" + "".join(f"{v:11.1f}" for v in r[:5]) + f"{r[5]:6d}")
+
+
+def plot(errs, out):
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    fig, ax = plt.subplots(1, 2, figsize=(11, 4.2))
+    for name in OBJECT_NAMES:
+        th, acc = M.accuracy_curve(errs[name]["mesh_adds"])
+        ax[0].plot(th * 100, acc, label=f"{name} (AUC {M.auc(errs[name]['mesh_adds']):.1f})")
+    allm = sum((errs[n]["mesh_adds"] for n in OBJECT_NAMES), [])
+    allt = sum((errs[n]["mask_t"] for n in OBJECT_NAMES), [])
+    th, acc = M.accuracy_curve(allm)
+    ax[1].plot(th * 100, acc, label="mesh_pose ADD-S")
+    th, acc = M.accuracy_curve(sum((errs[n]["mesh_t"] for n in OBJECT_NAMES), []))
+    ax[1].plot(th * 100, acc, label="mesh_pose t")
+    th, acc = M.accuracy_curve(allt)
+    ax[1].plot(th * 100, acc, label="mask_pose t")
+    for a, t in zip(ax, ("mesh_pose ADD-S per object", "all objects")):
+        a.set_xlabel("threshold (cm)")
+        a.set_ylabel("accuracy (%)")
+        a.set_xlim(0, 10)
+        a.set_ylim(0, 101)
+        a.grid(alpha=0.3)
+        a.legend(fontsize=7, loc="lower right")
+        a.set_title(t)
+    fig.tight_layout()
+    fig.savefig(out / "accuracy_threshold.png", dpi=120)
+    plt.close(fig)
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description="Table I mask/mesh columns and the initialisation time")
+    ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--out", default="results/initialization")
+    ap.add_argument("--quick", action="store_true")
+    ap.add_argument("--scenes", type=int, default=60)
+    ap.add_argument("--gt-masks", action="store_true", help="ground-truth masks instead of Mask R-CNN")
+    ap.add_argument("--weights", default=None)
+    ap.add_argument("--no-noise", action="store_true")
+    a = ap.parse_args(argv)
+    n = 3 if a.quick else a.scenes
+    out = Path(a.out)
+    out.mkdir(parents=True, exist_ok=True)
+    r = evaluate(n, a.seed, a.gt_masks, a.weights, not a.no_noise)
+    rows = r["rows"]
+    print(f"initialization: {n} scenes x 7 objects, seed {a.seed}, "
+          f"{'ground-truth masks' if a.gt_masks else 'Mask R-CNN masks'}, noise {not a.no_noise}")
+    print_table(rows)
+    plot(r["errors"], out)
+    with open(out / "table.csv", "w", newline="") as fh:
+        w = csv.writer(fh)
+        w.writerow(["object"] + list(COLS) + ["n"] + ["paper_" + c for c in COLS])
+        for name in list(OBJECT_NAMES) + ["MEAN"]:
+            w.writerow([name] + [f"{v:.2f}" for v in rows[name][:5]] + [rows[name][5]] + list(PAPER[name]))
+    med = statistics.median(r["times"]) if r["times"] else float("nan")
+    md = statistics.median(r["det_times"]) if r["det_times"] else float("nan")
+    mr = statistics.median(r["reg_times"]) if r["reg_times"] else float("nan")
+    print(f"init time, 7 objects: median {med:.3f} s (detection {md:.3f} s, registration {mr:.3f} s), "
+          f"paper 1-16 s; missed {r['missed']}")
+    m = rows["MEAN"]
+    print(f"RESULT mask_t={m[0]:.2f} mesh_t={m[1]:.2f} mesh_R={m[2]:.2f} mesh_auc={m[3]:.2f} "
+          f"mesh_lt2cm={m[4]:.2f} init_s_7={med:.3f} detect_s_7={md:.3f} register_s_7={mr:.3f} "
+          f"instances={m[5]} missed={r['missed']} scenes={n}")
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,149 @@
+"""Automatic tracker initialisation: one RGB-D frame -> the objects found
+and their initial poses (paper, "Automated Object Tracker Initialization").
+
+Mask R-CNN (``perception.detector``) gives a label and a mask per object;
+the mask cuts the object's points out of the depth image (the mask is
+eroded by one pixel so that mixed edge pixels do not drag the cloud toward
+the background), ``registration.mask_pose`` gives the centroid baseline and
+``registration.mesh_pose`` the CPD pose against the labelled mesh. Poses are
+``T_camera_object`` in the depth image's (optical) frame, as the trackers
+expect. If the camera pose in the base frame is known (``CameraModel.
+T_base_camera``, fixed on Baxter's head), the table's up axis seeds the
+CPD's initial rotations.
+
+Bad input raises ``ValueError`` with a message (wrong image sizes or
+encodings, unknown names); an object that is not found is left out of
+``found`` and its reason is put in ``missing``.
+"""
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+from scipy.ndimage import binary_erosion
+
+from tradedctl.perception import registration
+from tradedctl.scene.camera import CameraModel
+from tradedctl.scene.catalogue import CATALOGUE, OBJECT_NAMES
+
+
+@dataclass
+class FoundObject:
+    name: str
+    score: float
+    T_mesh: np.ndarray      # mesh_pose, 4x4 T_camera_object
+    T_mask: np.ndarray      # mask_pose, 4x4 T_camera_object
+    fit: float              # CPD fit (mean observed-to-model distance, m)
+    n_points: int
+    mask: np.ndarray = field(repr=False)
+
+
+@dataclass
+class InitResult:
+    found: list                       # [FoundObject], best score first
+    missing: dict                     # name -> why
+    detect_s: float
+    register_s: float
+
+    @property
+    def seconds(self) -> float:
+        return self.detect_s + self.register_s
+
+    def by_name(self) -> dict:
+        return {f.name: f for f in self.found}
+
+
+def check_names(names) -> list:
+    """Requested names (empty -> all); ValueError names the unknown ones."""
+    names = list(names or [])
+    bad = [n for n in names if n not in CATALOGUE]
+    if bad:
+        raise ValueError(f"unknown object(s) {', '.join(map(repr, bad))}; known: {', '.join(OBJECT_NAMES)}")
+    return names or list(OBJECT_NAMES)
+
+
+class Detections:
+    """Ground-truth 'detector' from a class-id segmentation (for evaluating
+    registration alone and for tests): ``detect(rgb)`` needs ``seg`` set."""
+
+    def __init__(self):
+        self.seg = None
+
+    def detect(self, rgb):
+        from tradedctl.perception.detector import Detection
+        out = []
+        for c in np.unique(self.seg):
+            if 0 < c <= len(OBJECT_NAMES):
+                m = self.seg == c
+                ys, xs = np.nonzero(m)
+                out.append(Detection(int(c), OBJECT_NAMES[c - 1], 1.0,
+                                     np.array([xs.min(), ys.min(), xs.max() + 1, ys.max() + 1], float), m))
+        return out
+
+
+class ObjectInitializer:
+    def __init__(self, detector, camera: CameraModel | None = None, use_up: bool = True,
+                 min_points: int = 30, erode: int = 1, mesh_kwargs: dict | None = None):
+        self.detector = detector
+        self.camera = camera or CameraModel()
+        self.use_up = use_up
+        self.min_points = int(min_points)
+        self.erode = int(erode)
+        self.mesh_kwargs = dict(mesh_kwargs or {})
+        for n in OBJECT_NAMES:   # warm the model-point cache
+            registration.model_points(n)
+
+    def up_cam(self, camera: CameraModel):
+        if not self.use_up or camera.T_base_camera is None:
+            return None
+        return np.asarray(camera.T_base_camera, float)[:3, :3].T @ np.array([0.0, 0.0, 1.0])
+
+    def find(self, rgb, depth, names=None, camera: CameraModel | None = None) -> InitResult:
+        cam = camera or self.camera
+        wanted = check_names(names)
+        rgb = np.asarray(rgb)
+        depth = np.asarray(depth)
+        if rgb.ndim != 3 or rgb.shape[2] != 3 or rgb.dtype != np.uint8:
+            raise ValueError(f"rgb must be (H, W, 3) uint8, got {rgb.shape} {rgb.dtype}")
+        if depth.ndim != 2 or not np.issubdtype(depth.dtype, np.floating):
+            raise ValueError(f"depth must be (H, W) float metres, got {depth.shape} {depth.dtype}")
+        if depth.shape != (cam.height, cam.width):
+            raise ValueError(f"depth image is {depth.shape[1]}x{depth.shape[0]}, the camera is "
+                             f"{cam.width}x{cam.height}")
+        if rgb.shape[:2] != depth.shape:
+            raise ValueError(f"rgb {rgb.shape[1]}x{rgb.shape[0]} and depth {depth.shape[1]}x{depth.shape[0]} "
+                             "differ in size")
+        t0 = time.perf_counter()
+        dets = self.detector.detect(rgb)
+        t1 = time.perf_counter()
+        up = self.up_cam(cam)
+        found, missing = [], {}
+        best = {}
+        for d in dets:
+            if d.name in wanted and d.name not in best:
+                best[d.name] = d
+        for name in wanted:
+            d = best.get(name)
+            if d is None:
+                missing[name] = "not detected"
+                continue
+            m = d.mask
+            if self.erode > 0:
+                me = binary_erosion(m, iterations=self.erode)
+                if me.sum() >= self.min_points:
+                    m = me
+            pts = cam.backproject(depth, m)
+            if pts.shape[0] < self.min_points:
+                missing[name] = f"only {pts.shape[0]} depth points in its mask"
+                continue
+            try:
+                T_mask = registration.mask_pose(pts)
+                r = registration.mesh_pose(pts, name, up_cam=up, depth=depth, camera=cam, **self.mesh_kwargs)
+            except ValueError as e:
+                missing[name] = str(e)
+                continue
+            found.append(FoundObject(name, float(d.score), r.T, T_mask, float(r.fit), int(pts.shape[0]), d.mask))
+        t2 = time.perf_counter()
+        found.sort(key=lambda f: -f.score)
+        return InitResult(found, missing, t1 - t0, t2 - t1)
