@@ -51,7 +51,8 @@ fi
 if [ "$(cat "$STAMPS/requirements" 2>/dev/null)" != "$req_hash" ]; then
   log "venv: pip install -r requirements.txt (torch is large: a few minutes the first time)"
   rm -f "$STAMPS/requirements"
-  "$VENV/bin/pip" install --disable-pip-version-check -q -r requirements.txt \
+  { "$VENV/bin/pip" install --disable-pip-version-check -q -r requirements.txt 2>&1; } \
+    | { grep -v "is ignored: it is neither a file nor a directory" || true; } \
     || fail "pip step: pip install -r requirements.txt (see the pip error above)"
   "$VENV/bin/python" -c "import rospy, torch, torchvision, pybullet, fcl, open3d, trimesh, toppra, osqp, rosbags, pycpd" \
     || fail "pip step: the venv cannot import its packages together with rospy"
