@@ -1,0 +1,17 @@
+# object_initializer defaults (private params of the node)
+rgb_topic: /camera/rgb/image_raw
+depth_topic: /camera/depth/image
+camera_info_topic: /camera/depth/camera_info
+weights: ""            # empty: <package>/models/maskrcnn_tiny.pt
+score_threshold: 0.5   # Mask R-CNN detections below are ignored
+max_pair_dt: 0.5       # s; the latest rgb and depth must be this close
+use_up: true           # seed CPD rotations with the table's up axis (camera fixed on Baxter's head)
+upright: true          # objects stand on the table: keep their z axis up when it fits as well
+auto_start: false      # find the objects once and start the trackers
+names: []              # objects to find on auto_start (empty = every object detected)
+trackers: [particle_tracker, gaussian_tracker]
+tracker_wait: 20.0     # s to wait for each tracker's track_objects service
+auto_start_tries: 10
+objects:
+  package: tradedctl
+  directory: meshes

@@ -1,0 +1,24 @@
+<launch>
+  <!-- object_initializer plus the DBOT-style trackers.
+       tracker:=particle|gaussian|both   which trackers run and get initialised
+       with_trackers:=false              run the initialiser alone (it then only serves find_objects)
+       auto_start:=true                  find the objects once and call <tracker>/track_objects -->
+  <arg name="tracker" default="both"/>
+  <arg name="with_trackers" default="true"/>
+  <arg name="auto_start" default="true"/>
+  <arg name="names" default="[]"/>
+
+  <node pkg="tradedctl" type="object_initializer" name="object_initializer" output="screen">
+    <rosparam command="load" file="$(find tradedctl)/config/object_initializer.yaml"/>
+    <param name="auto_start" value="$(arg auto_start)"/>
+    <rosparam param="names" subst_value="true">$(arg names)</rosparam>
+    <rosparam if="$(eval tracker == 'particle')" param="trackers">[particle_tracker]</rosparam>
+    <rosparam if="$(eval tracker == 'gaussian')" param="trackers">[gaussian_tracker]</rosparam>
+    <rosparam if="$(eval tracker == 'both')" param="trackers">[particle_tracker, gaussian_tracker]</rosparam>
+  </node>
+
+  <group if="$(arg with_trackers)">
+    <include if="$(eval tracker in ('particle', 'both'))" file="$(find tradedctl)/launch/particle_tracker.launch"/>
+    <include if="$(eval tracker in ('gaussian', 'both'))" file="$(find tradedctl)/launch/gaussian_tracker.launch"/>
+  </group>
+</launch>

@@ -1,0 +1,115 @@
+"""ROS side of the object initialiser: the latest RGB-D pair, FindObjects
+requests and answers, and the ``track_objects`` call that starts trackers.
+
+The node (``scripts/object_initializer``) only wires topics and services to
+:class:`InitializerCore`; everything that can fail on bad input answers
+``success: false`` with a message here and never raises into rospy.
+"""
+from __future__ import annotations
+
+import threading
+
+import numpy as np
+from geometry_msgs.msg import TwistStamped
+
+from tradedctl.perception.initializer import ObjectInitializer, check_names
+from tradedctl.ros.convert import (camera_from_info, depth_image_to_array, pose_stamped,
+                                   rgb_image_to_array)
+from tradedctl.scene.camera import CameraModel
+from tradedctl.scene.catalogue import MESH_DIRECTORY, MESH_PACKAGE, spec
+from tradedctl.msg import ObjectOri, ObjectState
+from tradedctl.srv import FindObjectsResponse
+
+
+def object_state(name: str, T_cam_obj, frame_id: str, stamp, package: str = MESH_PACKAGE,
+                 directory: str = MESH_DIRECTORY) -> ObjectState:
+    """ObjectState of one found object: mesh by ObjectOri, pose in the depth
+    frame with the depth image's stamp, zero velocity (as DBOT's)."""
+    s = ObjectState()
+    s.name = name
+    s.ori = ObjectOri(package=package, directory=directory, name=spec(name).mesh_file)
+    s.pose = pose_stamped(T_cam_obj, frame_id, stamp)
+    s.velocity = TwistStamped()
+    s.velocity.header = s.pose.header
+    return s
+
+
+class InitializerCore:
+    """Keeps the latest rgb / depth / camera_info and answers FindObjects."""
+
+    def __init__(self, initializer: ObjectInitializer, max_pair_dt: float = 0.5,
+                 package: str = MESH_PACKAGE, directory: str = MESH_DIRECTORY, T_base_camera=None):
+        self.init = initializer
+        self.max_pair_dt = float(max_pair_dt)
+        self.package, self.directory = package, directory
+        self.T_base_camera = (np.asarray(T_base_camera, float) if T_base_camera is not None
+                              else CameraModel().T_base_camera)
+        self.lock = threading.Lock()
+        self.rgb = self.depth = self.info = None
+        self.busy = threading.Lock()
+
+    # topic callbacks: keep the messages, decode on request
+    def on_rgb(self, msg):
+        with self.lock:
+            self.rgb = msg
+
+    def on_depth(self, msg):
+        with self.lock:
+            self.depth = msg
+
+    def on_info(self, msg):
+        with self.lock:
+            self.info = msg
+
+    def have_frame(self) -> bool:
+        with self.lock:
+            return self.rgb is not None and self.depth is not None and self.info is not None
+
+    def _frame(self):
+        """(rgb array, depth array, CameraModel, frame_id, stamp); ValueError says why not."""
+        with self.lock:
+            rgb_m, depth_m, info_m = self.rgb, self.depth, self.info
+        missing = [n for n, m in (("rgb image", rgb_m), ("depth image", depth_m), ("camera_info", info_m))
+                   if m is None]
+        if missing:
+            raise ValueError(f"no {', '.join(missing)} received yet")
+        dt = abs((rgb_m.header.stamp - depth_m.header.stamp).to_sec())
+        if dt > self.max_pair_dt:
+            raise ValueError(f"latest rgb and depth images are {dt:.3f} s apart (> {self.max_pair_dt} s)")
+        depth = depth_image_to_array(depth_m)
+        rgb = rgb_image_to_array(rgb_m)
+        cam = camera_from_info(info_m, self.T_base_camera)
+        if depth.shape != (cam.height, cam.width):
+            raise ValueError(f"depth image is {depth.shape[1]}x{depth.shape[0]} but camera_info says "
+                             f"{cam.width}x{cam.height}")
+        if rgb.shape[:2] != depth.shape:
+            raise ValueError(f"rgb image is {rgb.shape[1]}x{rgb.shape[0]}, depth {depth.shape[1]}x"
+                             f"{depth.shape[0]}: they must be registered and the same size")
+        frame_id = depth_m.header.frame_id or cam.frame_id
+        return rgb, depth, cam, frame_id, depth_m.header.stamp
+
+    def find(self, names):
+        """FindObjectsResponse for the request's names (empty = all)."""
+        resp = FindObjectsResponse()
+        try:
+            names = list(names)
+            wanted = check_names(names)
+            rgb, depth, cam, frame_id, stamp = self._frame()
+            with self.busy:
+                res = self.init.find(rgb, depth, wanted, camera=cam)
+        except Exception as e:  # bad input of any kind: answer, never die
+            resp.success = False
+            resp.message = str(e)
+            return resp, None
+        for f in res.found:
+            resp.found_objects.append(object_state(f.name, f.T_mesh, frame_id, stamp,
+                                                   self.package, self.directory))
+            resp.scores.append(f.score)
+        why = "; ".join(f"{n}: {r}" for n, r in res.missing.items())
+        if names:
+            resp.success = not res.missing
+        else:
+            resp.success = bool(res.found)
+        resp.message = (f"found {len(res.found)} object(s) in {res.seconds:.2f} s"
+                        + (f"; missing {why}" if why else ""))
+        return resp, res

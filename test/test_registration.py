@@ -1,0 +1,122 @@
+"""mask_pose / mesh_pose on synthetic partial views, and the initialiser
+(library and its ROS core, no master) on a rendered frame."""
+import numpy as np
+import pytest
+
+from tradedctl.geometry import invert, make_pose, rot_x, rot_z
+from tradedctl.perception import metrics as M
+from tradedctl.perception import registration as R
+from tradedctl.scene.camera import CameraModel
+
+CAM = CameraModel()
+T_CAM_BASE = invert(CAM.T_base_camera)
+UP = T_CAM_BASE[:3, :3] @ np.array([0, 0, 1.0])
+
+
+def partial_view(name, T, rng, noise=0.002):
+    P, N = R.model_points(name, 3000, 7), R.model_normals(name, 3000, 7)
+    Pc, Nc = P @ T[:3, :3].T + T[:3, 3], N @ T[:3, :3].T
+    vis = np.einsum("ij,ij->i", Nc, Pc) < 0
+    return Pc[vis] + rng.normal(0, noise, (vis.sum(), 3))
+
+
+def test_mask_pose_is_centroid_plus_2cm():
+    pts = np.array([[0, 0, 1.0], [0.02, 0, 1.0], [0, 0.02, 1.2]])
+    T = R.mask_pose(pts)
+    assert np.allclose(T[:3, :3], np.eye(3))
+    assert np.allclose(T[:3, 3], pts.mean(0) + [0, 0, 0.02])
+    with pytest.raises(ValueError):
+        R.mask_pose(np.zeros((0, 3)))
+
+
+@pytest.mark.parametrize("name", ["cube", "lego_toy", "teapot", "jug"])
+def test_mesh_pose_recovers_pose_from_partial_view(name):
+    rng = np.random.default_rng(1)
+    errs = []
+    for k in range(3):
+        T_base = make_pose(rot_z(rng.uniform(-np.pi, np.pi)), [0.65 + 0.05 * k, -0.2, -0.15])
+        T = T_CAM_BASE @ T_base
+        r = R.mesh_pose(partial_view(name, T, rng), name, up_cam=UP, upright=True)
+        errs.append(M.add_s(R.model_points(name), r.T, T))
+        assert np.allclose(r.T[:3, :3] @ r.T[:3, :3].T, np.eye(3), atol=1e-6)
+    assert max(errs) < 0.01, errs
+    # without the up axis (24 cube-group starts) it still works on a tilted object
+    T = T_CAM_BASE @ make_pose(rot_x(0.3) @ rot_z(1.0), [0.7, -0.1, -0.1])
+    r = R.mesh_pose(partial_view(name, T, rng), name)
+    assert M.add_s(R.model_points(name), r.T, T) < 0.015
+
+
+def test_mesh_pose_rejects_tiny_clouds_and_upright_projection():
+    with pytest.raises(ValueError):
+        R.mesh_pose(np.zeros((3, 3)), "cube")
+    T = make_pose(rot_x(0.2) @ rot_z(0.5), [0.1, 0.2, 1.0])
+    up = np.array([0, 0, 1.0])
+    c = np.array([0, 0, 0.05])
+    Tu = R.upright_projection(T, up, c)
+    assert np.allclose(Tu[:3, 2], up)
+    assert np.allclose(Tu[:3, :3] @ c + Tu[:3, 3], T[:3, :3] @ c + T[:3, 3])
+
+
+@pytest.fixture(scope="module")
+def frame():
+    from tradedctl.sim.world import World
+    w = World(seed=0, noise=True)
+    poses = w.set_scene(["cube", "teapot", "cup", "bowl"], seed=11)
+    f = w.render()
+    yield f, poses
+    w.close()
+
+
+def test_initializer_on_rendered_frame(frame):
+    from tradedctl.perception.initializer import Detections, ObjectInitializer
+    f, poses = frame
+    det = Detections()
+    det.seg = f.seg
+    init = ObjectInitializer(det, camera=f.camera, mesh_kwargs={"upright": True})
+    res = init.find(f.rgb, f.depth)
+    found = res.by_name()
+    assert set(found) == set(poses)
+    assert set(res.missing) == {"sphere", "lego_toy", "jug"}
+    Tcb = invert(f.camera.T_base_camera)
+    for n, o in found.items():
+        assert M.add_s(R.model_points(n), o.T_mesh, Tcb @ poses[n]) < 0.02, n
+    with pytest.raises(ValueError, match="unknown"):
+        init.find(f.rgb, f.depth, ["unicorn"])
+    with pytest.raises(ValueError, match="camera"):
+        init.find(f.rgb[::2, ::2].copy(), f.depth[::2, ::2].copy())
+
+
+def test_ros_core_bad_input(frame):
+    rospy = pytest.importorskip("rospy")
+    from sensor_msgs.msg import Image
+    from tradedctl.perception.initializer import Detections, ObjectInitializer
+    from tradedctl.ros.convert import array_to_depth_image, array_to_rgb_image, camera_info_msg
+    from tradedctl.ros.initializer import InitializerCore
+    f, poses = frame
+    det = Detections()
+    det.seg = f.seg
+    core = InitializerCore(ObjectInitializer(det, camera=f.camera, mesh_kwargs={"upright": True}))
+    r, _ = core.find([])
+    assert not r.success and "received yet" in r.message
+    stamp = rospy.Time(5)
+    core.on_rgb(array_to_rgb_image(f.rgb, "head_camera", stamp))
+    core.on_info(camera_info_msg(f.camera, stamp))
+    core.on_depth(array_to_depth_image(f.depth[::2, ::2], "head_camera", stamp))
+    r, _ = core.find([])
+    assert not r.success and "camera_info" in r.message
+    bad = Image(height=480, width=640, encoding="mono8", step=640, data=bytes(640 * 480))
+    bad.header.stamp = stamp
+    core.on_depth(bad)
+    r, _ = core.find([])
+    assert not r.success and "encoding" in r.message
+    core.on_depth(array_to_depth_image(f.depth, "head_camera", stamp))
+    r, _ = core.find(["unicorn"])
+    assert not r.success and "unknown" in r.message
+    r, _ = core.find(["cube", "sphere"])   # sphere is not in the scene
+    assert not r.success and "sphere: not detected" in r.message
+    assert [s.name for s in r.found_objects] == ["cube"]
+    r, _ = core.find([])
+    assert r.success and sorted(s.name for s in r.found_objects) == sorted(poses)
+    s = r.found_objects[0]
+    assert s.pose.header.frame_id == "head_camera" and s.pose.header.stamp == stamp
+    assert s.ori.directory == "meshes" and s.ori.name == s.name + ".obj"
