@@ -61,6 +61,7 @@ class Obstacle:
     geom: object
     lo: np.ndarray              # base-frame AABB
     hi: np.ndarray
+    ignore_links: frozenset = frozenset()   # robot links not checked against this obstacle
     obj: fcl.CollisionObject = field(default=None, repr=False)
 
     def __post_init__(self):
@@ -105,6 +106,59 @@ def robot_bodies(arm: str = "right"):
     return out
 
 
+_ROBOT_HULLS = {}
+
+
+def robot_fixed_hulls():
+    """{link: (vertices, faces)} convex hulls of the torso and pedestal collision meshes as
+    pybullet loads them (cached in the tradedctl cache; read once with a private pybullet
+    client, since trimesh cannot read the DAE files without pycollada)."""
+    if _ROBOT_HULLS:
+        return _ROBOT_HULLS
+    cache = baxter.cache_dir() / "baxter_fixed_hulls.npz"
+    if cache.is_file():
+        data = np.load(cache)
+        names = [str(n) for n in data["names"]]
+        for n in names:
+            _ROBOT_HULLS[n] = np.asarray(data[f"v_{n}"])
+    else:
+        import pybullet as p
+        cid = p.connect(p.DIRECT)
+        try:
+            rid = p.loadURDF(str(baxter.urdf_path()), useFixedBase=True, physicsClientId=cid)
+            idx = {p.getJointInfo(rid, i, physicsClientId=cid)[12].decode(): i
+                   for i in range(p.getNumJoints(rid, physicsClientId=cid))}
+            for n in ("torso", "pedestal"):
+                _, v = p.getMeshData(rid, idx[n], flags=p.MESH_DATA_SIMULATION_MESH, physicsClientId=cid)
+                _ROBOT_HULLS[n] = np.asarray(v, dtype=float)
+        finally:
+            p.disconnect(cid)
+        tmp = cache.with_suffix(".tmp.npz")
+        np.savez(tmp, names=np.array(list(_ROBOT_HULLS)), **{f"v_{n}": v for n, v in _ROBOT_HULLS.items()})
+        tmp.replace(cache)
+    return _ROBOT_HULLS
+
+
+_FIXED_OBST = {}
+
+
+def robot_fixed_obstacles(arm: str = "right"):
+    """Torso and pedestal as convex obstacles (base frame; both links sit at the base origin)
+    for the planning arm from the elbow on (the shoulder links touch the torso by design)."""
+    if arm not in _FIXED_OBST:
+        from scipy.spatial import ConvexHull
+        out = []
+        ignore = frozenset({f"{arm}_upper_shoulder", f"{arm}_lower_shoulder"})
+        for n, v in robot_fixed_hulls().items():
+            h = ConvexHull(v)
+            vv = v[h.vertices]
+            remap = {int(k): i for i, k in enumerate(h.vertices)}
+            f = np.array([[remap[int(a)] for a in tri] for tri in h.simplices])
+            out.append(Obstacle(n, np.eye(4), fcl_convex(vv, f), vv.min(0), vv.max(0), ignore))
+        _FIXED_OBST[arm] = out
+    return list(_FIXED_OBST[arm])
+
+
 def table_obstacle() -> Obstacle:
     c, s = workspace.TABLE_CENTER, workspace.TABLE_SIZE
     return Obstacle("table", make_pose(t=c), fcl.Box(*s), c - s / 2, c + s / 2)
@@ -128,11 +182,16 @@ def object_hull(name: str):
     return _HULLS[name]
 
 
+_FCL_HULLS = {}
+
+
 def object_obstacle(name: str, T_base_obj) -> Obstacle:
     v, f = object_hull(name)
+    if name not in _FCL_HULLS:
+        _FCL_HULLS[name] = fcl_convex(v, f)
     T = np.asarray(T_base_obj, dtype=float)
     vb = v @ T[:3, :3].T + T[:3, 3]
-    return Obstacle(name, T, fcl_convex(v, f), vb.min(0), vb.max(0))
+    return Obstacle(name, T, _FCL_HULLS[name], vb.min(0), vb.max(0))
 
 
 def held_body(name: str, T_tcp_obj, tcp_link: str) -> Body:
@@ -211,6 +270,8 @@ class CollisionModel:
                 if skip is not None and skip(n, b, oi):
                     continue
                 body = self.bodies[b]
+                if o.ignore_links and body.link in o.ignore_links:
+                    continue
                 T = P[n, b]
                 body.obj.setTransform(fcl.Transform(T[:3, :3], T[:3, 3]))
                 res = fcl.DistanceResult()

@@ -80,6 +80,7 @@ class ArmKinematics:
             self._axes.append(np.array(j.axis, dtype=float))
             prev = j.child
         self._A = np.array(self._A)
+        self._z_axis = [bool(np.allclose(a / np.linalg.norm(a), (0, 0, 1))) for a in self._axes]
         self._joint_child = [self._js[n].child for n in self.joint_names]
         self._offsets = {}
 
@@ -143,7 +144,14 @@ class ArmKinematics:
         F = np.empty((N, 7, 4, 4))
         T = np.broadcast_to(np.eye(4), (N, 4, 4))
         for i in range(7):
-            T = T @ self._A[i] @ _axis_rotation(self._axes[i], q[:, i])
+            M = T @ self._A[i]
+            if self._z_axis[i]:  # rotation about local z: mix the first two columns
+                c, s = np.cos(q[:, i])[:, None], np.sin(q[:, i])[:, None]
+                T = M.copy()
+                T[:, :, 0] = c * M[:, :, 0] + s * M[:, :, 1]
+                T[:, :, 1] = -s * M[:, :, 0] + c * M[:, :, 1]
+            else:
+                T = M @ _axis_rotation(self._axes[i], q[:, i])
             F[:, i] = T
         return F
 
@@ -207,9 +215,21 @@ def pose_error(T_goal, T, axis_only: bool = False) -> np.ndarray:
 
 
 def _rotvec_batch(R):
-    """Rotation vectors (M, 3) of rotation matrices (M, 3, 3)."""
-    from scipy.spatial.transform import Rotation
-    return Rotation.from_matrix(R).as_rotvec()
+    """Rotation vectors (..., 3) of rotation matrices (..., 3, 3) (vectorised log map)."""
+    R = np.asarray(R, dtype=float)
+    tr = np.clip((np.trace(R, axis1=-2, axis2=-1) - 1.0) / 2.0, -1.0, 1.0)
+    ang = np.arccos(tr)
+    w = np.stack([R[..., 2, 1] - R[..., 1, 2], R[..., 0, 2] - R[..., 2, 0],
+                  R[..., 1, 0] - R[..., 0, 1]], axis=-1)
+    s = np.sin(ang)
+    small = s < 1e-6
+    scale = np.where(small, 0.5, ang / (2.0 * np.where(small, 1.0, s)))
+    out = w * scale[..., None]
+    near_pi = small & (ang > 1.0)
+    if np.any(near_pi):  # rare: angle ~ pi, use scipy for those
+        from scipy.spatial.transform import Rotation
+        out[near_pi] = Rotation.from_matrix(R[near_pi]).as_rotvec()
+    return out
 
 
 def pose_errors(T_goal, T) -> np.ndarray:
@@ -233,27 +253,27 @@ def solve_ik_batch(kin: ArmKinematics, T_goal, q_seed, iters: int = 60, tol_pos:
     T_goal = np.asarray(T_goal, dtype=float).reshape(-1, 4, 4)
     q = kin.clip(np.array(np.broadcast_to(q_seed, (T_goal.shape[0], 7)), dtype=float))
     M = q.shape[0]
-    done = np.zeros(M, dtype=bool)
-    e = np.zeros((M, 6))
     I6 = np.eye(6)
     qr = None if q_rest is None else np.asarray(q_rest, dtype=float)
+    act = np.arange(M)
     for _ in range(iters):
-        T, J = kin.tcp_jacobian(q)
-        e = pose_errors(T_goal, T)
-        done = (np.linalg.norm(e[:, :3], axis=1) < tol_pos) & (np.linalg.norm(e[:, 3:], axis=1) < tol_rot)
-        if done.all():
+        T, J = kin.tcp_jacobian(q[act])
+        e = pose_errors(T_goal[act], T)
+        conv = (np.linalg.norm(e[:, :3], axis=1) < tol_pos) & (np.linalg.norm(e[:, 3:], axis=1) < tol_rot)
+        keep = ~conv
+        if not keep.any():
             break
+        act, J, e = act[keep], J[keep], e[keep]
         JJt = J @ J.transpose(0, 2, 1) + damping * I6
         y = np.linalg.solve(JJt, e[..., None])[..., 0]
         dq = np.einsum("mji,mj->mi", J, y)
         if qr is not None and rest_weight > 0:
             Jpinv = J.transpose(0, 2, 1) @ np.linalg.inv(JJt)
             Nsp = np.eye(7) - Jpinv @ J
-            dq += rest_weight * np.einsum("mij,mj->mi", Nsp, qr - q)
+            dq += rest_weight * np.einsum("mij,mj->mi", Nsp, qr - q[act])
         n = np.linalg.norm(dq, axis=1, keepdims=True)
         dq = np.where(n > 0.4, dq * 0.4 / np.maximum(n, 1e-12), dq)
-        dq[done] = 0.0
-        q = kin.clip(q + dq)
+        q[act] = kin.clip(q[act] + dq)
     T = kin.fk(q)
     e = pose_errors(T_goal, T.reshape(-1, 4, 4))
     ok = (np.linalg.norm(e[:, :3], axis=1) < 2 * tol_pos) & (np.linalg.norm(e[:, 3:], axis=1) < 2 * tol_rot)

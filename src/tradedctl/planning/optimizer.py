@@ -60,6 +60,9 @@ class SQPOptions:
     max_iters: int = 25
     limit_pad: float = 1e-3
     time_limit: float = 2.0
+    qp_eps: float = 1e-4
+    min_iters: int = 2
+    qp_max_iter: int = 600
 
 
 @dataclass
@@ -195,29 +198,25 @@ class PathOptimizer:
                 break
             G = self.model.gradients(contacts, F)         # (K, 7) per check config
             K = len(contacts.distance)
-            # map check configurations to variables
-            rows_c, cols_c, vals_c = [], [], []
-            for k in range(K):
-                step, mid = self._check_step(int(contacts.config[k]), T)
-                if not mid:
-                    parts = [(step, 1.0)]
-                else:
-                    parts = [(step - 1, 0.5), (step, 0.5)] if step > 1 else [(1, 0.5)]
-                for s_, w in parts:
-                    base = 7 * (s_ - 1)
-                    rows_c += [k] * 7
-                    cols_c += list(range(base, base + 7))
-                    vals_c += list(w * G[k])
-            Gc = sp.csc_matrix((vals_c, (rows_c, cols_c)), shape=(K, n))
+            # map check configurations to variables (midpoints split half/half)
+            cfgs = contacts.config
+            is_mid = cfgs >= T
+            step = np.where(is_mid, cfgs - T + 1, cfgs + 1)
+            w1 = np.where(is_mid, 0.5, 1.0)
+            has2 = is_mid & (step > 1)
+            kk = np.arange(K)
+            blk_k = np.concatenate([kk, kk[has2]])
+            blk_s = np.concatenate([step, step[has2] - 1])
+            blk_w = np.concatenate([w1, np.full(int(has2.sum()), 0.5)])
+            rows_c = np.repeat(blk_k, 7)
+            cols_c = (7 * (blk_s - 1))[:, None] + np.arange(7)[None]
+            vals_c = (blk_w[:, None] * G[blk_k]).ravel()
+            Gc = sp.csc_matrix((vals_c, (rows_c, cols_c.ravel())), shape=(K, n))
             ng = len(steps)
-            rows_g, cols_g, vals_g = [], [], []
-            for i, s_ in enumerate(steps):
-                base = 7 * (s_ - 1)
-                for r in range(6):
-                    rows_g += [6 * i + r] * 7
-                    cols_g += list(range(base, base + 7))
-                    vals_g += list(J[i, r])
-            Jg = sp.csc_matrix((vals_g, (rows_g, cols_g)), shape=(6 * ng, n))
+            rows_g = np.repeat(np.arange(6 * ng), 7)
+            cols_g = np.repeat(7 * (np.asarray(steps) - 1), 6)[:, None] + np.arange(7)[None]
+            vals_g = J.reshape(-1)
+            Jg = sp.csc_matrix((vals_g, (rows_g, cols_g.ravel())), shape=(6 * ng, n))
             eg = E.reshape(-1)
             m_g = 6 * ng
             # variables z = [dx (n), s (K), rp (m_g), rn (m_g)]
@@ -239,8 +238,8 @@ class PathOptimizer:
                                 eg, np.full(2 * m_g, np.inf)])
             l = np.minimum(l, u)
             solver = osqp.OSQP()
-            solver.setup(Pq, qv, A, l, u, verbose=False, eps_abs=1e-5, eps_rel=1e-5,
-                         max_iter=4000, polishing=False, warm_starting=True)
+            solver.setup(Pq, qv, A, l, u, verbose=False, eps_abs=o.qp_eps, eps_rel=o.qp_eps,
+                         max_iter=o.qp_max_iter, polishing=False, warm_starting=True)
             if warm is not None and len(warm) == nz:
                 solver.warm_start(x=warm)
             res = solver.solve()
@@ -273,7 +272,7 @@ class PathOptimizer:
                     rho = min(rho * 1.5, o.rho_max)
                 feasible = self._feasible(contacts, E)
                 small = abs(actual) < 1e-4 * max(1.0, abs(merit)) or np.abs(dx).max() < 1e-4
-                if feasible and (small or it >= 3):
+                if feasible and (small or it >= self.opt.min_iters):
                     message = "converged"
                     break
                 if small and not feasible:

@@ -26,7 +26,8 @@ import numpy as np
 
 from tradedctl.geometry import invert, make_pose, rot_z
 from tradedctl.planning import grasps as grasp_lib
-from tradedctl.planning.collision import CollisionModel, held_body, object_obstacle, table_obstacle
+from tradedctl.planning.collision import (CollisionModel, held_body, object_obstacle,
+                                         robot_fixed_obstacles, table_obstacle)
 from tradedctl.planning.kinematics import ArmKinematics, pose_errors, solve_ik_batch
 from tradedctl.planning.optimizer import Goal, PathOptimizer, SQPOptions
 from tradedctl.planning.timing import time_path
@@ -45,6 +46,7 @@ class PlannerConfig:
     lift_height: float = 0.12
     margin: float = 0.02
     finger_table_margin: float = 0.01
+    body_margin: float = 0.01          # arm vs Baxter's own torso / pedestal
     dropoff_position: tuple = (0.45, -0.55, 0.12)
     max_candidates: int = 4
     velocity_scale: float = 1.0
@@ -90,6 +92,7 @@ class GraspPlanner:
                                                         max_iters=self.cfg.max_iters))
         self.joint_names = self.kin.joint_names
         self.rest = baxter.named_pose("neutral", self.cfg.arm)
+        time_path(np.linspace(self.rest, self.rest + 0.1, 3), self.cfg.arm)  # warm up toppra
 
     # --- helpers ------------------------------------------------------
     def _fail(self, msg, t0, **kw):
@@ -129,6 +132,8 @@ class GraspPlanner:
         def fn(b, o):
             if names[o] == "table" and bodies[b].is_finger:
                 return self.cfg.finger_table_margin
+            if names[o] in ("torso", "pedestal"):
+                return self.cfg.body_margin
             return self.cfg.margin
         return fn
 
@@ -140,11 +145,11 @@ class GraspPlanner:
                     f"{self.model.obstacles[c.obstacle[k]].name} by {-c.distance[k] * 100:.1f} cm")
         return None
 
-    def clearance(self, positions, exclude=(), skip=None, active: float = 0.3) -> float:
+    def clearance(self, positions, exclude=(), skip=None, active: float = 0.1) -> float:
         """Smallest robot-obstacle distance (m) along ``positions`` over obstacles
         not in ``exclude`` (capped at ``active``)."""
         P = np.asarray(positions)
-        idx = np.unique(np.linspace(0, len(P) - 1, min(len(P), 60)).astype(int))
+        idx = np.unique(np.linspace(0, len(P) - 1, min(len(P), 30)).astype(int))
         c, _, _ = self.model.distances(P[idx], active, skip)
         keep = np.array([self.model.obstacles[o].name not in exclude for o in c.obstacle], dtype=bool)
         d = c.distance[keep] if len(c.distance) else c.distance
@@ -169,7 +174,8 @@ class GraspPlanner:
     def _plan_grasp(self, q0, poses, target, direction, t0):
         cfg = self.cfg
         self.model.clear_held()
-        obstacles = [table_obstacle()] + [object_obstacle(n, T) for n, T in poses.items()]
+        obstacles = [table_obstacle()] + [object_obstacle(n, T) for n, T in poses.items()] + \
+            robot_fixed_obstacles(cfg.arm)
         self.model.set_obstacles(obstacles)
         ti = [o.name for o in obstacles].index(target)
         err = self._start_collision(q0)
@@ -224,29 +230,34 @@ class GraspPlanner:
         cfg = self.cfg
         if not cands:
             return []
-        seeds = [q0, self.rest, baxter.named_pose("untuck", cfg.arm)]
         Tp = np.array([c.T_pre for c in cands])
         M = len(cands)
-        G = np.concatenate([Tp] * len(seeds))
-        S = np.concatenate([np.broadcast_to(s, (M, 7)) for s in seeds])
-        q_pre, ok, _ = solve_ik_batch(self.kin, G, S, iters=80)
+        seeds = [q0, self.rest, baxter.named_pose("untuck", cfg.arm)]
+        q_pre, ok, _ = solve_ik_batch(self.kin, np.concatenate([Tp] * len(seeds)),
+                                      np.concatenate([np.broadcast_to(s_, (M, 7)) for s_ in seeds]),
+                                      iters=40)
+        # collision screen of the pre-grasp solutions (every body, every obstacle)
+        okk = np.nonzero(ok)[0]
+        if len(okk):
+            c, _, _ = self.model.distances(q_pre[okk], 0.005)
+            ok[okk[np.unique(c.config)]] = False
         best = {}
         for k in np.nonzero(ok)[0]:
-            i = k % M
-            cost = np.sum((q_pre[k] - q0) ** 2)
+            i = int(k % M)
+            cost = float(np.sum((q_pre[k] - q0) ** 2))
             if i not in best or cost < best[i][0]:
                 best[i] = (cost, q_pre[k])
         if not best:
             return []
-        idx = list(best)
+        idx = sorted(best, key=lambda i: best[i][0])[:max(2 * cfg.max_candidates, 6)]
         A = cfg.approach_steps
-        # approach: IK along the line, all candidates at once, step by step
+        # approach: IK along the line, the best candidates at once, step by step
         lines = [self._line(cands[i].T_pre, cands[i].T_grasp, A) for i in idx]
         q_cur = np.array([best[i][1] for i in idx])
         ok_all = np.ones(len(idx), dtype=bool)
         appr = []
         for j in range(1, A + 1):
-            q_cur, okj, _ = solve_ik_batch(self.kin, np.array([l[j] for l in lines]), q_cur, iters=40)
+            q_cur, okj, _ = solve_ik_batch(self.kin, np.array([l[j] for l in lines]), q_cur, iters=30)
             ok_all &= okj
             appr.append(q_cur.copy())
         appr = np.stack(appr, axis=1)   # (C, A, 7)
@@ -256,11 +267,9 @@ class GraspPlanner:
         cand_ids = [k for k, i in enumerate(idx) if ok_all[k]]
         if not cand_ids:
             return []
-        Qs = np.vstack([np.array([best[idx[k]][1] for k in cand_ids]), appr[cand_ids, -1]])
-        nC = len(cand_ids)
-        c, _, _ = self.model.distances(
-            Qs, 0.005, skip=lambda n, b, o: n >= nC and o == target_index and fingers[b])
-        bad = set(int(n % nC) for n in c.config)
+        c, _, _ = self.model.distances(appr[cand_ids, -1], 0.005,
+                                       skip=lambda n, b, o: o == target_index and fingers[b])
+        bad = set(int(n) for n in c.config)
         for k, cid in enumerate(cand_ids):
             if k in bad:
                 continue
@@ -277,7 +286,7 @@ class GraspPlanner:
         T_tcp = self.kin.fk(q0)
         self.model.clear_held()
         others = [object_obstacle(n, T) for n, T in poses.items() if n != target]
-        self.model.set_obstacles([table_obstacle()] + others)
+        self.model.set_obstacles([table_obstacle()] + others + robot_fixed_obstacles(cfg.arm))
         err = self._start_collision(q0)
         if err:
             return self._fail(err, t0)
