@@ -222,7 +222,8 @@ class World:
                              **self._p)
             self.bodies[n] = b
             self._class_of_body[b] = spec(n).class_id
-        self.step(settle)
+        if settle > 0:
+            self.step(settle)
         return self.object_poses()
 
     def object_poses(self) -> dict:
@@ -241,6 +242,22 @@ class World:
             v, w = p.getBaseVelocity(b, **self._p)
             out[n] = (R @ np.asarray(v), R @ np.asarray(w))
         return out
+
+    def state(self) -> dict:
+        """Everything a renderer needs: {"time", "joints": {name: q}, "objects": {name: T_base_obj}}."""
+        return {"time": self.time, "joints": self.joint_positions(), "objects": self.object_poses()}
+
+    def apply_state(self, state: dict):
+        """Teleport to a ``state()`` (no physics): used by a render mirror in another process."""
+        objs = state["objects"]
+        if set(objs) != set(self.bodies):
+            self.set_object_poses(objs, settle=0.0)
+        for n, T in objs.items():
+            pos, quat = pq_from_pose(self.T_world_base @ np.asarray(T))
+            p.resetBasePositionAndOrientation(self.bodies[n], list(pos), list(quat), **self._p)
+        for n, q in state["joints"].items():
+            p.resetJointState(self.robot, self.joint_index[n], float(q), 0.0, **self._p)
+        self.time = float(state["time"])
 
     # ------------------------------------------------------------------ camera
     def T_world_camera(self) -> np.ndarray:
@@ -323,6 +340,16 @@ class World:
         """``T_base_link`` of a robot link (URDF link frame), from the sim's own forward kinematics."""
         ls = p.getLinkState(self.robot, self.link_index[link], computeForwardKinematics=True, **self._p)
         return self.T_base_world @ pose_from_pq(ls[4], ls[5])
+
+    def link_poses(self) -> dict:
+        """``{link: T_base_link}`` of every robot link (the root ``base`` included)."""
+        names = list(self.link_index)
+        st = p.getLinkStates(self.robot, [self.link_index[n] for n in names], computeForwardKinematics=True,
+                             **self._p)
+        out = {"base": np.eye(4)}
+        for n, s in zip(names, st):
+            out[n] = self.T_base_world @ pose_from_pq(s[4], s[5])
+        return out
 
     def tcp_pose(self, arm: str = "right") -> np.ndarray:
         """``T_base_tcp`` of an arm's tool centre point (``baxter.TCP_LINK``)."""

@@ -1,0 +1,15 @@
+# Parameters of the sim node (scripts/sim); rates are in sim-time Hz.
+seed: 0                          # scene seed (/sim/reset reads ~seed and ~objects again)
+objects: [cup, cube, bowl]       # the paper's teleoperation task uses three; tracking all seven
+noise: false                     # Kinect depth noise (CameraModel.add_noise)
+physics_rate: 240.0              # physics steps per sim second
+real_time_factor: 1.0            # pace sim time to this multiple of wall time; 0 = as fast as possible
+clock_rate: 240.0                # /clock
+joint_state_rate: 50.0           # /joint_states
+tf_rate: 30.0                    # /tf (robot links)
+objects_state_rate: 30.0         # /sim/objects_state, /sim/objects_state_base
+camera_rate: 5.0                 # depth + rgb + camera_info (a 640x480 frame costs ~0.3 s of CPU)
+camera_sync: false               # true: physics waits for every frame (exact camera_rate in sim time)
+async_render: true               # render in a second process so physics keeps real time
+gripper_arm: right               # the arm /sim/set_gripper drives
+publish_segmentation: true       # /sim/segmentation (ground truth for evaluation, never for trackers)

@@ -1,0 +1,78 @@
+"""ROS conversions of the sim node: trajectories, joint states, tf, ground-truth objects state."""
+from __future__ import annotations
+
+import numpy as np
+from geometry_msgs.msg import Transform, TransformStamped, Quaternion, Vector3
+from sensor_msgs.msg import Image, JointState
+
+from tradedctl import geometry as G
+from tradedctl.msg import ObjectOri, ObjectsState, ObjectState
+from tradedctl.ros.convert import pose_stamped, twist_stamped
+from tradedctl.scene.catalogue import MESH_DIRECTORY, MESH_PACKAGE, spec
+
+
+def trajectory_from_msg(msg):
+    """(joint names, times (N,), positions (N, J)) of a trajectory_msgs/JointTrajectory.
+
+    ValueError says what is wrong (no joints, no points, a point whose
+    positions do not match the joint names). Values (NaN, limits) are checked
+    by ``World.check_trajectory``.
+    """
+    names = list(msg.joint_names)
+    if not names:
+        raise ValueError("trajectory has no joint_names")
+    if not msg.points:
+        raise ValueError("trajectory has no points")
+    Q, t = [], []
+    for i, pt in enumerate(msg.points):
+        if len(pt.positions) != len(names):
+            raise ValueError(f"point {i} has {len(pt.positions)} positions for {len(names)} joints")
+        Q.append(list(pt.positions))
+        t.append(pt.time_from_start.to_sec())
+    return names, np.array(t, dtype=float), np.array(Q, dtype=float)
+
+
+def segmentation_msg(seg, frame_id: str, stamp) -> Image:
+    """Ground-truth segmentation as a ``32SC1`` image of catalogue class ids (0 = not an object)."""
+    seg = np.ascontiguousarray(seg, dtype="<i4")
+    m = Image(height=seg.shape[0], width=seg.shape[1], encoding="32SC1", is_bigendian=0,
+              step=seg.shape[1] * 4, data=seg.tobytes())
+    m.header.frame_id, m.header.stamp = frame_id, stamp
+    return m
+
+
+def segmentation_from_msg(msg: Image) -> np.ndarray:
+    if msg.encoding != "32SC1":
+        raise ValueError(f"segmentation encoding {msg.encoding!r}, expected 32SC1")
+    return np.frombuffer(msg.data, dtype=">i4" if msg.is_bigendian else "<i4").reshape(msg.height, msg.width)
+
+
+def joint_state_msg(positions: dict, velocities: dict, stamp) -> JointState:
+    m = JointState()
+    m.header.stamp = stamp
+    m.name = list(positions)
+    m.position = [float(positions[n]) for n in m.name]
+    m.velocity = [float(velocities.get(n, 0.0)) for n in m.name]
+    return m
+
+
+def transform_msg(T, parent: str, child: str, stamp) -> TransformStamped:
+    p, q = G.pq_from_pose(T)
+    m = TransformStamped(transform=Transform(translation=Vector3(*p), rotation=Quaternion(*q)))
+    m.header.frame_id, m.header.stamp, m.child_frame_id = parent, stamp, child
+    return m
+
+
+def objects_state_msg(poses: dict, velocities: dict, T_frame_base, frame_id: str, stamp) -> ObjectsState:
+    """Ground-truth ``ObjectsState``: poses ``{name: T_base_obj}`` and velocities ``{name: (v, w)}``
+    (base frame, per second) expressed in ``frame_id`` (whose pose is ``inv(T_frame_base)``)."""
+    T_frame_base = np.asarray(T_frame_base, dtype=float)
+    R = T_frame_base[:3, :3]
+    out = ObjectsState(active_object_id=0)
+    for n, T in poses.items():
+        v, w = velocities.get(n, (np.zeros(3), np.zeros(3)))
+        out.objects_state.append(ObjectState(
+            name=n, ori=ObjectOri(package=MESH_PACKAGE, directory=MESH_DIRECTORY, name=spec(n).mesh_file),
+            pose=pose_stamped(T_frame_base @ T, frame_id, stamp),
+            velocity=twist_stamped(R @ np.asarray(v), R @ np.asarray(w), frame_id, stamp)))
+    return out
