@@ -117,6 +117,8 @@ class AsyncRenderer:
 
 
 if __name__ == "__main__":
+    import signal
+    signal.signal(signal.SIGINT, signal.SIG_IGN)   # Ctrl-C goes to the parent; we stop on EOF
     _address, _key, _args = sys.argv[1:4]
     _conn = Client(_address, family="AF_UNIX", authkey=bytes.fromhex(_key))
     _serve(_conn, pickle.loads(bytes.fromhex(_args)))
