@@ -1,0 +1,89 @@
+"""Seeded intent data sets: episodes of simulated users in table layouts,
+and their feature sequences with per-frame labels.
+
+The paper's training set: ~350 trajectories of two users in four layouts.
+Its test set: 18 episodes of one layout held out from training. Here the
+test set is held out three ways: other persons (user seeds), another layout,
+other episode seeds.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from tqdm import tqdm
+
+from tradedctl.intent.features import features
+from tradedctl.intent.hand import LeapMapping, stack_frames
+from tradedctl.intent.layout import DIRECTIONS, TEST_LAYOUT_SEED, TRAIN_LAYOUT_SEEDS, random_layout
+from tradedctl.intent.users import Episode, SimulatedUser
+
+TRAIN_USER_SEEDS = (101, 102)
+TEST_USER_SEEDS = (201, 202, 203)
+
+
+@dataclass
+class Sequence:
+    """The present frames of one episode as features, with labels and markers."""
+    X: np.ndarray          # (n, 8) features of the present frames
+    index: np.ndarray      # (n,) frame index of each row in the episode
+    n_frames: int          # frames in the episode (present or not)
+    onset: int             # frame index of movement onset
+    obj: int
+    direction: int
+
+
+def episodes(user_seeds, layout_seeds, per_user_layout: int, kind: str = "normal",
+             seed: int = 0, mapping: LeapMapping | None = None, progress: bool = True):
+    """Balanced episodes: each user in each layout reaches every (object, direction)
+    pair in turn, ``per_user_layout`` times in all."""
+    out = []
+    combos = [(o, d) for o in range(3) for d in DIRECTIONS]
+    total = len(user_seeds) * len(layout_seeds) * per_user_layout
+    bar = tqdm(total=total, desc=f"episodes ({kind})", disable=not progress, leave=False)
+    for us in user_seeds:
+        user = SimulatedUser(kind, us, mapping=mapping)
+        for ls in layout_seeds:
+            layout = random_layout(ls)
+            order = np.random.default_rng([seed, us, ls]).permutation(per_user_layout)
+            for j in range(per_user_layout):
+                o, d = combos[int(order[j]) % len(combos)]
+                out.append(user.episode(layout, layout.names[o], d, seed=seed * 100000 + ls * 1000 + j))
+                bar.update(1)
+    bar.close()
+    return out
+
+
+def to_sequence(ep: Episode, mapping: LeapMapping) -> Sequence:
+    arr = stack_frames(ep.frames)
+    keep = arr.present
+    idx = np.nonzero(keep)[0]
+    sub = type(arr)(**{k: getattr(arr, k)[keep] for k in arr.__dataclass_fields__})
+    X = features(sub, ep.layout.positions, mapping)
+    return Sequence(X, idx, len(ep.frames), ep.onset, ep.target_index, ep.direction_index)
+
+
+def train_seeds(n_users: int, n_layouts: int):
+    """User and layout seeds of a training set: the paper's two users and four layouts
+    first, then more (never the held-out ones)."""
+    users = TRAIN_USER_SEEDS + tuple(range(103, 103 + max(n_users - 2, 0)))
+    layouts = TRAIN_LAYOUT_SEEDS + tuple(range(100, 100 + max(n_layouts - 4, 0)))
+    assert not set(users) & set(TEST_USER_SEEDS) and TEST_LAYOUT_SEED not in layouts
+    return users[:n_users], layouts[:n_layouts]
+
+
+def train_set(mapping=None, per_user_layout: int = 44, seed: int = 0, progress=True,
+              n_users: int = 2, n_layouts: int = 4):
+    """Training sequences; the defaults are the paper's size: 2 users x 4 layouts x 44
+    = 352 episodes."""
+    mapping = mapping or LeapMapping()
+    users, layouts = train_seeds(n_users, n_layouts)
+    eps = episodes(users, layouts, per_user_layout, seed=seed, mapping=mapping, progress=progress)
+    return [to_sequence(e, mapping) for e in eps]
+
+
+def test_episodes(kind: str = "normal", per_user: int = 18, seed: int = 1000, mapping=None,
+                  user_seeds=TEST_USER_SEEDS, progress=True):
+    """Held-out episodes: held-out users in the held-out layout."""
+    return episodes(user_seeds, (TEST_LAYOUT_SEED,), per_user, kind=kind, seed=seed,
+                    mapping=mapping, progress=progress)

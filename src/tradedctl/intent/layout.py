@@ -1,0 +1,85 @@
+"""Table layouts for intent: three catalogue objects in the placement region.
+
+Positions are object frame origins (centre of the bottom face, on the table
+top) in the base frame, ordered left to right as the robot sees them
+(:func:`tradedctl.intent.features.order_objects`). Grab points are where a
+person's palm ends up for a ``top`` grab (above the object) or a ``right``
+grab (beside it, on the robot's right, -y_base).
+
+The placement here is a light, dependency-free copy of the *rule* of the
+simulated world (placement region and footprint gap of ``scene/workspace``);
+the sim's ``World.set_scene`` places real bodies, this only needs three
+non-overlapping footprints for the features.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from tradedctl.intent.features import order_objects
+from tradedctl.scene import catalogue, workspace
+
+DIRECTIONS = ("top", "right")
+
+
+@dataclass
+class Layout:
+    names: list          # three catalogue names, left to right
+    positions: np.ndarray  # (3, 3) base frame
+
+    @classmethod
+    def from_dict(cls, positions: dict) -> "Layout":
+        if len(positions) != 3:
+            raise ValueError(f"a layout has 3 objects, got {len(positions)}")
+        names = order_objects(positions)
+        return cls(names, np.array([np.asarray(positions[n], dtype=float).reshape(3) for n in names]))
+
+    def as_dict(self) -> dict:
+        return {n: self.positions[i].copy() for i, n in enumerate(self.names)}
+
+    def index(self, name: str) -> int:
+        if name not in self.names:
+            raise ValueError(f"{name!r} is not in the layout {self.names}")
+        return self.names.index(name)
+
+    def grab_point(self, name: str, direction: str) -> np.ndarray:
+        """Nominal palm position (base frame) for grabbing ``name`` from ``direction``."""
+        s = catalogue.spec(name)
+        p = self.positions[self.index(name)]
+        ex, ey, ez = s.extents
+        if direction == "top":
+            return p + np.array([0.0, 0.0, ez + 0.03])
+        if direction == "right":
+            return p + np.array([0.0, -(max(ex, ey) / 2 + 0.035), 0.55 * ez])
+        raise ValueError(f"unknown direction {direction!r}; known: {DIRECTIONS}")
+
+
+def random_layout(seed: int, names=None) -> Layout:
+    """Three objects (random catalogue names unless given) at random, non-overlapping
+    footprints in the placement region; seeded."""
+    rng = np.random.default_rng(seed)
+    if names is None:
+        names = list(rng.choice(catalogue.OBJECT_NAMES, size=3, replace=False))
+    names = [str(n) for n in names]
+    for n in names:
+        catalogue.spec(n)
+    radius = {n: 0.5 * float(np.hypot(*catalogue.spec(n).extents[:2])) for n in names}
+    for _ in range(2000):
+        pos = {}
+        for n in names:
+            x = rng.uniform(*workspace.PLACEMENT_X)
+            y = rng.uniform(*workspace.PLACEMENT_Y)
+            if all(np.hypot(x - q[0], y - q[1]) >= radius[n] + radius[m] + workspace.PLACEMENT_GAP
+                   for m, q in pos.items()):
+                pos[n] = np.array([x, y, workspace.TABLE_TOP_Z])
+            else:
+                break
+        if len(pos) == 3:
+            return Layout.from_dict(pos)
+    raise ValueError(f"cannot place {names} in the placement region")
+
+
+#: The four training layouts and the held-out test layout (seeds of random_layout).
+TRAIN_LAYOUT_SEEDS = (11, 12, 13, 14)
+TEST_LAYOUT_SEED = 21

@@ -1,0 +1,73 @@
+"""ROS <-> library for intent: tradedctl/Hand, tradedctl/Intent, object
+positions from ObjectsState (head_camera or base frame) or from a param."""
+from __future__ import annotations
+
+import numpy as np
+from geometry_msgs.msg import Point, Vector3
+
+from tradedctl import geometry as G
+from tradedctl.intent.hand import HandFrame
+from tradedctl.ros.leap import hand_fields_to_frame
+from tradedctl.scene.camera import CameraModel
+
+
+def hand_msg_to_frame(msg) -> HandFrame:
+    """tradedctl/Hand -> HandFrame (time = header stamp)."""
+    return hand_fields_to_frame(msg, msg.header.stamp.to_sec())
+
+
+def frame_to_hand_msg(frame: HandFrame, stamp, frame_id: str = "leap_hands"):
+    from tradedctl.msg import Hand
+    m = Hand()
+    m.header.stamp, m.header.frame_id = stamp, frame_id
+    m.is_present = bool(frame.is_present)
+    m.confidence = float(frame.confidence)
+    m.roll, m.pitch, m.yaw = float(frame.roll), float(frame.pitch), float(frame.yaw)
+    m.direction = Vector3(*map(float, frame.direction))
+    m.normal = Vector3(*map(float, frame.normal))
+    m.grab_strength, m.pinch_strength = float(frame.grab_strength), float(frame.pinch_strength)
+    m.palm_velocity = [float(v) for v in frame.palm_velocity]
+    m.palm_center = Point(*map(float, frame.palm_center))
+    return m
+
+
+def intent_msg(result, header):
+    from tradedctl.msg import Intent
+    m = Intent()
+    m.header = header
+    m.object_names = list(result.object_names)
+    m.object_probabilities = [float(p) for p in result.object_probabilities]
+    m.directions = list(result.directions)
+    m.direction_probabilities = [float(p) for p in result.direction_probabilities]
+    m.object_name, m.direction = result.object_name, result.direction
+    m.consecutive = int(result.consecutive)
+    m.goal_identified = bool(result.goal_identified)
+    return m
+
+
+def objects_state_to_positions(msg, T_base_camera=None, base_frame: str = "base") -> dict:
+    """{name: base-frame position} of an ObjectsState. Poses in ``base`` are used as
+    they are; any other frame (the tracker's ``head_camera``) goes through
+    ``T_base_camera`` (default: the camera model's). Bad entries are left out."""
+    T = CameraModel().T_base_camera if T_base_camera is None else np.asarray(T_base_camera)
+    out = {}
+    for s in msg.objects_state:
+        p = s.pose.pose.position
+        v = np.array([p.x, p.y, p.z], dtype=float)
+        if not s.name or not np.all(np.isfinite(v)):
+            continue
+        out[s.name] = v if s.pose.header.frame_id == base_frame else G.transform_points(T, v[None])[0]
+    return out
+
+
+def positions_from_param(value) -> dict:
+    """{name: (x, y, z)} from a param dict name -> [x, y, z] (base frame); ValueError."""
+    if not isinstance(value, dict):
+        raise ValueError("object positions param must be a dict name -> [x, y, z]")
+    out = {}
+    for k, v in value.items():
+        a = np.asarray(v, dtype=float).reshape(-1)
+        if a.size != 3 or not np.all(np.isfinite(a)):
+            raise ValueError(f"position of {k!r} must be 3 finite numbers, got {v!r}")
+        out[str(k)] = a
+    return out
