@@ -45,7 +45,9 @@ Directions (base frame: x forward, y left, z up):
   rim pinches (cup, bowl, jug) the fingers straddle the rim at its point
   nearest to the gripper, closing along the wall normal projected
   perpendicular to the approach (tilt >= 50 deg so the pads reach over the
-  rim). The teapot knob is taken the compact way.
+  rim). The teapot knob is taken the compact way. The brick closes along
+  its short side only (the closing axis within 25 deg of it), which for
+  some yaws needs the steeper 75 deg tilt.
 
 Every candidate carries the pre-grasp pose 10 cm back along the approach.
 The planner tries the candidates in order of joint-space distance of their
@@ -143,13 +145,15 @@ def grasp_candidates(name: str, T_base_obj, direction: str):
                 out.append(GraspPose(Tg, _pre(Tg), f"top yaw {np.rad2deg(yw):.0f}", fits))
         else:
             p = o + R @ np.array([0, 0, f["z_side"]])
-            for th in SIDE_TILTS:
+            tilts = list(SIDE_TILTS) + ([np.deg2rad(75)] if "axis" in f else [])
+            for th in tilts:
                 for psi in SIDE_AZIMUTHS:
                     a = _side_approach(psi, th)
                     closing_h = np.cross(np.array([0, 0, 1.0]), a)
                     if "axis" in f:  # the brick: close along its short side only
                         ax = R @ np.array([*f["axis"], 0.0])
-                        if abs(ax @ closing_h) / np.linalg.norm(closing_h) < np.cos(np.deg2rad(25)):
+                        closing_h = ax - a * (ax @ a)
+                        if np.linalg.norm(closing_h) < 0.9:
                             continue
                     for sgn in (1.0, -1.0):
                         Tg = tcp_frame(a, sgn * closing_h, p)
