@@ -38,6 +38,7 @@ def test_targets_and_matching():
             D.Detection(2, "sphere", 0.8, np.zeros(4), seg[0] == 5),   # wrong class
             D.Detection(3, "lego_toy", 0.7, np.zeros(4), np.zeros_like(m1))]  # matches nothing
     c = D.match_detections(dets, seg[0], min_pixels=5)
+    assert c.pop("pairs") == [(1, 1), (2, 0), (5, 2)]
     assert c == {"gt": 3, "classified": 2, "correct": 1, "wrong": 1, "false_pos": 1}
     r = D.detection_rates([c])
     assert r["detection_rate"] == pytest.approx(200 / 3) and r["error_rate"] == pytest.approx(50)

@@ -224,12 +224,13 @@ def match_detections(dets: list, seg, min_pixels: int = 20, iou_threshold: float
     ground-truth instance of highest mask IoU (>= ``iou_threshold``),
     whatever its class. Returns counts: ``gt`` objects, ``classified``
     (matched), ``correct`` / ``wrong`` (label of the match), ``false_pos``
-    (detections that match nothing). The paper's detection rate is
+    (detections that match nothing), and ``pairs``: (gt label, matched
+    label or 0) per ground-truth object. The paper's detection rate is
     classified / gt, its error rate wrong / classified."""
     seg = np.asarray(seg)
     gts = [(int(c), seg == c) for c in np.unique(seg) if 0 < c < NUM_CLASSES]
     gts = [(c, m) for c, m in gts if m.sum() >= min_pixels]
-    used = set()
+    used, matched = set(), {}
     out = {"gt": len(gts), "classified": 0, "correct": 0, "wrong": 0, "false_pos": 0}
     for d in sorted(dets, key=lambda d: -d.score):
         best, bi = 0.0, None
@@ -243,8 +244,10 @@ def match_detections(dets: list, seg, min_pixels: int = 20, iou_threshold: float
             out["false_pos"] += 1
             continue
         used.add(bi)
+        matched[bi] = d.label
         out["classified"] += 1
         out["correct" if gts[bi][0] == d.label else "wrong"] += 1
+    out["pairs"] = [(c, matched.get(j, 0)) for j, (c, _) in enumerate(gts)]
     return out
 
 

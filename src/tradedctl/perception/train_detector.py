@@ -50,32 +50,43 @@ def validate(model, rgb, seg, min_pixels=20) -> dict:
 
 def train(data, out, epochs=8, batch=4, lr=2e-3, seed=0, n_val=100, ckpt_minutes=4.0,
           resume=False, export=None, max_minutes=None, threads=1, augment=True, limit=None,
-          progress=True, config=None):
+          progress=True, config=None, grow=False, expected_n=None, val_minutes=None):
     torch.set_num_threads(threads)
     seed_all(seed)
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
-    rgb, seg = load_shards(data)
-    if limit:
-        rgb, seg = rgb[:limit], seg[:limit]
+    def load():
+        rgb, seg = load_shards(data)
+        if limit:
+            rgb, seg = rgb[:limit], seg[:limit]
+        return rgb, seg
+
+    rgb, seg = load()
+    # the validation slice is the *first* n_val images, so that the
+    # training set can grow (``grow``: shards still being rendered are
+    # picked up at every epoch start)
     n_val = min(n_val, max(1, len(rgb) // 10))
-    tr_rgb, tr_seg = rgb[:-n_val], seg[:-n_val]
-    va_rgb, va_seg = rgb[-n_val:], seg[-n_val:]
-    ds = DetectionDataset(tr_rgb, tr_seg, augment=augment, seed=seed)
+    va_rgb, va_seg = rgb[:n_val].copy(), seg[:n_val].copy()
+    ds = DetectionDataset(rgb[n_val:], seg[n_val:], augment=augment, seed=seed)
     cfg = dict(DEFAULT_CONFIG, **(config or {}))
     model = build_model(cfg)
     params = [p for p in model.parameters() if p.requires_grad]
     opt = torch.optim.AdamW(params, lr=lr, weight_decay=1e-4)
-    steps_per_epoch = math.ceil(len(ds) / batch)
-    total = epochs * steps_per_epoch
+    plan_n = max(len(ds), (expected_n or 0) - n_val)
+    total = epochs * math.ceil(plan_n / batch)
     warm = min(200, total // 10 + 1)
 
     def lr_at(step):
+        # cosine over the planned steps, or over the wall-time budget when
+        # ``max_minutes`` is set (robust to a shared, busy machine)
         if step < warm:
             return lr * (0.1 + 0.9 * step / warm)
-        return lr * 0.5 * (1 + math.cos(math.pi * min(1.0, (step - warm) / max(1, total - warm))))
+        frac = (step - warm) / max(1, total - warm)
+        if max_minutes:
+            frac = max(frac, minutes() / max_minutes)
+        return lr * 0.5 * (1 + math.cos(math.pi * min(1.0, frac)))
 
-    state = {"epoch": 0, "step": 0, "best": -1.0, "history": []}
+    state = {"epoch": 0, "step": 0, "epoch_start": 0, "best": -1.0, "history": []}
     last = out / "last.pt"
     if resume and last.is_file():
         ck = torch.load(last, map_location="cpu", weights_only=False)
@@ -84,29 +95,55 @@ def train(data, out, epochs=8, batch=4, lr=2e-3, seed=0, n_val=100, ckpt_minutes
         state.update(ck["extra"])
         print(f"resumed from {last}: epoch {state['epoch']} step {state['step']}")
     model.train()
-    t_start = time.time()
-    t_ckpt = time.time()
+    t_start = time.time() - 60 * state.get("minutes", 0.0)
+
+    def minutes():
+        return (time.time() - t_start) / 60
+    t_ckpt = t_val = time.time()
     info = {"data": str(data), "seed": seed, "epochs": epochs, "batch": batch, "lr": lr,
-            "train_images": len(ds), "val_images": n_val, "augment": augment, "config": cfg}
+            "train_images": len(ds), "val_images": n_val, "grow": grow, "augment": augment, "config": cfg}
 
     def checkpoint():
+        state["minutes"] = minutes()
         save_checkpoint(last, model, cfg, opt, extra=state)
 
+    def evaluate_and_export(run):
+        val = validate(model, va_rgb, va_seg)
+        state["history"].append({"epoch": state["epoch"], "step": state["step"], "loss": run,
+                                 "detection_rate": val["detection_rate"], "error_rate": val["error_rate"],
+                                 "false_pos": val["false_pos"], "minutes": minutes()})
+        print(f"epoch {state['epoch']} step {state['step']} val: detection {val['detection_rate']:.2f}% "
+              f"error {val['error_rate']:.2f}% false_pos {val['false_pos']} loss {run}", flush=True)
+        score = val["detection_rate"] - 10 * val["error_rate"] - 0.1 * val["false_pos"]
+        if score > state["best"]:
+            state["best"] = score
+            save_checkpoint(out / "best.pt", model, cfg, extra=dict(state))
+            if export:
+                save_weights(export, model, cfg, dict(info, **{
+                    "epoch": state["epoch"], "step": state["step"], "train_images": len(ds),
+                    "minutes": minutes(),
+                    "val": {k: val[k] for k in ("detection_rate", "error_rate", "false_pos", "gt")},
+                    "history": state["history"]}))
+
     stop = False
+    run = None
     while state["epoch"] < epochs and not stop:
         ep = state["epoch"]
+        if grow and ep > 0 and state["step"] == state["epoch_start"]:
+            rgb, seg = load()
+            ds.rgb, ds.seg = rgb[n_val:], seg[n_val:]
+        steps_per_epoch = math.ceil(len(ds) / batch)
         ds.epoch = ep
         g = torch.Generator().manual_seed(seed * 1000 + ep)
         order = torch.randperm(len(ds), generator=g).tolist()
-        start = state["step"] - ep * steps_per_epoch  # resume mid-epoch
+        start = min(state["step"] - state["epoch_start"], steps_per_epoch)  # resume mid-epoch
         bar = tqdm(range(start, steps_per_epoch), desc=f"epoch {ep + 1}/{epochs}", disable=not progress)
-        run = None
         for b in bar:
             idx = order[b * batch:(b + 1) * batch]
             imgs, tgts = collate([ds[i] for i in idx])
             keep = [k for k, t in enumerate(tgts) if len(t["labels"])]
+            state["step"] += 1
             if not keep:
-                state["step"] += 1
                 continue
             for gparam in opt.param_groups:
                 gparam["lr"] = lr_at(state["step"])
@@ -115,38 +152,27 @@ def train(data, out, epochs=8, batch=4, lr=2e-3, seed=0, n_val=100, ckpt_minutes
             if not torch.isfinite(loss):
                 print("non-finite loss, batch skipped")
                 opt.zero_grad()
-                state["step"] += 1
                 continue
             opt.zero_grad()
             loss.backward()
             torch.nn.utils.clip_grad_norm_(params, 10.0)
             opt.step()
-            state["step"] += 1
             run = float(loss) if run is None else 0.95 * run + 0.05 * float(loss)
             bar.set_postfix(loss=f"{run:.3f}", lr=f"{lr_at(state['step']):.1e}")
             if time.time() - t_ckpt > ckpt_minutes * 60:
                 checkpoint()
                 t_ckpt = time.time()
-            if max_minutes and time.time() - t_start > max_minutes * 60:
+            if val_minutes and time.time() - t_val > val_minutes * 60:
+                evaluate_and_export(run)
+                t_val = time.time()
+            if max_minutes and minutes() > max_minutes:
                 stop = True
                 break
         if not stop:
             state["epoch"] += 1
-        val = validate(model, va_rgb, va_seg)
-        state["history"].append({"epoch": state["epoch"], "step": state["step"], "loss": run,
-                                 "detection_rate": val["detection_rate"], "error_rate": val["error_rate"],
-                                 "false_pos": val["false_pos"], "minutes": (time.time() - t_start) / 60})
-        print(f"epoch {state['epoch']} val: detection {val['detection_rate']:.2f}% "
-              f"error {val['error_rate']:.2f}% false_pos {val['false_pos']} loss {run}")
-        score = val["detection_rate"] - 10 * val["error_rate"]
-        if score > state["best"]:
-            state["best"] = score
-            save_checkpoint(out / "best.pt", model, cfg, extra=dict(state))
-            if export:
-                save_weights(export, model, cfg, dict(info, **{"epoch": state["epoch"], "step": state["step"],
-                                                              "val": {k: val[k] for k in ("detection_rate", "error_rate",
-                                                                                            "false_pos", "gt")},
-                                                              "history": state["history"]}))
+            state["epoch_start"] = state["step"]
+        evaluate_and_export(run)
+        t_val = time.time()
         checkpoint()
         t_ckpt = time.time()
     return model, state
@@ -162,15 +188,20 @@ def main(argv=None):
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--n-val", type=int, default=100)
     ap.add_argument("--ckpt-minutes", type=float, default=4.0)
-    ap.add_argument("--max-minutes", type=float, default=None)
+    ap.add_argument("--max-minutes", type=float, default=None,
+                    help="wall-time budget: training stops there and the cosine decay follows it")
+    ap.add_argument("--val-minutes", type=float, default=None, help="validate/export this often too")
     ap.add_argument("--threads", type=int, default=1)
     ap.add_argument("--limit", type=int, default=None, help="use only the first N images")
     ap.add_argument("--no-augment", action="store_true")
     ap.add_argument("--resume", action="store_true")
+    ap.add_argument("--grow", action="store_true", help="re-read the shards at every epoch (data still rendering)")
+    ap.add_argument("--expected-n", type=int, default=None, help="images the schedule is planned for (with --grow)")
     ap.add_argument("--export", default=None, help="write compact weights here (e.g. models/maskrcnn_tiny.pt)")
     a = ap.parse_args(argv)
     train(a.data, a.out, a.epochs, a.batch, a.lr, a.seed, a.n_val, a.ckpt_minutes, a.resume, a.export,
-          a.max_minutes, a.threads, not a.no_augment, a.limit)
+          a.max_minutes, a.threads, not a.no_augment, a.limit, grow=a.grow, expected_n=a.expected_n,
+          val_minutes=a.val_minutes)
 
 
 if __name__ == "__main__":
