@@ -132,3 +132,37 @@ def test_grasp_holds_the_cube_when_lifted(world):
     world.step(1.0)
     assert abs(world.object_poses()["cube"][2, 3] - workspace.TABLE_TOP_Z) < 0.01   # back on the table
     assert world.set_gripper("middle", closed=True)[0] is False
+
+
+def test_concave_collision_a_ball_falls_into_the_bowl(world):
+    from tradedctl.geometry import make_pose
+    z = workspace.TABLE_TOP_Z
+    world.set_object_poses({"bowl": make_pose(t=(0.6, -0.3, z)),
+                            "sphere": make_pose(t=(0.6, -0.3, z + 0.12))}, settle=1.5)
+    P = world.object_poses()
+    assert P["sphere"][2, 3] - z < 0.03            # inside the bowl, not resting on a hull over it
+    assert np.linalg.norm(P["sphere"][:2, 3] - [0.6, -0.3]) < 0.06
+    assert abs(P["bowl"][2, 3] - z) < 0.005
+
+
+def test_scene_of_seven_is_stable(world):
+    a = world.set_scene(list(OBJECT_NAMES), seed=4)
+    world.step(1.5)
+    b = world.object_poses()
+    for n in OBJECT_NAMES:
+        assert np.linalg.norm(a[n][:3, 3] - b[n][:3, 3]) < 0.005, n
+        assert b[n][2, 2] > 0.99, n
+
+
+def test_depth_noise_is_kinect_like():
+    w = World(seed=0, noise=True)
+    try:
+        w.set_scene(["bowl"], seed=0)
+        clean = w.render(noise=False).depth
+        noisy = w.render().depth
+        ok = np.isfinite(clean) & np.isfinite(noisy)
+        r = (noisy[ok] - clean[ok]) / w.camera.noise_sigma(clean[ok])
+        assert 0.9 < r.std() < 1.1 and abs(r.mean()) < 0.05
+        assert np.array_equal(np.isnan(clean), np.isnan(noisy)) or np.isnan(noisy).sum() >= np.isnan(clean).sum()
+    finally:
+        w.close()

@@ -1,0 +1,131 @@
+"""Render rate and real-time factor of the simulated world.
+
+    python -m tradedctl.experiments.sim_bench [--seed 0] [--out results/sim_bench] [--quick]
+
+With the seven objects on the table and both arms at the start pose:
+
+* render rate: head-camera frames (640x480 RGB + depth + segmentation, the
+  TinyRenderer, in-process) per wall second, with and without depth noise;
+* physics real-time factor: sim seconds per wall second of ``World.step``
+  alone (240 Hz, Baxter + seven objects), idle and while the right arm
+  follows a trajectory;
+* the sim node's loop without ROS: physics plus a camera frame every
+  1/camera_rate sim seconds, rendered inline (the whole cost on one core)
+  and through the render process (``AsyncRenderer``; physics never waits,
+  frames are dropped when the renderer is busy).
+
+The paper ran a real Baxter, so it has no figures for this (its first table
+row says so). Figures depend on how busy the shared CPU is.
+"""
+from __future__ import annotations
+
+import argparse
+import time
+from pathlib import Path
+
+import numpy as np
+from tqdm import tqdm
+
+from tradedctl.scene import baxter
+from tradedctl.scene.catalogue import OBJECT_NAMES
+from tradedctl.sim.world import World
+
+
+def _rtf(w: World, seconds: float) -> float:
+    t0, s0 = time.perf_counter(), w.time
+    w.step(seconds)
+    return (w.time - s0) / (time.perf_counter() - t0)
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description="render rate and real-time factor of the sim")
+    ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--out", type=Path, default=Path("results/sim_bench"))
+    ap.add_argument("--quick", action="store_true")
+    ap.add_argument("--camera-rate", type=float, default=5.0, help="sim Hz of the node-loop runs")
+    a = ap.parse_args(argv)
+    a.out.mkdir(parents=True, exist_ok=True)
+    n_frames = 3 if a.quick else 20
+    sim_s = 1.0 if a.quick else 5.0
+
+    w = World(seed=a.seed)
+    w.set_scene(list(OBJECT_NAMES), seed=a.seed)
+    w.render()  # warm-up (shapes, caches)
+    times = []
+    for _ in tqdm(range(n_frames), desc="render"):
+        t0 = time.perf_counter()
+        w.render()
+        times.append(time.perf_counter() - t0)
+    times_noise = []
+    for _ in tqdm(range(max(2, n_frames // 4)), desc="render+noise"):
+        t0 = time.perf_counter()
+        w.render(noise=True)
+        times_noise.append(time.perf_counter() - t0)
+    render_s = float(np.median(times))
+    render_hz = 1.0 / render_s
+
+    rtf_idle = _rtf(w, sim_s)
+    names = baxter.arm_joint_names("right")
+    q = w.joint_positions()
+    q0 = np.array([q[n] for n in names])
+    q1 = q0 + np.array([0.4, 0.3, 0.0, -0.3, 0.0, 0.3, 0.5])
+    ts = np.linspace(0.1, sim_s, 30)
+    w.start_trajectory(names, ts, q0 + (q1 - q0) * (ts / sim_s)[:, None])
+    rtf_moving = _rtf(w, sim_s)
+
+    def node_loop(render_fn, poll_fn=None):
+        period = 1.0 / a.camera_rate
+        t0, s0, nxt, frames = time.perf_counter(), w.time, w.time, 0
+        while w.time - s0 < sim_s:
+            w.step(w.time_step)
+            if w.time >= nxt:
+                nxt += period
+                frames += bool(render_fn())
+            elif poll_fn is not None:
+                frames += bool(poll_fn())
+        return (w.time - s0) / (time.perf_counter() - t0), frames / (w.time - s0)
+
+    rtf_inline, cam_inline = node_loop(lambda: w.render() is not None)
+    from tradedctl.sim.renderer import AsyncRenderer
+    r = AsyncRenderer(seed=a.seed, camera=w.camera)
+
+    def async_step():
+        got = r.poll() is not None
+        r.request(w.state())
+        return got
+
+    r.render(w.state())  # warm-up: the mirror builds its objects
+    rtf_async, cam_async = node_loop(async_step, lambda: r.poll() is not None)
+    r.close()
+    w.close()
+
+    rows = [("paper (real Baxter)", "-", "-", "-", "-", "-"),
+            ("tradedctl sim", f"{render_hz:.2f}", f"{rtf_idle:.1f}", f"{rtf_moving:.1f}",
+             f"{rtf_inline:.2f} @ {cam_inline:.1f} Hz", f"{rtf_async:.2f} @ {cam_async:.1f} Hz")]
+    head = ("", "render Hz (640x480, 7 obj)", "RTF physics idle", "RTF physics arm moving",
+            f"RTF node loop inline cam {a.camera_rate:g} Hz", "RTF node loop async cam")
+    widths = [max(len(str(r_[i])) for r_ in [head] + rows) for i in range(len(head))]
+    for r_ in [head] + rows:
+        print("  ".join(str(c).ljust(wd) for c, wd in zip(r_, widths)))
+    print(f"render median {render_s * 1000:.0f} ms (noise on: {np.median(times_noise) * 1000:.0f} ms), "
+          f"{n_frames} frames")
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    fig, ax = plt.subplots(figsize=(5, 3))
+    ax.bar(["physics idle", "arm moving", "inline cam", "async cam"], [rtf_idle, rtf_moving, rtf_inline, rtf_async])
+    ax.axhline(1.0, color="k", lw=0.8)
+    ax.set_ylabel("real-time factor")
+    ax.set_title(f"sim real-time factor (render {render_hz:.1f} Hz)")
+    fig.tight_layout()
+    fig.savefig(a.out / "sim_bench.png", dpi=100)
+    with open(a.out / "sim_bench.csv", "w") as f:
+        f.write("render_hz,render_s,rtf_physics,rtf_moving,rtf_inline,camera_hz_inline,rtf_async,camera_hz_async\n")
+        f.write(f"{render_hz},{render_s},{rtf_idle},{rtf_moving},{rtf_inline},{cam_inline},{rtf_async},{cam_async}\n")
+    print(f"RESULT render_hz={render_hz:.3f} render_s={render_s:.4f} rtf_physics={rtf_idle:.2f} "
+          f"rtf_moving={rtf_moving:.2f} rtf_inline={rtf_inline:.3f} camera_hz_inline={cam_inline:.2f} "
+          f"rtf_async={rtf_async:.3f} camera_hz_async={cam_async:.2f}")
+
+
+if __name__ == "__main__":
+    main()
