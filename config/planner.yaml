@@ -1,0 +1,22 @@
+# Parameters of the planner node (scripts/planner); the planner's own under planner/.
+objects_topic: /sim/objects_state        # or /particle_tracker/objects_state, /gaussian_tracker/objects_state
+joint_states_topic: /joint_states
+execute_service: /sim/execute_trajectory
+gripper_service: /sim/set_gripper
+max_pose_age: 0.0                        # s; 0 = any age (wall clock)
+max_joint_age: 0.0
+planner:
+  arm: right
+  steps: 24                              # waypoints of the path (KOMO-like slices)
+  approach_steps: 5                      # the last ones on the straight approach line
+  lift_steps: 6                          # retrieve: the first ones on the straight lift
+  lift_height: 0.12                      # m
+  margin: 0.02                           # m, arm vs table / objects
+  finger_table_margin: 0.01              # m, fingers vs table (low grasps)
+  body_margin: 0.01                      # m, arm vs Baxter's torso / pedestal
+  dropoff_position: [0.45, -0.55, 0.12]  # base frame, TCP at the end of retrieve
+  max_candidates: 4                      # grasp candidates optimised before giving up
+  velocity_scale: 1.0                    # of the URDF velocity limits
+  acceleration_scale: 1.0                # of 1.0 rad/s^2
+  time_limit: 2.0                        # s per SQP solve
+  max_iters: 25

@@ -1,0 +1,160 @@
+"""ROS side of the planner: ObjectsState -> base-frame poses, plans -> JointTrajectory,
+and the request handling of ``/planner/plan`` (PlanGrasp) used by ``scripts/planner``.
+
+Object poses arrive in the ObjectsState header frame of each object's
+PoseStamped (normally ``head_camera``, as the trackers and the sim's ground
+truth publish); they are brought to ``base`` with the camera model's
+``T_base_camera`` (``scene/camera.py``), or with the identity for ``base``
+and the fixed ``world -> base`` transform for ``world``.
+"""
+from __future__ import annotations
+
+import threading
+import time
+
+import numpy as np
+import rospy
+from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
+
+from tradedctl.geometry import invert
+from tradedctl.ros.convert import msg_to_pose
+from tradedctl.scene import workspace
+from tradedctl.scene.camera import CameraModel
+from tradedctl.scene.catalogue import OBJECT_NAMES, object_name_from_mesh
+
+
+def frame_transforms(camera: CameraModel | None = None) -> dict:
+    """{frame_id: T_base_frame} of the frames object poses may come in."""
+    cam = camera or CameraModel()
+    return {cam.frame_id: cam.T_base_camera, "base": np.eye(4), "torso": np.eye(4),
+            "world": invert(workspace.WORLD_T_BASE)}
+
+
+def objects_state_to_poses(msg, frames: dict):
+    """({name: T_base_obj}, [problems]) of an ObjectsState; broken entries are skipped
+    and reported, never raised."""
+    poses, problems = {}, []
+    for i, s in enumerate(msg.objects_state):
+        name = s.name or object_name_from_mesh(s.ori.name)
+        if name not in OBJECT_NAMES:
+            problems.append(f"object {i}: unknown name {name!r}")
+            continue
+        fid = s.pose.header.frame_id.lstrip("/")
+        if fid not in frames:
+            problems.append(f"{name}: unknown frame {fid!r} (known: {', '.join(sorted(frames))})")
+            continue
+        try:
+            T = msg_to_pose(s.pose.pose)
+        except ValueError as e:
+            problems.append(f"{name}: {e}")
+            continue
+        poses[name] = frames[fid] @ T
+    return poses, problems
+
+
+def trajectory_msg(joint_names, times, positions, velocities=None, stamp=None) -> JointTrajectory:
+    m = JointTrajectory()
+    m.joint_names = list(joint_names)
+    if stamp is not None:
+        m.header.stamp = stamp
+    for k, (t, q) in enumerate(zip(times, positions)):
+        pt = JointTrajectoryPoint(positions=[float(v) for v in q])
+        if velocities is not None and len(velocities) == len(positions):
+            pt.velocities = [float(v) for v in velocities[k]]
+        pt.time_from_start = rospy.Duration.from_sec(float(t))
+        m.points.append(pt)
+    return m
+
+
+class PlannerCore:
+    """State and request handling of the planner node (no rospy calls to the graph here
+    except through the ``execute`` / ``gripper`` callables it is given)."""
+
+    def __init__(self, planner, frames: dict, max_pose_age: float = 0.0,
+                 max_joint_age: float = 0.0):
+        self.planner = planner
+        self.frames = frames
+        self.max_pose_age = max_pose_age
+        self.max_joint_age = max_joint_age
+        self._lock = threading.Lock()
+        self._busy = threading.Lock()
+        self.poses = None
+        self.poses_time = None
+        self.joints = {}
+        self.joints_time = None
+        self.problems = []
+
+    # --- subscribers ----------------------------------------------------
+    def on_objects(self, msg):
+        poses, problems = objects_state_to_poses(msg, self.frames)
+        with self._lock:
+            self.problems = problems
+            if poses:
+                self.poses, self.poses_time = poses, time.monotonic()
+        return problems
+
+    def on_joints(self, msg):
+        if len(msg.name) != len(msg.position):
+            return "joint_states: name and position lengths differ"
+        with self._lock:
+            for n, v in zip(msg.name, msg.position):
+                if np.isfinite(v):
+                    self.joints[n] = float(v)
+            self.joints_time = time.monotonic()
+        return None
+
+    def start_state(self):
+        names = self.planner.joint_names
+        with self._lock:
+            missing = [n for n in names if n not in self.joints]
+            if missing:
+                return None, f"no joint state received for {', '.join(missing)}"
+            if self.max_joint_age > 0 and time.monotonic() - self.joints_time > self.max_joint_age:
+                return None, "joint states are stale"
+            return np.array([self.joints[n] for n in names]), None
+
+    def current_poses(self):
+        with self._lock:
+            if not self.poses:
+                why = "; ".join(self.problems) if self.problems else "none received yet"
+                return None, f"no object poses received ({why})"
+            if self.max_pose_age > 0 and time.monotonic() - self.poses_time > self.max_pose_age:
+                return None, f"object poses are stale (older than {self.max_pose_age:.1f} s)"
+            return dict(self.poses), None
+
+    # --- service --------------------------------------------------------
+    def handle(self, object_name, direction, motion, execute, execute_fn=None, gripper_fn=None):
+        """(success, message, PlanResult or None). ``execute_fn(result) -> (ok, msg)`` runs
+        the trajectory, ``gripper_fn(closed) -> (ok, msg)`` drives the gripper."""
+        if not self._busy.acquire(blocking=False):
+            return False, "planner busy with another request", None
+        try:
+            q0, err = self.start_state()
+            if err:
+                return False, err, None
+            poses, err = self.current_poses()
+            if err:
+                return False, err, None
+            res = self.planner.plan(q0, poses, object_name, direction, motion)
+            if not res.success:
+                return False, res.message, res
+            msg = res.message
+            if execute:
+                if execute_fn is None:
+                    return False, "execute requested but no execution service is configured", res
+                if motion == "grasp" and gripper_fn is not None:
+                    ok, m = gripper_fn(False)
+                    if not ok:
+                        return False, f"planned, but opening the gripper failed: {m}", res
+                ok, m = execute_fn(res)
+                if not ok:
+                    return False, f"planned, but execution failed: {m}", res
+                msg += f"; executed: {m}"
+                if motion == "grasp" and gripper_fn is not None:
+                    ok, m = gripper_fn(True)
+                    if not ok:
+                        return False, f"executed, but closing the gripper failed: {m}", res
+                    msg += f"; {m}"
+            return True, msg, res
+        finally:
+            self._busy.release()

@@ -1,0 +1,57 @@
+"""ROS conversions of the planner (no master): ObjectsState -> base poses, trajectories, core."""
+import numpy as np
+
+from tradedctl.msg import ObjectOri, ObjectsState, ObjectState
+from tradedctl.ros.convert import pose_stamped
+from tradedctl.ros.planning import PlannerCore, frame_transforms, objects_state_to_poses, trajectory_msg
+from tradedctl.scene.camera import CameraModel
+
+
+def _msg(entries):
+    m = ObjectsState()
+    for name, T, frame in entries:
+        s = ObjectState(name=name, ori=ObjectOri("tradedctl", "meshes", f"{name}.obj"))
+        s.pose = pose_stamped(T, frame, None)
+        m.objects_state.append(s)
+    return m
+
+
+def test_camera_frame_to_base():
+    cam = CameraModel()
+    T_base = np.eye(4)
+    T_base[:3, 3] = (0.6, -0.3, -0.15)
+    T_cam = np.linalg.inv(cam.T_base_camera) @ T_base
+    poses, problems = objects_state_to_poses(_msg([("cup", T_cam, "head_camera"),
+                                                   ("cube", T_base, "base")]), frame_transforms(cam))
+    assert not problems
+    assert np.allclose(poses["cup"], T_base, atol=1e-6)
+    assert np.allclose(poses["cube"], T_base)
+
+
+def test_broken_entries_skipped():
+    m = _msg([("cup", np.eye(4), "base"), ("cube", np.eye(4), "nowhere"), ("foo", np.eye(4), "base")])
+    m.objects_state[0].pose.pose.orientation.w = 3.0
+    poses, problems = objects_state_to_poses(m, frame_transforms())
+    assert poses == {} and len(problems) == 3
+
+
+def test_trajectory_msg():
+    t = np.array([0.0, 0.5, 1.0])
+    Q = np.arange(21, dtype=float).reshape(3, 7)
+    m = trajectory_msg([f"j{i}" for i in range(7)], t, Q, np.zeros((3, 7)))
+    assert len(m.points) == 3 and m.points[2].time_from_start.to_sec() == 1.0
+    assert list(m.points[1].positions) == list(Q[1])
+
+
+class _FakePlanner:
+    joint_names = [f"right_{s}" for s in ("s0", "s1", "e0", "e1", "w0", "w1", "w2")]
+
+
+def test_core_without_data():
+    core = PlannerCore(_FakePlanner(), frame_transforms())
+    ok, msg, res = core.handle("cup", "top", "grasp", True)
+    assert not ok and "no joint state" in msg and res is None
+    from sensor_msgs.msg import JointState
+    core.on_joints(JointState(name=_FakePlanner.joint_names, position=[0.0] * 7))
+    ok, msg, _ = core.handle("cup", "top", "grasp", True)
+    assert not ok and "no object poses" in msg
