@@ -1,0 +1,44 @@
+# particle_tracker: DBOT's particle_tracker.yaml names and meanings
+# (reference/dbot.md section 1.3), loaded as the node's private params.
+# Where our default differs from DBOT's, the comment says so and why.
+depth_image_topic: /camera/depth/image
+camera_info_topic: /camera/depth/camera_info
+# DBOT: 8 (80x60). Our head camera sees the objects small: at 8 the cube and
+# the sphere cover 2-4 pixels and drift; at 4 (160x120) they cover 25-40.
+downsampling_factor: 4
+# extension: embree threads for ray casting (0 = all cores)
+threads: 1
+# extension: simplify meshes above this many triangles for ray casting
+max_triangles: 3000
+# seconds to wait for camera_info before warning (DBOT: 60 s for the PF node)
+camera_info_timeout: 60.0
+
+particle_filter:
+  use_gpu: false            # DBOT: true; there is no GPU path here
+  cpu:
+    sample_count: 100       # per object (DBOT: 100 shared by all objects' blocks)
+  moving_average_update_rate: 1.0
+  center_object_frame: true
+  max_kl_divergence: 2.0
+  # extension: per-object pixel budget; an object that would cover more
+  # pixels uses every s-th row/column (0 = all, DBOT)
+  max_pixels: 100
+  # extension: scatter the initial particles (linear m, angular rad); DBOT: 0
+  initial_spread: [0.0, 0.0]
+  observation:
+    occlusion:
+      initial_occlusion_prob: 0.1
+      p_occluded_visible: 0.1
+      p_occluded_occluded: 0.7
+    kinect:
+      tail_weight: 0.01
+      model_sigma: 0.003
+      sigma_factor: 0.0014247
+  object_transition:
+    linear_sigma_x: 0.0025
+    linear_sigma_y: 0.0025
+    linear_sigma_z: 0.0025
+    angular_sigma_x: 0.02
+    angular_sigma_y: 0.02
+    angular_sigma_z: 0.02
+    velocity_factor: 0.8

@@ -1,0 +1,293 @@
+"""The multi-object tracker facade: one object the nodes and the experiments share.
+
+``MultiObjectTracker(kind)`` wraps the particle or the Gaussian filter
+(``kind = "particle" | "gaussian"``) with what a user of DBOT's services
+needs: validated requests (names, meshes, poses), replacing or adding
+objects, stopping, the camera (``downsampling_factor`` applied here), depth
+frames checked and downsampled, and output velocities per second (DBOT's are
+per filter step). Poses are ``T_cam_obj`` in the depth image's optical frame.
+
+Frames come from a small provider, as dbot_ros feeds one tracker from a live
+camera or a recorded set: the ROS node (``ros/tracker_node.py``) hands it
+``sensor_msgs/Image`` frames, the experiments a :class:`SimFrames` source.
+"""
+from __future__ import annotations
+
+import threading
+from dataclasses import dataclass, field
+from functools import lru_cache
+from pathlib import Path
+
+import numpy as np
+
+from tradedctl.geometry import invert
+from tradedctl.perception.gaussian_filter import GaussianFilter, GaussianFilterParams
+from tradedctl.perception.particle_filter import ParticleFilter, ParticleFilterParams
+from tradedctl.perception.render import MeshModel, PixelGrid, downsample_depth
+from tradedctl.scene.camera import CameraModel
+
+__all__ = ["TRACKER_KINDS", "TrackRequest", "TrackedState", "MultiObjectTracker", "load_model",
+           "validate_pose", "SimFrames", "default_params"]
+
+TRACKER_KINDS = ("particle", "gaussian")
+#: Nominal frame period (DBOT's models are discretised for 30 fps).
+FRAME_PERIOD = 1.0 / 30.0
+
+
+@lru_cache(maxsize=32)
+def _model_cached(path: str, mtime: float, max_triangles: int) -> MeshModel:
+    import trimesh
+    mesh = trimesh.load(path, force="mesh", process=False)
+    return MeshModel(mesh, max_triangles=max_triangles)
+
+
+def load_model(mesh_path, max_triangles: int = 3000) -> MeshModel:
+    """The ray-casting model of a mesh file (cached per file); ValueError when
+    the file is missing or has no triangles."""
+    p = Path(mesh_path)
+    if not p.is_file():
+        raise ValueError(f"mesh {p} does not exist")
+    try:
+        return _model_cached(str(p.resolve()), p.stat().st_mtime, int(max_triangles))
+    except Exception as e:  # trimesh / open3d errors
+        raise ValueError(f"mesh {p} cannot be loaded: {e}") from None
+
+
+def validate_pose(T) -> np.ndarray:
+    """A finite rigid 4x4 pose, or ValueError saying why."""
+    T = np.asarray(T, dtype=float)
+    if T.shape != (4, 4) or not np.all(np.isfinite(T)):
+        raise ValueError("pose is not a finite 4x4 matrix")
+    R = T[:3, :3]
+    if np.abs(R.T @ R - np.eye(3)).max() > 1e-3 or np.linalg.det(R) < 0:
+        raise ValueError("pose rotation is not a rotation")
+    return T
+
+
+@dataclass
+class TrackRequest:
+    name: str
+    mesh_path: Path
+    T_cam_obj: np.ndarray
+    ori: tuple = ("", "", "")     # (package, directory, name) as asked, echoed in the output
+
+
+@dataclass
+class TrackedState:
+    name: str
+    T_cam_obj: np.ndarray
+    linear: np.ndarray            # m/s, camera frame (velocity of the mesh origin)
+    angular: np.ndarray           # rad/s, camera frame
+    ori: tuple = ("", "", "")
+
+
+def default_params(kind: str) -> dict:
+    """The yaml defaults of ``config/<kind>_tracker.yaml`` (the namespace
+    ``particle_filter`` / ``gaussian_filter`` plus the top-level keys)."""
+    import yaml
+    from tradedctl import PACKAGE_ROOT
+    with open(PACKAGE_ROOT / "config" / f"{kind}_tracker.yaml") as f:
+        return yaml.safe_load(f)
+
+
+class MultiObjectTracker:
+    """Thread-safe: requests (track/add/stop) and frames may come from
+    different threads; a request never leaves the tracker half-changed."""
+
+    def __init__(self, kind: str = "particle", params: dict | None = None, camera: CameraModel | None = None,
+                 downsampling_factor: int | None = None, nthreads: int = 1, seed: int = 0):
+        if kind not in TRACKER_KINDS:
+            raise ValueError(f"unknown tracker kind {kind!r}; known: {TRACKER_KINDS}")
+        self.kind = kind
+        cfg = params if params is not None else default_params(kind)
+        self.cfg = cfg
+        ns = cfg.get(f"{kind}_filter", {}) or {}
+        self.fparams = (ParticleFilterParams.from_params(ns) if kind == "particle"
+                        else GaussianFilterParams.from_params(ns))
+        self.factor = int(downsampling_factor or cfg.get("downsampling_factor", 4))
+        self.max_triangles = int(cfg.get("max_triangles", 3000))
+        self.nthreads = int(nthreads)
+        self.seed = int(seed)
+        self.lock = threading.RLock()
+        self.camera: CameraModel | None = None
+        self.filter = None
+        self.requests: list[TrackRequest] = []
+        self.last_time: float | None = None
+        self.frames = 0
+        if camera is not None:
+            self.set_camera(camera)
+
+    # -- camera ------------------------------------------------------------
+    def set_camera(self, camera: CameraModel):
+        """Set (or change) the camera; the objects keep their estimates."""
+        with self.lock:
+            if camera.width // self.factor < 1 or camera.height // self.factor < 1:
+                raise ValueError(f"camera {camera.width}x{camera.height} is smaller than the downsampling factor")
+            same = (self.camera is not None and self.camera.width == camera.width and
+                    self.camera.height == camera.height and np.allclose(self.camera.K, camera.K))
+            if same:
+                return
+            current = self._current_requests()
+            self.camera = camera
+            grid = PixelGrid(camera, self.factor)
+            cls = ParticleFilter if self.kind == "particle" else GaussianFilter
+            self.filter = cls(grid, self.fparams, nthreads=self.nthreads, seed=self.seed)
+            if current:
+                self._start(current)
+
+    @property
+    def has_camera(self) -> bool:
+        return self.filter is not None
+
+    # -- requests ----------------------------------------------------------
+    def _check(self, requests) -> list[tuple[TrackRequest, MeshModel]]:
+        if not requests:
+            raise ValueError("no objects given")
+        names = [r.name for r in requests]
+        if any(not n for n in names):
+            raise ValueError("empty object name")
+        dup = sorted({n for n in names if names.count(n) > 1})
+        if dup:
+            raise ValueError(f"duplicate object names: {', '.join(dup)}")
+        out = []
+        for r in requests:
+            T = validate_pose(r.T_cam_obj)
+            if T[2, 3] <= 0:
+                raise ValueError(f"{r.name}: initial pose is behind the camera (z = {T[2, 3]:.3f})")
+            out.append((TrackRequest(r.name, Path(r.mesh_path), T, r.ori), load_model(r.mesh_path, self.max_triangles)))
+        return out
+
+    def _current_requests(self) -> list[TrackRequest]:
+        if self.filter is None:
+            return list(self.requests)
+        est = {e.name: e.T_cam_obj for e in self.filter.estimates()}
+        return [TrackRequest(r.name, r.mesh_path, est.get(r.name, r.T_cam_obj), r.ori) for r in self.requests]
+
+    def _start(self, requests):
+        checked = self._check(requests)
+        if self.filter is not None:
+            self.filter.set_objects([r.name for r, _ in checked], [m for _, m in checked],
+                                    [r.T_cam_obj for r, _ in checked])
+        self.requests = [r for r, _ in checked]
+
+    def track(self, requests: list[TrackRequest]):
+        """Replace whatever was tracked by these objects (all validated first;
+        on ValueError nothing changes). Without a camera yet, tracking starts
+        with the first camera."""
+        with self.lock:
+            checked = self._check(requests)
+            if self.filter is not None:
+                self.filter.set_objects([r.name for r, _ in checked], [m for _, m in checked],
+                                        [r.T_cam_obj for r, _ in checked])
+            self.requests = [r for r, _ in checked]
+            self.last_time = None
+
+    def add(self, request: TrackRequest):
+        """Add one object, or replace the one of that name."""
+        with self.lock:
+            (r, m), = self._check([request])
+            if self.filter is not None:
+                self.filter.add_object(r.name, m, r.T_cam_obj)
+            self.requests = [q for q in self.requests if q.name != r.name] + [r]
+
+    def stop(self):
+        with self.lock:
+            if self.filter is not None:
+                self.filter.remove_all()
+            self.requests = []
+            self.last_time = None
+
+    @property
+    def names(self) -> list[str]:
+        return [r.name for r in self.requests]
+
+    # -- frames ------------------------------------------------------------
+    def check_depth(self, depth) -> np.ndarray:
+        """The downsampled depth (flat) of a full-size frame, or ValueError."""
+        d = np.asarray(depth, dtype=np.float32)
+        if self.camera is None:
+            raise ValueError("no camera_info yet")
+        if d.shape != (self.camera.height, self.camera.width):
+            raise ValueError(f"depth image is {d.shape[1]}x{d.shape[0]}, camera_info says "
+                             f"{self.camera.width}x{self.camera.height}")
+        ds = downsample_depth(d, self.factor)
+        if not np.any(np.isfinite(ds)):
+            raise ValueError("depth image has no valid pixel")
+        return ds.reshape(-1)
+
+    def update(self, depth, time: float) -> list[TrackedState]:
+        """One frame (full-size depth, metres, NaN/0 = no return) at ``time``
+        seconds; returns every object's state. ValueError for a bad frame
+        (nothing changes then)."""
+        with self.lock:
+            ds = self.check_depth(depth)
+            if not self.requests:
+                return []
+            dt = FRAME_PERIOD
+            if self.last_time is not None and 0.0 < time - self.last_time < 1.0:
+                dt = time - self.last_time
+            self.filter.update(ds, time)
+            self.last_time = time
+            self.frames += 1
+            ori = {r.name: r.ori for r in self.requests}
+            return [TrackedState(e.name, e.T_cam_obj, e.linear / dt, e.angular / dt, ori.get(e.name, ("", "", "")))
+                    for e in self.filter.estimates()]
+
+    def states(self) -> list[TrackedState]:
+        with self.lock:
+            if self.filter is None:
+                return [TrackedState(r.name, r.T_cam_obj, np.zeros(3), np.zeros(3), r.ori) for r in self.requests]
+            ori = {r.name: r.ori for r in self.requests}
+            return [TrackedState(e.name, e.T_cam_obj, np.zeros(3), np.zeros(3), ori.get(e.name, ("", "", "")))
+                    for e in self.filter.estimates()]
+
+
+@dataclass
+class SimFrames:
+    """Depth frames of the simulated world, in-process (the experiments' provider).
+
+    For a static scene, ``static=True`` renders the clean depth once and
+    draws fresh Kinect noise for each frame (the same noise model the World
+    applies), which is what re-rendering a static scene gives, 30x faster.
+    ``before_frame(world, k)`` may move the robot or objects between frames.
+    """
+    world: object
+    rate: float = 30.0
+    noise: bool = True
+    static: bool = False
+    before_frame: object = None
+    seed: int = 0
+    _clean: np.ndarray | None = field(default=None, repr=False)
+
+    def __post_init__(self):
+        self.rng = np.random.default_rng(self.seed)
+        #: the last rendered Frame (not for static scenes)
+        self.last = None
+
+    @property
+    def camera(self) -> CameraModel:
+        return self.world.camera
+
+    def ground_truth(self) -> dict:
+        """{name: T_cam_obj} now."""
+        T_cb = invert(self.world.camera.T_base_camera)
+        return {n: T_cb @ T for n, T in self.world.object_poses().items()}
+
+    def frames(self, n: int):
+        """Yield (k, time, depth) for n frames."""
+        for k in range(n):
+            if self.before_frame is not None:
+                self.before_frame(self.world, k)
+            t = k / self.rate
+            if self.static:
+                if self._clean is None:
+                    self._clean = self.world.render(noise=False).depth
+                d = self._clean
+                if self.noise:
+                    d = self.camera.add_noise(d, self.rng)
+                    cam = self.camera
+                    d[~((d >= cam.near) & (d <= cam.far))] = np.nan
+            else:
+                self.last = self.world.render(noise=self.noise)
+                d = self.last.depth
+            yield k, t, d
