@@ -166,3 +166,20 @@ def test_depth_noise_is_kinect_like():
         assert np.array_equal(np.isnan(clean), np.isnan(noisy)) or np.isnan(noisy).sum() >= np.isnan(clean).sum()
     finally:
         w.close()
+
+
+def test_table_depth_matches_the_camera_model_exactly(world):
+    """Each pixel's depth on the table top equals the analytic ray/plane depth of CameraModel."""
+    world.set_scene(["cube"], seed=0)
+    f = world.render()
+    cam = f.camera
+    R, t = cam.T_base_camera[:3, :3], cam.T_base_camera[:3, 3]
+    d = cam.rays() @ R.T
+    z = (workspace.TABLE_TOP_Z - t[2]) / d[..., 2]
+    P = t + d * z[..., None]
+    on_table = ((np.abs(P[..., 0] - workspace.TABLE_CENTER[0]) < workspace.TABLE_SIZE[0] / 2 - 0.02)
+                & (np.abs(P[..., 1] - workspace.TABLE_CENTER[1]) < workspace.TABLE_SIZE[1] / 2 - 0.02)
+                & (f.seg == 0) & np.isfinite(f.depth))
+    assert on_table.sum() > 50000
+    err = np.abs(f.depth - z)[on_table]
+    assert np.median(err) < 2e-4 and np.percentile(err, 90) < 1e-3, (np.median(err), world.renderer)

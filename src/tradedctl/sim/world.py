@@ -19,13 +19,18 @@ by the ``sim`` node. pybullet's world frame is tradedctl's ``world`` frame
   object follows the hand when lifted; opening removes it.
 * Camera: ``scene.camera.CameraModel``; the OpenGL view and projection
   matrices are built from its ``K`` and ``T_base_camera`` so that a point
-  projected with camera_info + tf lands on the pixel where it is rendered.
+  projected with camera_info + tf lands on the pixel where it is rendered
+  (checked against the analytic table-plane depth to < 0.2 mm). Rendering
+  uses pybullet's EGL plugin (mesa llvmpipe, no GPU needed) when it loads,
+  else TinyRenderer (whose half-pixel sampling offset is compensated);
+  ``renderer=`` / env ``TRADEDCTL_RENDERER`` pick one.
   Depth is the z-buffer linearised to metres (distance along the optical
   axis, as a Kinect reports), NaN where nothing is seen or outside
   ``[near, far]``; optional Kinect noise (``CameraModel.add_noise``).
 """
 from __future__ import annotations
 
+import os
 from dataclasses import dataclass
 
 import numpy as np
@@ -57,6 +62,13 @@ GRIPPER_TIME = 0.6
 RENDER_NEAR = 0.05
 RENDER_FAR = 8.0
 PARK_Z = -5.0
+#: TinyRenderer's sampling offset (pixels), measured against the analytic table plane
+#: (the EGL renderer needs none).
+TINY_DU = float(os.environ.get("TRADEDCTL_TINY_DU", -0.5))
+TINY_DV = float(os.environ.get("TRADEDCTL_TINY_DV", 0.5))
+#: Default renderer: "auto" = pybullet's EGL plugin (mesa llvmpipe, ~5x faster than TinyRenderer
+#: on this CPU) when it loads, else TinyRenderer. Env TRADEDCTL_RENDERER overrides.
+RENDERER = os.environ.get("TRADEDCTL_RENDERER", "auto")
 
 
 @dataclass
@@ -68,14 +80,19 @@ class Frame:
     time: float
 
 
-def projection_matrix(cam: CameraModel, near: float = RENDER_NEAR, far: float = RENDER_FAR) -> np.ndarray:
-    """4x4 OpenGL projection reproducing the pinhole ``K`` (pixel (u, v) centre at integer u, v)."""
+def projection_matrix(cam: CameraModel, near: float = RENDER_NEAR, far: float = RENDER_FAR,
+                      dv: float = 0.0, du: float = 0.0) -> np.ndarray:
+    """4x4 OpenGL projection reproducing the pinhole ``K`` (pixel (u, v) centre at integer u, v).
+
+    ``du, dv`` shift the principal point (pixels) to undo a renderer's own
+    sampling offset (TinyRenderer samples rows half a pixel off)."""
     W, H = cam.width, cam.height
+    cx, cy = cam.cx + du, cam.cy + dv
     P = np.zeros((4, 4))
     P[0, 0] = 2 * cam.fx / W
-    P[0, 2] = 1 - 2 * (cam.cx + 0.5) / W
+    P[0, 2] = 1 - 2 * (cx + 0.5) / W
     P[1, 1] = 2 * cam.fy / H
-    P[1, 2] = 2 * (cam.cy + 0.5) / H - 1
+    P[1, 2] = 2 * (cy + 0.5) / H - 1
     P[2, 2] = -(far + near) / (far - near)
     P[2, 3] = -2 * far * near / (far - near)
     P[3, 2] = -1
@@ -95,7 +112,7 @@ class World:
     """Headless pybullet world; see the module docstring."""
 
     def __init__(self, seed: int = 0, noise: bool = False, gui: bool = False,
-                 camera: CameraModel | None = None, time_step: float = TIME_STEP):
+                 camera: CameraModel | None = None, time_step: float = TIME_STEP, renderer: str = RENDERER):
         self.rng = np.random.default_rng(seed)
         self.seed = seed
         self.noise = noise
@@ -104,6 +121,7 @@ class World:
         self.time = 0.0
         self.cid = p.connect(p.GUI if gui else p.DIRECT)
         self._p = dict(physicsClientId=self.cid)
+        self.renderer = self._load_renderer(renderer)
         p.setGravity(0, 0, -9.81, **self._p)
         p.setTimeStep(time_step, **self._p)
         p.setPhysicsEngineParameter(numSolverIterations=50, **self._p)
@@ -120,10 +138,32 @@ class World:
         self._build_robot()
 
     # ------------------------------------------------------------------ build
+    def _load_renderer(self, which: str) -> str:
+        """``egl`` (pybullet's EGL plugin, mesa llvmpipe on a CPU), ``tiny`` (TinyRenderer) or
+        ``auto`` (EGL when it loads, else tiny). Must run before any body is created."""
+        if which not in ("auto", "egl", "tiny"):
+            raise ValueError(f"unknown renderer {which!r}; known: auto, egl, tiny")
+        if which == "tiny":
+            return "tiny"
+        try:
+            import pkgutil
+            egl = pkgutil.get_loader("eglRenderer")
+            if egl is None:
+                raise RuntimeError("pybullet's eglRenderer plugin is not installed")
+            if p.loadPlugin(egl.get_filename(), "_eglRendererPlugin", **self._p) < 0:
+                raise RuntimeError("the EGL plugin did not load")
+            return "egl"
+        except Exception:
+            if which == "egl":
+                raise
+            return "tiny"
+
     def _build_static(self):
-        floor = p.createCollisionShape(p.GEOM_PLANE, **self._p)
-        self.floor = p.createMultiBody(0, floor, **self._p)
-        p.changeVisualShape(self.floor, -1, rgbaColor=(0.55, 0.55, 0.55, 1), **self._p)
+        # the floor: a 10 m x 10 m slab (a GEOM_PLANE without a visual crashes the EGL renderer)
+        floor = p.createCollisionShape(p.GEOM_BOX, halfExtents=[5, 5, 0.05], **self._p)
+        floor_vis = p.createVisualShape(p.GEOM_BOX, halfExtents=[5, 5, 0.05], rgbaColor=(0.55, 0.55, 0.55, 1),
+                                        **self._p)
+        self.floor = p.createMultiBody(0, floor, floor_vis, basePosition=[0, 0, -0.05], **self._p)
         c = workspace.TABLE_CENTER
         s = workspace.TABLE_SIZE
         top_w = self.T_world_base @ np.r_[c, 1.0]
@@ -267,7 +307,8 @@ class World:
         """RGB-D + segmentation frame of the head camera at the current sim time."""
         cam = self.camera
         view = view_matrix(self.T_world_camera())
-        proj = projection_matrix(cam)
+        proj = projection_matrix(cam, dv=TINY_DV if self.renderer == "tiny" else 0.0,
+                                 du=TINY_DU if self.renderer == "tiny" else 0.0)
         _, _, rgba, zbuf, segbuf = p.getCameraImage(
             cam.width, cam.height, _gl(view), _gl(proj), renderer=p.ER_TINY_RENDERER, shadow=0,
             lightDirection=[0.4, -0.3, 1.0], flags=p.ER_NO_SEGMENTATION_MASK * 0, **self._p)
