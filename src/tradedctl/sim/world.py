@@ -146,6 +146,13 @@ class World:
         if which == "tiny":
             return "tiny"
         try:
+            # Mesa's llvmpipe (loaded by the EGL plugin) and triton (imported by
+            # torch._dynamo, e.g. via torchvision) carry clashing LLVMs: importing
+            # triton after the plugin segfaults, before it is fine. So load it first.
+            try:
+                import triton  # noqa: F401
+            except Exception:
+                pass
             import pkgutil
             egl = pkgutil.get_loader("eglRenderer")
             if egl is None:
