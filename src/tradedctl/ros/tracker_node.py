@@ -1,0 +1,141 @@
+"""The ``particle_tracker`` / ``gaussian_tracker`` nodes (shared/INTERFACES.md).
+
+Wiring only: params from the private namespace (``config/<kind>_tracker.yaml``),
+``~depth_image_topic`` and ``~camera_info_topic`` in, ``~object_state`` (one
+ObjectState per object per frame, as DBOT) and ``~objects_state`` out,
+services ``~track_objects``, ``~run_object_tracker`` and ``~stop``.
+
+Frames go through a one-slot buffer: a frame that arrives while one is being
+processed replaces the waiting one (latest wins) and the skip is logged, as
+DBOT's "An Image has been skipped because update was too slow!". A bad frame
+(wrong size or encoding, no valid pixel, no camera_info yet) is logged
+(throttled) and skipped; a bad request answers ``success: false`` and leaves
+the tracked objects as they were.
+"""
+from __future__ import annotations
+
+import threading
+
+import rospy
+from sensor_msgs.msg import CameraInfo, Image
+from std_srvs.srv import Trigger, TriggerResponse
+
+from tradedctl.msg import ObjectState, ObjectsState
+from tradedctl.perception.tracking import MultiObjectTracker
+from tradedctl.ros.convert import camera_from_info, depth_image_to_array
+from tradedctl.ros.tracker import request_from_msg, state_to_msg, states_to_msg
+from tradedctl.srv import (RunMultiObjectTracker, RunMultiObjectTrackerResponse, RunObjectTracker,
+                           RunObjectTrackerResponse)
+
+
+class TrackerNode:
+    def __init__(self, kind: str):
+        self.kind = kind
+        cfg = rospy.get_param("~", {})
+        self.tracker = MultiObjectTracker(kind, params=cfg, nthreads=int(cfg.get("threads", 1)),
+                                          seed=int(cfg.get("seed", 0)))
+        objects = cfg.get("objects", {}) or {}
+        self.mesh_package = objects.get("package", "tradedctl")
+        self.mesh_directory = objects.get("directory", "meshes")
+        self.camera_frame = None
+        self.info_timeout = float(cfg.get("camera_info_timeout", 60.0))
+        self.pub_one = rospy.Publisher("~object_state", ObjectState, queue_size=100)
+        self.pub_all = rospy.Publisher("~objects_state", ObjectsState, queue_size=10)
+        self._slot = None
+        self._cv = threading.Condition()
+        self.skipped = 0
+        self.processed = 0
+        depth_topic = cfg.get("depth_image_topic", "/camera/depth/image")
+        info_topic = cfg.get("camera_info_topic", "/camera/depth/camera_info")
+        rospy.Subscriber(info_topic, CameraInfo, self._on_info, queue_size=1)
+        rospy.Subscriber(depth_topic, Image, self._on_depth, queue_size=1, buff_size=2 ** 24)
+        rospy.Service("~track_objects", RunMultiObjectTracker, self._srv_track)
+        rospy.Service("~run_object_tracker", RunObjectTracker, self._srv_add)
+        rospy.Service("~stop", Trigger, self._srv_stop)
+        self._started = rospy.get_time()
+        threading.Thread(target=self._worker, daemon=True).start()
+        rospy.loginfo("%s_tracker: depth %s, camera_info %s, downsampling %d", kind, depth_topic, info_topic,
+                      self.tracker.factor)
+
+    # -- inputs ------------------------------------------------------------
+    def _on_info(self, msg):
+        try:
+            cam = camera_from_info(msg)
+            self.tracker.set_camera(cam)
+            self.camera_frame = cam.frame_id
+        except ValueError as e:
+            rospy.logwarn_throttle(5.0, f"{self.kind}_tracker: bad camera_info skipped: {e}")
+
+    def _on_depth(self, msg):
+        with self._cv:
+            if self._slot is not None:
+                self.skipped += 1
+                rospy.logwarn_throttle(5.0, "An Image has been skipped because update was too slow! "
+                                            f"({self.skipped} so far; consider fewer particles)")
+            self._slot = msg
+            self._cv.notify()
+
+    def _worker(self):
+        while not rospy.is_shutdown():
+            with self._cv:
+                while self._slot is None and not rospy.is_shutdown():
+                    self._cv.wait(0.5)
+                msg, self._slot = self._slot, None
+            if msg is not None:
+                self._process(msg)
+
+    def _process(self, msg):
+        if not self.tracker.has_camera:
+            if rospy.get_time() - self._started > self.info_timeout:
+                rospy.logwarn_throttle(10.0, f"{self.kind}_tracker: no camera_info yet; depth frames skipped")
+            return
+        try:
+            depth = depth_image_to_array(msg)
+            states = self.tracker.update(depth, msg.header.stamp.to_sec())
+        except ValueError as e:
+            rospy.logwarn_throttle(5.0, f"{self.kind}_tracker: depth frame skipped: {e}")
+            return
+        except Exception as e:  # never let one frame kill the node
+            rospy.logerr_throttle(5.0, f"{self.kind}_tracker: frame failed: {type(e).__name__}: {e}")
+            return
+        self.processed += 1
+        if not states:
+            return
+        frame = msg.header.frame_id or self.camera_frame or ""
+        for s in states:
+            self.pub_one.publish(state_to_msg(s, frame, msg.header.stamp))
+        self.pub_all.publish(states_to_msg(states, frame, msg.header.stamp))
+
+    # -- services ----------------------------------------------------------
+    def _requests(self, objects):
+        return [request_from_msg(o, self.camera_frame, self.mesh_package, self.mesh_directory) for o in objects]
+
+    def _srv_track(self, req):
+        try:
+            reqs = self._requests(req.objects)
+            self.tracker.track(reqs)
+        except ValueError as e:
+            return RunMultiObjectTrackerResponse(False, str(e))
+        names = ", ".join(r.name for r in reqs)
+        wait = "" if self.tracker.has_camera else " (waiting for camera_info)"
+        rospy.loginfo(f"{self.kind}_tracker: tracking {names}{wait}")
+        return RunMultiObjectTrackerResponse(True, f"tracking {len(reqs)} objects: {names}{wait}")
+
+    def _srv_add(self, req):
+        try:
+            (r,) = self._requests([req.object_state])
+            self.tracker.add(r)
+        except ValueError as e:
+            return RunObjectTrackerResponse(False, str(e))
+        return RunObjectTrackerResponse(True, f"tracking {r.name} ({len(self.tracker.names)} objects)")
+
+    def _srv_stop(self, _req):
+        n = len(self.tracker.names)
+        self.tracker.stop()
+        return TriggerResponse(True, f"stopped tracking {n} objects")
+
+
+def main(kind: str):
+    rospy.init_node(f"{kind}_tracker")
+    TrackerNode(kind)
+    rospy.spin()
