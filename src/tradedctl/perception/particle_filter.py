@@ -169,7 +169,10 @@ class ParticleFilter(MultiObjectFilter):
         # 4. resample when the weights are far from uniform
         if kl_from_uniform(w) > P.max_kl_divergence:
             idx = systematic_resample(w, self.rng)
-            b.R, b.t, b.v, b.occ = b.R[idx], b.t[idx], b.v[idx], b.occ[:, idx]
+            b.R, b.t, b.v = b.R[idx], b.t[idx], b.v[idx]
+            # only pixels that were ever scored carry particle-specific occlusion
+            touched = np.flatnonzero(np.isfinite(b.occ_time))
+            b.occ[touched] = b.occ[touched][:, idx]
             b.logw = np.zeros(len(idx))
             w = np.full(len(idx), 1.0 / len(idx))
             b.resampled += 1

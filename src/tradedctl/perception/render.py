@@ -93,7 +93,10 @@ class PixelGrid:
         f = self.factor
         u = (self.camera.fx * c[0] / z + self.camera.cx - f // 2) / f
         v = (self.camera.fy * c[1] / z + self.camera.cy - f // 2) / f
-        r = self.f_ds * radius / max(z - radius, 0.05) + 1.0
+        dist = float(np.linalg.norm(c))
+        a = np.arcsin(min(radius / max(dist, 1e-6), 0.999))
+        off = np.arccos(np.clip(z / dist, -1.0, 1.0))
+        r = self.f_ds * (np.tan(min(off + a, 1.5)) - np.tan(off)) + 1.0
         c0, c1 = int(np.floor(u - r)), int(np.ceil(u + r)) + 1
         r0, r1 = int(np.floor(v - r)), int(np.ceil(v + r)) + 1
         c0, r0 = max(c0, 0), max(r0, 0)
@@ -170,28 +173,37 @@ class DepthRenderer:
         # cull: a ray can only hit when its pixel lies in the hypothesis'
         # projected bounding circle; cast just those
         g = self.grid
-        z = np.maximum(t[:, 2], 0.05)
-        r_px = g.f_ds * model.radius / np.maximum(z - model.radius, 0.05) + 0.75
-        cu = t[:, 0] / z
-        cv = t[:, 1] / z
+        # the sphere around the mesh subtends a half-angle a = asin(R / |t|); in the
+        # image its points lie within tan(c + a) - tan(c) (c: off-axis angle of its
+        # centre) of the projected centre, plus 0.75 px for pixel-centre sampling
+        dist = np.linalg.norm(t, axis=1)
+        z = t[:, 2]
+        ok = z > 1e-3
+        zc = np.where(ok, z, 1.0)
+        a = np.arcsin(np.clip(model.radius / np.maximum(dist, 1e-6), 0.0, 0.999))
+        c = np.arccos(np.clip(zc / np.maximum(dist, 1e-6), -1.0, 1.0))
+        reach = np.minimum(c + a, 1.5)
+        r_px = g.f_ds * (np.tan(reach) - np.tan(c)) + 0.75
+        cu = t[:, 0] / zc
+        cv = t[:, 1] / zc
         du = (d[None, :, 0] - cu[:, None]) * g.f_ds
         dv = (d[None, :, 1] - cv[:, None]) * g.f_ds
         mask = du * du + dv * dv <= (r_px * r_px)[:, None]
-        mask &= (t[:, 2] > 0)[:, None]
+        mask &= ok[:, None]
         out = np.full((n, p), np.inf, dtype=np.float32)
-        k = int(mask.sum())
+        flat = np.flatnonzero(mask)
+        k = len(flat)
         self.rays_cast += k
         if k == 0:
             return out
-        nn, pp = np.nonzero(mask)
         rays = np.empty((k, 6), dtype=np.float32)
-        # origin in the object frame: R^T (0 - t); direction: R^T d
-        origin = -np.matmul(t[:, None, :], R)[:, 0]            # (N, 3)
-        dirs = np.matmul(d[None, :, :], R)                      # (N, P, 3)
-        rays[:, :3] = origin[nn]
-        rays[:, 3:] = dirs[nn, pp]
+        # origin in the object frame: R^T (0 - t); direction: R^T d (one GEMM for all)
+        origin = -np.matmul(t[:, None, :], R)[:, 0]                          # (N, 3)
+        dirs = (d @ R.transpose(1, 0, 2).reshape(3, -1)).reshape(p, n, 3)    # (P, N, 3)
+        rays[:, :3] = np.repeat(origin, mask.sum(axis=1), axis=0)
+        rays[:, 3:] = dirs.transpose(1, 0, 2).reshape(-1, 3).take(flat, axis=0)
         hit = model.scene.cast_rays(o3d.core.Tensor(rays), nthreads=self.nthreads)["t_hit"].numpy()
-        out[nn, pp] = hit
+        out.reshape(-1)[flat] = hit
         return out
 
     def render_image(self, models, poses_cam_center) -> tuple[np.ndarray, np.ndarray]:
