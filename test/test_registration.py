@@ -120,3 +120,23 @@ def test_ros_core_bad_input(frame):
     s = r.found_objects[0]
     assert s.pose.header.frame_id == "head_camera" and s.pose.header.stamp == stamp
     assert s.ori.directory == "meshes" and s.ori.name == s.name + ".obj"
+
+
+def test_cpd_rigid_matches_pycpd_without_scale():
+    """Our batched fixed-scale CPD against pycpd's RigidRegistration on a
+    full (not partial) cloud, where pycpd's scale stays ~1."""
+    from pycpd import RigidRegistration
+    rng = np.random.default_rng(0)
+    Y = R.model_points("teapot", 2000, 3)[rng.choice(2000, 200, replace=False)]
+    T = make_pose(rot_z(0.4) @ rot_x(0.2), [0.01, -0.02, 0.03])
+    X = Y @ T[:3, :3].T + T[:3, 3] + rng.normal(0, 0.001, Y.shape)
+    Rb, tb, s2 = R.cpd_rigid(X, Y, np.eye(3)[None], np.zeros((1, 3)), iterations=60, w=0.0)
+    ref = RigidRegistration(X=X, Y=Y, max_iterations=60, tolerance=1e-12)
+    TY, (s, Rp, tp) = ref.register()
+    assert abs(s - 1) < 0.02
+    assert np.allclose(Rb[0], T[:3, :3], atol=0.02)
+    assert np.allclose(Rb[0], Rp.T, atol=0.02)              # pycpd: TY = s Y R + t
+    assert np.allclose(tb[0], T[:3, 3], atol=0.003)
+    # batching: each hypothesis evolves independently
+    R2, t2, _ = R.cpd_rigid(X, Y, np.stack([np.eye(3), rot_z(2.5)]), np.zeros((2, 3)), iterations=60, w=0.0)
+    assert np.allclose(R2[0], Rb[0], atol=1e-6)

@@ -6,6 +6,8 @@ per-sample seed, and in a share of the samples Baxter's arms at random joint
 positions (within limits, biased toward the table) so the detector learns
 to ignore them. Instance masks, labels and boxes come from the sim's
 segmentation (class id per pixel; every object appears at most once).
+Scenes are only settled for 0.02 s of sim time (the placements already
+stand upright on the table; a full settle costs more than the render).
 
 Storage (never committed; default ``datasets/<name>/``): shards
 ``shard_00000.npz`` with ``rgb`` (K, h, w, 3) uint8 and ``seg`` (K, h, w)
@@ -67,7 +69,7 @@ def render_sample(world, rng: np.random.Generator, p_arms: float, seed: int, hom
         world.set_joint_positions(home)
     for _ in range(5):
         try:
-            world.set_scene(names, seed=seed)
+            world.set_scene(names, seed=seed, settle=0.02)
             break
         except ValueError:
             names = names[:-1] or [names[0]]

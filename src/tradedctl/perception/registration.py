@@ -9,10 +9,13 @@
   at the centroid, run from several initial rotations; the hypothesis that
   best explains the depth image wins.
 
-CPD comes from pycpd (``pycpd.RigidRegistration``: its E-step, outlier
-weight ``w`` and variance update), subclassed only to hold the scale at 1:
-pycpd 2.0.0 always estimates a scale, which shrinks the model onto a
-partial view. The observed cloud is CPD's data ``X`` and the posed model
+CPD is written here (``cpd_rigid``, ~40 lines of numpy; the tests check
+it against ``pycpd.RigidRegistration``) for two reasons: pycpd 2.0.0
+always estimates a scale, which shrinks the model onto a partial view, and
+it runs one hypothesis at a time in Python; a batched fixed-scale version
+runs all initial rotations of an object as one array program, which is
+what keeps seven objects within the 1 s budget (probreg needs a source
+build here). The observed cloud is CPD's data ``X`` and the posed model
 points are the GMM centroids ``Y``: every observed point must be explained
 by some model point, model points on the hidden back side simply get no
 responsibility — that is what makes it work on single-view, partial data.
@@ -36,7 +39,6 @@ from dataclasses import dataclass
 from functools import lru_cache
 
 import numpy as np
-from pycpd import RigidRegistration
 from scipy.spatial import cKDTree
 from scipy.spatial.transform import Rotation
 
@@ -46,50 +48,63 @@ from tradedctl.scene.catalogue import load_mesh, spec
 MASK_Z_OFFSET = 0.02
 
 
-def _sqdist(Y, X):
-    """(M, N) squared distances by the matmul identity (pycpd broadcasts an
-    (M, N, 3) array, which dominates its run time)."""
-    d2 = (Y * Y).sum(1)[:, None] + (X * X).sum(1)[None, :] - 2.0 * (Y @ X.T)
-    return np.maximum(d2, 0.0)
+def cpd_rigid(X, Y, R0, t0, iterations: int = 20, w: float = 0.1, sigma2=None):
+    """Rigid CPD (Myronenko & Song 2010, Fig. 2) with the scale fixed at 1,
+    run for a batch of H initial poses at once.
 
+    X (N, 3) data (the observed cloud), Y (M, 3) GMM centroids (model
+    points, object frame), R0 (H, 3, 3) / t0 (H, 3) initial poses mapping
+    Y into X's frame (``x ~ R y + t``). Returns (R (H, 3, 3), t (H, 3),
+    sigma2 (H,)). Same E-step (uniform outlier weight ``w``) and M-step as
+    ``pycpd.RigidRegistration``, minus the scale update (see module doc)."""
+    X = np.asarray(X, float)
+    Y = np.asarray(Y, float)
+    R = np.array(R0, float).reshape(-1, 3, 3)
+    t = np.array(t0, float).reshape(-1, 3)
+    N, D = X.shape
+    M = Y.shape[0]
+    xx = np.sum(X * X, axis=1)
+    # layout (H, N, M): the normalisation over the centroids runs along the
+    # contiguous last axis
+    TY = Y[None] @ R.transpose(0, 2, 1) + t[:, None, :]            # (H, M, 3)
 
-class FixedScaleRigidCPD(RigidRegistration):
-    """pycpd's rigid CPD with the scale held at 1 (see module doc) and a
-    faster distance computation in the E-step (same formula as pycpd)."""
+    def neg_half_d2(TY, s2):
+        d2 = X[None] @ TY.transpose(0, 2, 1)                        # (H, N, M)
+        d2 *= -2.0
+        d2 += xx[None, :, None]
+        d2 += np.sum(TY * TY, axis=2)[:, None, :]
+        np.maximum(d2, 0.0, out=d2)
+        d2 *= (-0.5 / s2)[:, None, None]
+        return d2
 
-    def expectation(self):
-        P = np.exp(-_sqdist(self.TY, self.X) / (2 * self.sigma2))
-        c = (2 * np.pi * self.sigma2) ** (self.D / 2) * self.w / (1 - self.w) * self.M / self.N
-        den = np.sum(P, axis=0)
+    if sigma2 is None:
+        s2 = -2.0 * neg_half_d2(TY, np.full(R.shape[0], 1.0)).mean(axis=(1, 2)) / D
+    else:
+        s2 = np.full(R.shape[0], float(sigma2))
+    for _ in range(int(iterations)):
+        P = np.exp(neg_half_d2(TY, s2), out=None)
+        c = (2.0 * np.pi * s2) ** (D / 2.0) * w / (1.0 - w) * M / N
+        den = P.sum(axis=2) + c[:, None]                            # (H, N)
         den[den == 0] = np.finfo(float).eps
-        self.P = P / (den + c)[None, :]
-        self.Pt1 = np.sum(self.P, axis=0)
-        self.P1 = np.sum(self.P, axis=1)
-        self.Np = np.sum(self.P1)
-
-    def update_transform(self):
-        super().update_transform()
-        # redo the translation for s = 1 (pycpd's formula with self.s = 1)
-        muX = np.sum(np.dot(self.P, self.X), axis=0) / self.Np
-        muY = np.sum(np.dot(self.P.T, self.Y), axis=0) / self.Np
-        self.s = 1.0
-        self.t = muX - np.dot(self.R.T, muY)
-
-    def update_variance(self):
-        # sigma2 for s = 1: sum P ||x - (R y + t)||^2 / (Np D)
-        #                 = (xPx - 2 tr(A R) + YPY) / (Np D)   (centred sums)
-        qprev = self.q
-        trAR = np.trace(self.A @ self.R)
-        xPx = self.Pt1 @ np.sum(self.X_hat * self.X_hat, axis=1)
-        r2 = max(xPx - 2.0 * trAR + self.YPY, 0.0)
-        self.q = r2 / (2 * self.sigma2) + self.D * self.Np / 2 * np.log(self.sigma2)
-        self.diff = np.abs(self.q - qprev)
-        self.sigma2 = max(r2 / (self.Np * self.D), 1e-8)
-
-    def iterate(self):
-        self.expectation()
-        self.maximization()
-        self.iteration += 1
+        P /= den[:, :, None]
+        Pt1 = P.sum(axis=2)                                         # (H, N)
+        P1 = P.sum(axis=1)                                          # (H, M)
+        Np = np.maximum(Pt1.sum(axis=1), 1e-12)                     # (H,)
+        muX = (Pt1 @ X) / Np[:, None]
+        muY = (P1 @ Y) / Np[:, None]
+        PY = P @ Y                                                  # (H, N, 3)
+        A = np.einsum("nd,hne->hde", X, PY) - Np[:, None, None] * muX[:, :, None] * muY[:, None, :]
+        U, _, Vt = np.linalg.svd(A)
+        C = np.ones((R.shape[0], 3))
+        C[:, 2] = np.linalg.det(U @ Vt)
+        R = (U * C[:, None, :]) @ Vt
+        t = muX - np.einsum("hij,hj->hi", R, muY)
+        TY = Y[None] @ R.transpose(0, 2, 1) + t[:, None, :]
+        xPx = np.einsum("hn,hn->h", Pt1, np.sum((X[None] - muX[:, None, :]) ** 2, axis=2))
+        yPy = np.einsum("hm,hm->h", P1, np.sum((Y[None] - muY[:, None, :]) ** 2, axis=2))
+        trRA = np.einsum("hij,hij->h", R, A)
+        s2 = np.maximum((xPx - 2.0 * trRA + yPy) / (Np * D), 1e-8)
+    return R, t, s2
 
 
 @lru_cache(maxsize=None)
@@ -219,27 +234,19 @@ def mesh_pose(points_cam, name: str, up_cam=None, depth=None, camera=None, n_yaw
     centre = centroid + ray * radius
     rots = _up_rotations(up_cam, n_yaw) if up_cam is not None else _cube_group()
 
-    def run(R0, X, Y, iters, t0=None, sigma2=None):
-        # CPD transforms Y (object points) with TY = Y @ R + t (pycpd's row
-        # convention); start with object points rotated by R0 about the centre
-        t = (centre - R0 @ c_model) if t0 is None else t0
-        reg = FixedScaleRigidCPD(X=X, Y=Y, t=t.reshape(1, 3).copy(), s=1.0,
-                                 max_iterations=iters, tolerance=1e-9, w=w, sigma2=sigma2)
-        reg.R = R0.T.copy()  # set after construction: pycpd demands a PSD R
-        reg.transform_point_cloud()
-        reg.register()
-        R = reg.R.T
-        return make_pose(R, np.asarray(reg.t).reshape(3))
-
+    t0 = centre[None, :] - np.einsum("hij,j->hi", rots, c_model)
+    R, t, _ = cpd_rigid(obs_c, Ym_c, rots, t0, coarse_iters, w=w)
     hyps = []
-    for R0 in rots:
-        T = run(R0, obs_c, Ym_c, coarse_iters)
-        s, f = _score(T, name, obs_c, None, depth, camera)
-        hyps.append((s, T))
+    for k in range(len(R)):
+        T = make_pose(R[k], t[k])
+        hyps.append((_score(T, name, obs_c, None, depth, camera)[0], T))
     hyps.sort(key=lambda h: h[0])
+    top = hyps[:n_refine]
+    R, t, _ = cpd_rigid(obs_f, Ym_f, np.array([T[:3, :3] for _, T in top]),
+                        np.array([T[:3, 3] for _, T in top]), refine_iters, w=w, sigma2=1e-4)
     best = None
-    for s0, T0 in hyps[:n_refine]:
-        T = run(T0[:3, :3], obs_f, Ym_f, refine_iters, t0=T0[:3, 3], sigma2=1e-4)
+    for k in range(len(R)):
+        T = make_pose(R[k], t[k])
         s, f = _score(T, name, obs_f, None, depth, camera)
         if best is None or s < best.score:
             best = MeshPoseResult(T, s, f, len(rots))
