@@ -1,0 +1,9 @@
+# traded_control node (scripts/traded_control)
+mode: early                       # early | late
+n_picks: 3                        # demonstrations (pick attempts) per episode
+consecutive_frames: 80            # goal rule t (paper)
+ignored_frames: 300               # goal rule k (paper)
+hand_timeout: 1.0                 # s without intent during a demonstration = hand lost
+key_topic: /hand_replay/key       # "start <object> <direction>" / "end"
+planner_service: /planner/plan
+gripper_service: /sim/set_gripper

@@ -1,0 +1,254 @@
+"""One traded-control episode in one process: the library objects the nodes
+use, wired as ``teleop.launch`` wires the nodes.
+
+sim ``World`` (noise on) -> ``ObjectInitializer`` (Mask R-CNN + CPD
+``mesh_pose``) -> ``MultiObjectTracker`` (particle or Gaussian) -> perceived
+poses; ``SimulatedUser`` hand frames (180 Hz) -> ``IntentPredictor`` ->
+``RemainingGoal`` -> ``Supervisor`` (Early / Late) -> ``GraspPlanner``
+(grasp, then retrieve) -> ``World.execute_trajectory`` / ``set_gripper``.
+
+The clock is the episode's time: the user's demonstration runs in its own
+time (frame stamps), planning adds its measured wall-clock seconds (as a
+real robot would wait for it) and robot motion adds the sim seconds it took.
+The robot starts moving as soon as its plan is ready; in Early mode that is
+while the user is still demonstrating. A pick is over when both the robot is
+done and the demonstration has ended; the user starts the next demonstration
+then. Ground truth is used only to score (prediction correct? object lifted?),
+never to decide.
+"""
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from tradedctl.control.remaining import RemainingGoal
+from tradedctl.control.supervisor import Mode, PlanCommand, Supervisor
+from tradedctl.scene import baxter, catalogue
+from tradedctl.scene.workspace import TABLE_TOP_Z
+
+#: An object counts as lifted when its origin is this far above the table top.
+LIFTED_HEIGHT = 0.08
+#: Where a retrieved object is handed over (base frame, TCP): off the table, to
+#: the robot's right; released there it drops to the floor (teleop.launch sets
+#: the planner node's ``planner/dropoff_position`` to the same point).
+DROPOFF_POSITION = (0.45, -0.95, 0.0)
+
+
+@dataclass
+class Pipeline:
+    """The perception, intent and planning objects, loaded once for many episodes."""
+    initializer: object
+    predictor: object
+    planner: object
+    tracker_kind: str = "particle"
+    tracker_frames: int = 15          # frames tracked before each decision (30 Hz)
+
+    @classmethod
+    def load(cls, tracker: str = "particle", intent_model: str = "mlp", planner_config=None,
+             detector_path=None, tracker_frames: int = 15):
+        from tradedctl.intent.predictor import IntentPredictor
+        from tradedctl.perception.detector import Detector
+        from tradedctl.perception.initializer import ObjectInitializer
+        from tradedctl.planning.planner import GraspPlanner
+        cfg = dict(planner_config or {})
+        cfg.setdefault("dropoff_position", DROPOFF_POSITION)
+        return cls(ObjectInitializer(Detector.load(detector_path)), IntentPredictor(intent_model),
+                   GraspPlanner(cfg), tracker, tracker_frames)
+
+
+@dataclass
+class PickOutcome:
+    target: str                 # what the user reached for
+    direction: str
+    decided: tuple = None       # (object, direction) the robot executed
+    lifted: bool = False
+    message: str = ""
+
+
+@dataclass
+class EpisodeResult:
+    mode: str
+    user: str
+    seed: int
+    objects: list
+    supervisor: Supervisor
+    outcomes: list
+    init_message: str = ""
+    timeline: dict = field(default_factory=dict)
+
+    @property
+    def summary(self) -> dict:
+        s = self.supervisor.summary()
+        s["lifted"] = sum(o.lifted for o in self.outcomes)
+        return s
+
+
+def episode_objects(seed: int) -> list:
+    """The three catalogue objects of episode ``seed`` (sorted)."""
+    rng = np.random.default_rng([seed, 17])
+    return sorted(str(n) for n in rng.choice(catalogue.OBJECT_NAMES, 3, replace=False))
+
+
+def user_choices(names, seed: int, n_picks: int = 3):
+    """The simulated user's plan for episode ``seed``: the order in which it
+    reaches for ``names`` and the direction of each reach. One rule for the
+    in-process experiment and hand_replay's teleop mode."""
+    from tradedctl.intent.layout import DIRECTIONS
+    rng = np.random.default_rng([seed, 23])
+    return [str(n) for n in rng.permutation(sorted(names))], [str(d) for d in rng.choice(DIRECTIONS, n_picks)]
+
+
+def _perceived(tracker, world) -> dict:
+    """{name: T_base_obj} from the tracker's current estimates."""
+    T_bc = world.camera.T_base_camera
+    return {s.name: T_bc @ s.T_cam_obj for s in tracker.states()}
+
+
+def _track(tracker, world, n: int, seed: int):
+    from tradedctl.perception.tracking import SimFrames
+    frames = SimFrames(world, noise=True, static=True, seed=seed)
+    for _, t, depth in frames.frames(n):
+        tracker.update(depth, world.time + t)
+
+
+def run_episode(pipe: Pipeline, mode: str = "early", user: str = "normal", seed: int = 0,
+                objects=None, n_picks: int = 3, world=None) -> EpisodeResult:
+    """Run one episode; see the module docstring."""
+    from tradedctl.intent.layout import Layout
+    from tradedctl.intent.users import SimulatedUser
+    from tradedctl.perception.tracking import MultiObjectTracker, TrackRequest
+    from tradedctl.sim.world import World
+
+    names = sorted(objects) if objects else episode_objects(seed)
+    own_world = world is None
+    world = world or World(seed=seed, noise=True)
+    try:
+        truth = world.set_scene(names, seed=seed)
+        sv = Supervisor(mode=Mode(mode), n_picks=n_picks)
+        outcomes, timeline = [], {"t": [], "speed": [], "p_object": [], "p_direction": [], "names": None,
+                                  "events": []}
+
+        # -- perception: initialise the trackers automatically, then track -----------
+        frame = world.render()
+        init = pipe.initializer.find(frame.rgb, frame.depth, names, camera=world.camera)
+        tracker = MultiObjectTracker(pipe.tracker_kind, camera=world.camera, seed=seed)
+        reqs = [TrackRequest(f.name, catalogue.spec(f.name).mesh_path, f.T_mesh,
+                             (catalogue.MESH_PACKAGE, catalogue.MESH_DIRECTORY, catalogue.spec(f.name).mesh_file))
+                for f in init.found]
+        init_msg = "; ".join(f"{n}: {why}" for n, why in init.missing.items())
+        if reqs:
+            tracker.track(reqs)
+            _track(tracker, world, pipe.tracker_frames, seed)
+        last_pos = {n: T[:3, 3].copy() for n, T in _perceived(tracker, world).items()}
+
+        # -- the user picks the objects one after another ------------------------------
+        person = SimulatedUser(user, seed=100003 + seed)
+        layout = Layout.from_dict({n: T[:3, 3] for n, T in truth.items()})
+        order, dirs = user_choices(names, seed, n_picks)
+        goal = RemainingGoal(pipe.predictor.rule.t, pipe.predictor.rule.k)
+        clock = 0.0
+        for k in range(n_picks):
+            remaining = [n for n in order if n not in goal.picked]
+            if not remaining:
+                break
+            target, direction = remaining[0], str(dirs[k])
+            ep = person.episode(layout, target, direction)
+            pipe.predictor.reset()
+            goal.reset()
+            T0 = clock
+            sv.demo_started(T0, target, direction)
+            timeline["events"].append((T0, "demo_start", target, direction))
+            t_end = T0 + ep.frames[-1].t
+            cmd = None
+            positions = dict(last_pos)
+            for fr in ep.frames:
+                t = T0 + fr.t
+                timeline["t"].append(t)
+                timeline["speed"].append(float(np.linalg.norm(fr.palm_velocity)) if fr.is_present else np.nan)
+                r = pipe.predictor.update(fr, positions) if len(positions) == 3 else None
+                if r is None:
+                    timeline["p_object"].append([np.nan] * 3)
+                    timeline["p_direction"].append([np.nan] * 2)
+                    cmd = sv.intent(t, None, None, False, hand_present=False)
+                else:
+                    timeline["names"] = timeline["names"] or list(r.object_names)
+                    po = dict(zip(r.object_names, r.object_probabilities))
+                    timeline["p_object"].append([float(po.get(n, np.nan)) for n in timeline["names"]])
+                    timeline["p_direction"].append([float(v) for v in r.direction_probabilities])
+                    obj, d, ok = goal.update(r.object_names, r.object_probabilities, r.directions,
+                                             r.direction_probabilities)
+                    cmd = sv.intent(t, obj, d, ok)
+                if cmd is not None or sv.phase.value != "demonstrating":
+                    break
+            if cmd is None and sv.phase.value == "demonstrating":
+                cmd = sv.demo_ended(t_end)
+            if cmd is None:                     # aborted (hand lost, no prediction)
+                sv.demo_ended(t_end)
+                outcomes.append(PickOutcome(target, direction, None, False, sv.picks[-1].message))
+                clock = t_end
+                continue
+            t_dec = sv.picks[-1].goal_time
+            timeline["events"].append((t_dec, "goal", cmd.object_name, cmd.direction))
+            out = _execute_pick(pipe, world, tracker, sv, cmd, t_dec, timeline)
+            out.target, out.direction = target, direction
+            outcomes.append(out)
+            if out.decided is not None and out.lifted:
+                goal.picked.add(cmd.object_name)
+            sv.demo_ended(t_end)
+            p = sv.picks[-1]
+            clock = max(t_end, p.end or t_end)
+            if reqs and tracker.names:
+                _track(tracker, world, pipe.tracker_frames, seed + 1000 * (k + 1))
+            last_pos.update({n: T[:3, 3].copy() for n, T in _perceived(tracker, world).items()})
+        return EpisodeResult(mode, user, seed, names, sv, outcomes, init_msg, timeline)
+    finally:
+        if own_world:
+            world.close()
+
+
+def _execute_pick(pipe, world, tracker, sv: Supervisor, cmd: PlanCommand, t_dec: float, timeline) -> PickOutcome:
+    """Plan and run grasp + retrieve for a decided goal; feeds the supervisor."""
+    from tradedctl.perception.tracking import TrackRequest
+    arm = "right"
+    jn = baxter.arm_joint_names(arm)
+    out = PickOutcome("", "", (cmd.object_name, cmd.direction))
+    poses = _perceived(tracker, world)
+    q = world.joint_positions()
+    plan = pipe.planner.plan(np.array([q[n] for n in jn]), poses, cmd.object_name, cmd.direction, "grasp")
+    t = t_dec + plan.planning_time
+    timeline["events"].append((t_dec, "plan", t))
+    sv.plan_finished(t, plan.success, plan.message)
+    if not plan.success:
+        out.message = f"grasp plan failed: {plan.message}"
+        return out
+    t_exec0 = t
+    w0 = world.time
+    ok, msg = world.execute_trajectory(plan.joint_names, plan.times, plan.positions)
+    if ok:
+        ok, msg = world.set_gripper(arm, closed=True)
+    if ok:
+        q = world.joint_positions()
+        t += world.time - w0
+        ret = pipe.planner.plan(np.array([q[n] for n in jn]), poses, cmd.object_name, cmd.direction, "retrieve")
+        t += ret.planning_time
+        w0 = world.time
+        ok, msg = (ret.success, ret.message)
+        if ok:
+            ok, msg = world.execute_trajectory(ret.joint_names, ret.times, ret.positions)
+        T = world.object_poses().get(cmd.object_name)
+        out.lifted = bool(ok and T is not None and T[2, 3] > TABLE_TOP_Z + LIFTED_HEIGHT)
+        world.set_gripper(arm, closed=False)      # hand over: it drops beside the table
+    t += world.time - w0
+    timeline["events"].append((t_exec0, "motion", t))
+    sv.execution_finished(t, ok and out.lifted, msg if not ok else ("" if out.lifted else "object not lifted"))
+    out.message = msg if not ok else ("" if out.lifted else "object not lifted")
+    # the picked object is gone: track the others from their current estimates
+    rest = [s for s in tracker.states() if s.name != cmd.object_name]
+    if out.lifted:
+        if rest:
+            tracker.track([TrackRequest(s.name, catalogue.spec(s.name).mesh_path, s.T_cam_obj, s.ori) for s in rest])
+        else:
+            tracker.stop()
+    return out

@@ -1,0 +1,164 @@
+"""The paper's Table III: traded control with Early and Late modes.
+
+    python -m tradedctl.experiments.teleop [--episodes 12] [--seed 0] [--tracker particle]
+        [--users normal noisy biased] [--modes early late] [--out results/teleop] [--quick] [--ros]
+
+For each user type and mode, ``--episodes`` seeded episodes (the same seeds,
+hence the same scenes, users and choices, for both modes): time until
+execution (summed over the three picks), episode duration (planning and robot
+motion included), object and direction prediction accuracy at the moment
+the goal was decided; mean +- std and the MEAN column, the paper's table
+first. Episodes run in one process through ``control.episode`` (the library
+objects the nodes use); ``--ros`` runs them through ``teleop.launch``
+instead. Saves ``teleop.csv`` and ``timeline_<mode>.png`` (one episode per
+mode: hand speed, predicted probabilities, goal identified, planning, robot
+motion).
+"""
+from __future__ import annotations
+
+import argparse
+import csv
+from pathlib import Path
+
+import numpy as np
+from tqdm import tqdm
+
+PAPER = {  # Table III of the paper: (mean, std) per (criterion, mode, user)
+    ("until_execution", "early"): [(9.6, 1.1), (10.3, 0.9), (10.1, 1.3)],
+    ("until_execution", "late"): [(14.6, 1.4), (14.7, 1.2), (14.1, 1.5)],
+    ("duration", "early"): [(33.1, 5.6), (32.5, 3.7), (33.9, 5.3)],
+    ("duration", "late"): [(38.6, 5.1), (39.2, 3.1), (38.1, 5.4)],
+    ("object_accuracy", "early"): [(0.86, 0.49), (0.89, 0.47), (0.89, 0.62)],
+    ("object_accuracy", "late"): [(0.97, 0.28), (0.97, 0.28), (0.89, 0.62)],
+    ("direction_accuracy", "early"): [(0.94, 0.37), (0.97, 0.28), (0.89, 0.62)],
+    ("direction_accuracy", "late"): [(1.0, 0.0), (0.97, 0.28), (0.97, 0.28)],
+}
+CRITERIA = (("until_execution", "Time until execution (s)"), ("duration", "Episode duration (s)"),
+            ("object_accuracy", "Object prediction"), ("direction_accuracy", "Direction prediction"))
+USERS = ("normal", "noisy", "biased")
+MODES = ("early", "late")
+
+
+def table(rows: dict, users, modes, source: str) -> str:
+    """rows[(criterion, mode, user)] = (mean, std)."""
+    head = f"{'':26s}{'mode':6s}" + "".join(f"{u:>16s}" for u in users) + f"{'MEAN':>8s}"
+    lines = [f"--- {source} ---", head]
+    for key, label in CRITERIA:
+        for m in modes:
+            cells = [rows.get((key, m, u), (np.nan, np.nan)) for u in users]
+            mean = np.nanmean([c[0] for c in cells])
+            lines.append(f"{label:26s}{m:6s}" + "".join(f"{c[0]:9.2f} ±{c[1]:5.2f}" for c in cells)
+                         + f"{mean:8.2f}")
+    return "\n".join(lines)
+
+
+def paper_rows():
+    return {(k, m, u): PAPER[(k, m)][i] for (k, m) in PAPER for i, u in enumerate(USERS)}
+
+
+def plot_timeline(res, path: Path):
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    tl = res.timeline
+    t = np.asarray(tl["t"])
+    fig, ax = plt.subplots(3, 1, figsize=(11, 7), sharex=True)
+    ax[0].plot(t, tl["speed"], lw=0.8)
+    ax[0].set_ylabel("hand speed (m/s)")
+    po = np.asarray(tl["p_object"], dtype=float)
+    for i, n in enumerate(tl["names"] or []):
+        ax[1].plot(t, po[:, i], lw=0.8, label=n)
+    ax[1].set_ylabel("P(object)")
+    ax[1].legend(loc="upper left", fontsize=8)
+    pdir = np.asarray(tl["p_direction"], dtype=float)
+    ax[2].plot(t, pdir[:, 0], lw=0.8, label="top")
+    ax[2].plot(t, pdir[:, 1], lw=0.8, label="right")
+    ax[2].set_ylabel("P(direction)")
+    ax[2].legend(loc="upper left", fontsize=8)
+    for ev in tl["events"]:
+        for a in ax:
+            if ev[1] == "demo_start":
+                a.axvline(ev[0], color="k", lw=0.6, ls=":")
+            elif ev[1] == "goal":
+                a.axvline(ev[0], color="r", lw=1.0)
+            elif ev[1] == "plan":
+                a.axvspan(ev[0], ev[2], color="orange", alpha=0.4)
+            elif ev[1] == "motion":
+                a.axvspan(ev[0], ev[2], color="green", alpha=0.15)
+    ax[2].set_xlabel("episode time (s)  [dotted: demonstration start, red: goal decided, "
+                     "orange: planning, green: robot motion]")
+    fig.suptitle(f"{res.mode} mode, {res.user} user, seed {res.seed}: objects {', '.join(res.objects)}")
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--episodes", type=int, default=12)
+    ap.add_argument("--users", nargs="+", default=list(USERS), choices=USERS)
+    ap.add_argument("--modes", nargs="+", default=list(MODES), choices=MODES)
+    ap.add_argument("--tracker", default="particle", choices=("particle", "gaussian"))
+    ap.add_argument("--intent-model", default="mlp", choices=("mlp", "gru"))
+    ap.add_argument("--out", type=Path, default=Path("results/teleop"))
+    ap.add_argument("--quick", action="store_true", help="2 episodes, normal user")
+    ap.add_argument("--ros", action="store_true", help="run the episodes through teleop.launch")
+    a = ap.parse_args(argv)
+    if a.quick:
+        a.episodes, a.users = 2, ["normal"]
+    a.out.mkdir(parents=True, exist_ok=True)
+    print(table(paper_rows(), USERS, MODES, "paper (Oh et al., Table III; 12 episodes)"))
+
+    if a.ros:
+        from tradedctl.control.ros_episode import run_ros_episode as runner
+        pipe = None
+    else:
+        from tradedctl.control.episode import Pipeline, run_episode as runner
+        pipe = Pipeline.load(a.tracker, a.intent_model)
+    per = {}
+    records = []
+    jobs = [(u, m, a.seed + i) for u in a.users for i in range(a.episodes) for m in a.modes]
+    for u, m, s in tqdm(jobs, desc="episodes"):
+        res = runner(pipe, mode=m, user=u, seed=s) if pipe is not None else runner(mode=m, user=u, seed=s,
+                                                                                   tracker=a.tracker)
+        summ = res.summary
+        per.setdefault((m, u), []).append(summ)
+        records.append(dict(user=u, mode=m, seed=s, objects=" ".join(res.objects), **summ))
+        if u == a.users[0] and s == a.seed:
+            plot_timeline(res, a.out / f"timeline_{m}.png")
+    rows = {}
+    for (m, u), ss in per.items():
+        for key, _ in CRITERIA:
+            v = np.array([x[key] for x in ss], dtype=float)
+            rows[(key, m, u)] = (float(np.nanmean(v)), float(np.nanstd(v)))
+    with open(a.out / "teleop.csv", "w", newline="") as f:
+        w = csv.DictWriter(f, fieldnames=list(records[0]))
+        w.writeheader()
+        w.writerows(records)
+    print(table(rows, a.users, a.modes, f"ours ({a.episodes} episodes per cell, seeds {a.seed}.."
+                                        f"{a.seed + a.episodes - 1}, tracker {a.tracker}, intent {a.intent_model}"))
+    picks = sum(r["picks"] for r in records)
+    lifted = sum(r["lifted"] for r in records)
+    for u in a.users:
+        if ("early", u) in per and ("late", u) in per:
+            e = np.mean([x["duration"] for x in per[("early", u)]])
+            l_ = np.mean([x["duration"] for x in per[("late", u)]])
+            print(f"{u:8s}: Early episode duration {100 * (e - l_) / l_:+.1f} % vs Late")
+    print(f"picks physically successful (object lifted): {lifted}/{picks} = {100 * lifted / max(picks, 1):.1f} %")
+    print(f"plots: {a.out}/timeline_*.png, table: {a.out}/teleop.csv")
+
+    def mean_of(key, m):
+        vals = [rows[(key, m, u)][0] for u in a.users if (key, m, u) in rows]
+        return float(np.mean(vals)) if vals else float("nan")
+    kv = {f"{m}_duration": mean_of("duration", m) for m in a.modes}
+    kv.update({f"{m}_until_exec": mean_of("until_execution", m) for m in a.modes})
+    kv.update({f"{m}_object": mean_of("object_accuracy", m) for m in a.modes})
+    kv.update({f"{m}_direction": mean_of("direction_accuracy", m) for m in a.modes})
+    kv["lifted_pct"] = 100.0 * lifted / max(picks, 1)
+    kv["episodes"] = a.episodes
+    print("RESULT " + " ".join(f"{k}={v:.3f}" for k, v in kv.items()))
+
+
+if __name__ == "__main__":
+    main()

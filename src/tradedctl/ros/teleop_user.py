@@ -1,0 +1,89 @@
+"""hand_replay's teleoperation mode: a simulated user working with the robot.
+
+The user sees the real scene (the sim's ground truth on ``~scene_topic``: a
+person looks at the table, the robot does not get this), waits until
+``traded_control`` is waiting for a demonstration (``~status_topic``), picks
+an object still on the table, then presses start, reaches (180 Hz ``/hand``
+frames in sim time) and presses end. The choices (order, directions) and the
+person come from ``~seed`` the same way as in the in-process experiment
+(``tradedctl.control.episode``): ``user_choices`` is that one rule.
+
+A bag (``~bag``) in teleop mode is one demonstration: start before the
+first frame, end after the last.
+"""
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import rospy
+from std_msgs.msg import String
+
+from tradedctl.control.episode import user_choices
+from tradedctl.intent.layout import Layout
+from tradedctl.intent.users import SimulatedUser
+from tradedctl.msg import ObjectsState
+from tradedctl.ros.intent import frame_to_hand_msg, objects_state_to_positions
+from tradedctl.scene.workspace import TABLE_TOP_Z
+
+
+class _Latest:
+    def __init__(self, topic, cls, conv=lambda m: m):
+        self.msg = None
+        self.conv = conv
+        rospy.Subscriber(topic, cls, self._cb, queue_size=2)
+
+    def _cb(self, m):
+        try:
+            self.msg = self.conv(m)
+        except ValueError as e:
+            rospy.logwarn_throttle(5, "hand_replay: %s", e)
+
+    def wait(self, pred=lambda m: True, timeout: float = 120.0):
+        deadline = rospy.get_time() + timeout
+        while not rospy.is_shutdown() and rospy.get_time() < deadline:
+            if self.msg is not None and pred(self.msg):
+                return self.msg
+            rospy.sleep(0.05)
+        return None
+
+
+def teleop_users(pub, key):
+    kind, seed = rospy.get_param("~user", "normal"), int(rospy.get_param("~seed", 0))
+    n_eps = int(rospy.get_param("~episodes", 3))
+    scene = _Latest(rospy.get_param("~scene_topic", "/sim/objects_state"), ObjectsState,
+                    objects_state_to_positions)
+    status = _Latest(rospy.get_param("~status_topic", "/traded_control/status"), String,
+                     lambda m: json.loads(m.data))
+    first = scene.wait(lambda m: len(m) == 3)
+    if first is None:
+        rospy.logerr("hand_replay: no scene of three objects on %s", rospy.get_param("~scene_topic", "/sim/objects_state"))
+        return
+    layout = Layout.from_dict(first)
+    user = SimulatedUser(kind, seed=100003 + seed)
+    order, dirs = user_choices(sorted(first), seed)
+    rospy.loginfo("hand_replay: teleop with a %s user, layout %s, order %s", kind, layout.names, order)
+    for k in range(n_eps):
+        if status.wait(lambda s: s.get("phase") == "waiting", timeout=300.0) is None:
+            rospy.logwarn("hand_replay: traded_control is not waiting for a demonstration; stopping")
+            return
+        rospy.sleep(float(rospy.get_param("~pause", 0.5)))
+        on_table = {n for n, p in (scene.msg or {}).items() if abs(p[2] - TABLE_TOP_Z) < 0.05}
+        remaining = [n for n in order if n in on_table]
+        if not remaining:
+            rospy.loginfo("hand_replay: nothing left on the table")
+            return
+        target, direction = remaining[0], str(dirs[k % len(dirs)])
+        ep = user.episode(layout, target, direction)
+        key.publish(String(f"start {target} {direction}"))
+        start = rospy.get_time()
+        for f in ep.frames:
+            wait = start + f.t - rospy.get_time()
+            if wait > 0:
+                rospy.sleep(wait)
+            if rospy.is_shutdown():
+                return
+            pub.publish(frame_to_hand_msg(f, rospy.Time.from_sec(start + f.t)))
+        key.publish(String("end"))
+        # wait until the supervisor has seen this demonstration before looking again
+        status.wait(lambda s: s.get("phase") != "waiting" or s.get("picks", 0) > k, timeout=10.0)
