@@ -68,9 +68,9 @@ def frame():
 
 
 def test_initializer_on_rendered_frame(frame):
-    from tradedctl.perception.initializer import Detections, ObjectInitializer
+    from tradedctl.perception.initializer import GroundTruthDetector, ObjectInitializer
     f, poses = frame
-    det = Detections()
+    det = GroundTruthDetector()
     det.seg = f.seg
     init = ObjectInitializer(det, camera=f.camera, mesh_kwargs={"upright": True})
     res = init.find(f.rgb, f.depth)
@@ -89,11 +89,11 @@ def test_initializer_on_rendered_frame(frame):
 def test_ros_core_bad_input(frame):
     rospy = pytest.importorskip("rospy")
     from sensor_msgs.msg import Image
-    from tradedctl.perception.initializer import Detections, ObjectInitializer
+    from tradedctl.perception.initializer import GroundTruthDetector, ObjectInitializer
     from tradedctl.ros.convert import array_to_depth_image, array_to_rgb_image, camera_info_msg
     from tradedctl.ros.initializer import InitializerCore
     f, poses = frame
-    det = Detections()
+    det = GroundTruthDetector()
     det.seg = f.seg
     core = InitializerCore(ObjectInitializer(det, camera=f.camera, mesh_kwargs={"upright": True}))
     r, _ = core.find([])

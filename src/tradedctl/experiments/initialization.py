@@ -28,7 +28,7 @@ from tqdm import tqdm
 from tradedctl.geometry import invert
 from tradedctl.perception import metrics as M
 from tradedctl.perception import registration
-from tradedctl.perception.initializer import Detections, ObjectInitializer
+from tradedctl.perception.initializer import GroundTruthDetector, ObjectInitializer
 from tradedctl.scene.catalogue import OBJECT_NAMES, spec
 
 #: Table I of the paper: mask t, mesh t, mesh R, mesh ADD-S AUC, mesh <2cm.
@@ -51,7 +51,7 @@ def evaluate(n_scenes: int, seed: int, gt_masks: bool = False, weights=None, noi
     from tradedctl.sim.world import World
     torch.set_num_threads(1)
     if gt_masks:
-        det = Detections()
+        det = GroundTruthDetector()
     else:
         from tradedctl.perception.detector import Detector
         det = Detector.load(weights)

@@ -3,8 +3,9 @@
 Model: :class:`torchvision.models.detection.MaskRCNN` (its RPN, RoIAlign,
 box and mask heads, losses and post-processing, unchanged) on top of a
 *small* backbone defined here, ``TinyBackbone``: five stride-2 stages of
-3x3 conv + BatchNorm + ReLU with 16/32/48/64/96 channels (about 0.25 M
-parameters), joined by torchvision's ``BackboneWithFPN`` (64 channels, four
+3x3 conv + BatchNorm + ReLU with 16/32/48/64/96 channels (0.25 M
+parameters; 0.42 M with the FPN, 1.4 M for the whole model, 2.9 MB as
+fp16), joined by torchvision's ``BackboneWithFPN`` (64 channels, four
 levels at strides 4/8/16/32 plus the max-pool level).
 
 Why this backbone and not ResNet-50 or MobileNetV3: the detector is trained

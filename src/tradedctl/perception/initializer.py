@@ -63,7 +63,7 @@ def check_names(names) -> list:
     return names or list(OBJECT_NAMES)
 
 
-class Detections:
+class GroundTruthDetector:
     """Ground-truth 'detector' from a class-id segmentation (for evaluating
     registration alone and for tests): ``detect(rgb)`` needs ``seg`` set."""
 
