@@ -13,3 +13,5 @@ camera_sync: false               # true: physics waits for every frame (exact ca
 async_render: true               # render in a second process so physics keeps real time
 gripper_arm: right               # the arm /sim/set_gripper drives
 publish_segmentation: true       # /sim/segmentation (ground truth for evaluation, never for trackers)
+# placement_x: [0.50, 0.75]      # optional placement region (base frame), default scene/workspace.py
+# placement_y: [-0.65, -0.05]

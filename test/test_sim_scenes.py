@@ -39,4 +39,4 @@ def test_bad_scenes():
     with pytest.raises(ValueError, match="repeated"):
         scenes.place(["cup", "cup"], 0)
     with pytest.raises(ValueError, match="cannot place"):
-        scenes.place(OBJECT_NAMES, 0, x_range=(0.6, 0.62), y_range=(-0.3, -0.28))
+        scenes.place(["bowl", "teapot"], 0, x_range=(0.6, 0.62), y_range=(-0.3, -0.28))

@@ -34,7 +34,7 @@ def test_bad_scene_leaves_world_unchanged(world):
         world.set_scene(["cup", "banana"], seed=1)
     with pytest.raises(ValueError, match="cannot place"):
         from tradedctl.scene import scenes
-        scenes.place(list(OBJECT_NAMES), 0, x_range=(0.5, 0.55), y_range=(-0.3, -0.25))
+        world.set_scene(["bowl", "teapot"], 0, x_range=(0.5, 0.55), y_range=(-0.3, -0.25))
     after = world.object_poses()
     assert set(after) == set(before)
     for n in before:
@@ -183,3 +183,16 @@ def test_table_depth_matches_the_camera_model_exactly(world):
     assert on_table.sum() > 50000
     err = np.abs(f.depth - z)[on_table]
     assert np.median(err) < 2e-4 and np.percentile(err, 90) < 1e-3, (np.median(err), world.renderer)
+
+
+def test_several_worlds_in_one_process_render(world):
+    """A second World (TinyRenderer if the first holds EGL) can come and go; both keep rendering."""
+    world.set_scene(["cube"], seed=0)
+    a = world.render()
+    w2 = World(seed=1)
+    w2.set_scene(["cube"], seed=0)
+    b = w2.render()
+    w2.close()
+    c = world.render()
+    assert np.array_equal(a.seg, c.seg)
+    assert (b.seg == 1).sum() > 100 and abs(int((a.seg == 1).sum()) - int((b.seg == 1).sum())) < 30

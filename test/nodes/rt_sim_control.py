@@ -93,9 +93,19 @@ class SimControlTest(unittest.TestCase):
         r = self.reset()
         self.assertFalse(r.success)
         self.assertIn("banana", r.message)
-        rospy.set_param("/sim/objects", ["cube"])
+        rospy.set_param("/sim/objects", ["cube", "cup", "bowl", "jug", "teapot"])
+        rospy.set_param("/sim/placement_x", [0.6, 0.62])   # far too small for five objects
+        rospy.set_param("/sim/placement_y", [-0.3, -0.28])
+        r = self.reset()
+        self.assertFalse(r.success)
+        self.assertIn("cannot place", r.message)
+        rospy.delete_param("/sim/placement_x")
+        rospy.delete_param("/sim/placement_y")
+        rospy.set_param("/sim/objects", ["cube", "cup", "bowl"])
         rospy.sleep(0.5)
         self.assertLess(np.max(np.abs(self.q() - q0)), 1e-3)
+        objs = rospy.wait_for_message("/sim/objects_state_base", ObjectsState, 30)
+        self.assertEqual(sorted(o.name for o in objs.objects_state), ["bowl", "cube", "cup"])
 
     def test_c_grasp_lifts_the_cube(self):
         from tradedctl.sim.world import World

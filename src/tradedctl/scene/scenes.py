@@ -23,7 +23,7 @@ from tradedctl.scene.catalogue import load_mesh, spec
 
 #: Placement attempts per object and restarts of a whole scene.
 TRIES_PER_OBJECT = 200
-RESTARTS = 50
+RESTARTS = 30
 
 
 @lru_cache(maxsize=None)
@@ -34,33 +34,23 @@ def footprint(name: str) -> np.ndarray:
     return v[h.vertices].copy()
 
 
-def _seg_dist(p, a, b):
-    ab = b - a
-    t = np.clip(((p - a) @ ab) / max(ab @ ab, 1e-12), 0.0, 1.0)
-    return np.linalg.norm(p - (a + t[:, None] * ab), axis=1) if p.ndim == 2 else np.linalg.norm(p - (a + t * ab))
+def _points_to_segments(P, Q):
+    """Smallest distance from the points P (n, 2) to the closed polygon Q's edges (m, 2)."""
+    a = Q
+    ab = np.roll(Q, -1, axis=0) - Q                                   # (m, 2)
+    ap = P[:, None, :] - a[None]                                      # (n, m, 2)
+    t = np.clip((ap * ab).sum(-1) / np.maximum((ab * ab).sum(-1), 1e-12), 0.0, 1.0)
+    return float(np.linalg.norm(ap - t[..., None] * ab, axis=-1).min())
 
 
 def polygon_distance(A: np.ndarray, B: np.ndarray) -> float:
     """Distance between two convex polygons (0 when they overlap)."""
-    for P in (A, B):
-        n = len(P)
-        for i in range(n):
-            e = P[(i + 1) % n] - P[i]
-            ax = np.array([-e[1], e[0]])
-            pa, pb = A @ ax, B @ ax
-            if pa.max() < pb.min() or pb.max() < pa.min():
-                break
-        else:
-            continue
-        break
-    else:
-        return 0.0  # no separating axis: they overlap
-    d = np.inf
-    for P, Q in ((A, B), (B, A)):
-        n = len(Q)
-        for i in range(n):
-            d = min(d, float(_seg_dist(P, Q[i], Q[(i + 1) % n]).min()))
-    return d
+    E = np.vstack([np.roll(A, -1, axis=0) - A, np.roll(B, -1, axis=0) - B])
+    N = np.column_stack([-E[:, 1], E[:, 0]])                          # every edge normal
+    pa, pb = A @ N.T, B @ N.T
+    if not np.any((pa.max(0) < pb.min(0)) | (pb.max(0) < pa.min(0))):
+        return 0.0                                                    # no separating axis: overlap
+    return min(_points_to_segments(A, B), _points_to_segments(B, A))
 
 
 def place(names, seed: int, x_range=workspace.PLACEMENT_X, y_range=workspace.PLACEMENT_Y,
@@ -78,9 +68,10 @@ def place(names, seed: int, x_range=workspace.PLACEMENT_X, y_range=workspace.PLA
     rng = np.random.default_rng(seed)
     # big objects first: they are the hard ones to fit
     order = sorted(names, key=lambda n: -np.ptp(footprint(n), axis=0).prod())
+    radius = {n: float(np.linalg.norm(footprint(n), axis=1).max()) for n in names}
     for _ in range(RESTARTS):
         placed = {}
-        polys = []
+        polys = []   # (centre, bounding radius, polygon)
         for n in order:
             fp = footprint(n)
             for _ in range(TRIES_PER_OBJECT):
@@ -88,8 +79,11 @@ def place(names, seed: int, x_range=workspace.PLACEMENT_X, y_range=workspace.PLA
                 yaw = rng.uniform(-np.pi, np.pi)
                 R = rot_z(yaw)[:2, :2]
                 poly = fp @ R.T + [x, y]
-                if all(polygon_distance(poly, q) >= gap for q in polys):
-                    polys.append(poly)
+                c = np.array([x, y])
+                # bounding circles far apart: no polygon test needed
+                if all(np.linalg.norm(c - c2) >= radius[n] + r2 + gap or polygon_distance(poly, q) >= gap
+                       for c2, r2, q in polys):
+                    polys.append((c, radius[n], poly))
                     placed[n] = make_pose(rot_z(yaw), (x, y, workspace.TABLE_TOP_Z))
                     break
             else:

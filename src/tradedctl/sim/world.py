@@ -46,8 +46,9 @@ from tradedctl.scene.scenes import place
 #: sides, grippers down, out of the head camera's view of the placement
 #: region (``baxter.named_pose("ready")``).
 START_POSE = "ready"
-#: Physics step (s).
+#: Physics step (s) and solver iterations per step (30 holds grasps and stacks; 50 costs ~1.5x).
 TIME_STEP = 1.0 / 240.0
+SOLVER_ITERATIONS = 30
 #: Motor force scale over the URDF effort (the arms carry no gravity
 #: compensation in pybullet, Baxter's own controller does that).
 FORCE_SCALE = 4.0
@@ -69,6 +70,7 @@ TINY_DV = float(os.environ.get("TRADEDCTL_TINY_DV", 0.5))
 #: Default renderer: "auto" = pybullet's EGL plugin (mesa llvmpipe, ~5x faster than TinyRenderer
 #: on this CPU) when it loads, else TinyRenderer. Env TRADEDCTL_RENDERER overrides.
 RENDERER = os.environ.get("TRADEDCTL_RENDERER", "auto")
+_EGL_CLIENTS = set()   # pybullet clients of this process that render with EGL
 
 
 @dataclass
@@ -124,7 +126,7 @@ class World:
         self.renderer = self._load_renderer(renderer)
         p.setGravity(0, 0, -9.81, **self._p)
         p.setTimeStep(time_step, **self._p)
-        p.setPhysicsEngineParameter(numSolverIterations=50, **self._p)
+        p.setPhysicsEngineParameter(numSolverIterations=SOLVER_ITERATIONS, **self._p)
         self.T_world_base = workspace.WORLD_T_BASE.copy()
         self.T_base_world = invert(self.T_world_base)
         self._shapes = {}
@@ -145,6 +147,12 @@ class World:
             raise ValueError(f"unknown renderer {which!r}; known: auto, egl, tiny")
         if which == "tiny":
             return "tiny"
+        if _EGL_CLIENTS:
+            # pybullet's EGL plugin shares one context per process: a second World closing it
+            # would crash the first, so only one World per process renders with EGL
+            if which == "egl":
+                raise RuntimeError("the EGL renderer is in use by another World in this process")
+            return "tiny"
         try:
             # Mesa's llvmpipe (loaded by the EGL plugin) and triton (imported by
             # torch._dynamo, e.g. via torchvision) carry clashing LLVMs: importing
@@ -159,6 +167,7 @@ class World:
                 raise RuntimeError("pybullet's eglRenderer plugin is not installed")
             if p.loadPlugin(egl.get_filename(), "_eglRendererPlugin", **self._p) < 0:
                 raise RuntimeError("the EGL plugin did not load")
+            _EGL_CLIENTS.add(self.cid)
             return "egl"
         except Exception:
             if which == "egl":
@@ -242,12 +251,13 @@ class World:
         return self._shapes[name]
 
     # ------------------------------------------------------------------ scene
-    def set_scene(self, names, seed: int = 0, settle: float = 0.25) -> dict:
+    def set_scene(self, names, seed: int = 0, settle: float = 0.25, **placement) -> dict:
         """Replace the objects by a seeded random placement of ``names``; returns {name: T_base_obj}.
 
+        ``placement``: ``x_range``, ``y_range``, ``gap`` of ``scene.scenes.place``.
         ValueError (world unchanged) for unknown / repeated names or an unplaceable scene.
         """
-        poses = place(names, seed)   # validates first: the world is untouched on error
+        poses = place(names, seed, **placement)   # validates first: the world is untouched on error
         return self.set_object_poses(poses, settle=settle)
 
     def set_object_poses(self, poses: dict, settle: float = 0.25) -> dict:
@@ -590,6 +600,7 @@ class World:
     def close(self):
         if self.cid is not None and p.isConnected(self.cid):
             p.disconnect(self.cid)
+        _EGL_CLIENTS.discard(self.cid)
         self.cid = None
 
     def __del__(self):
