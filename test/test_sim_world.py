@@ -196,3 +196,25 @@ def test_several_worlds_in_one_process_render(world):
     c = world.render()
     assert np.array_equal(a.seg, c.seg)
     assert (b.seg == 1).sum() > 100 and abs(int((a.seg == 1).sum()) - int((b.seg == 1).sum())) < 30
+
+
+def test_start_pose_leaves_the_placement_region_in_view():
+    """At the start pose no part of the robot hides the table around the placement region."""
+    w = World(seed=0)
+    try:
+        w.set_scene([], seed=0)
+        f = w.render()
+        cam = f.camera
+        R, t = cam.T_base_camera[:3, :3], cam.T_base_camera[:3, 3]
+        d = cam.rays() @ R.T
+        z = (workspace.TABLE_TOP_Z - t[2]) / d[..., 2]
+        P = t + d * z[..., None]
+        m = 0.08
+        region = ((P[..., 0] > workspace.PLACEMENT_X[0] - m) & (P[..., 0] < workspace.PLACEMENT_X[1] + m)
+                  & (P[..., 1] > workspace.PLACEMENT_Y[0] - m) & (P[..., 1] < workspace.PLACEMENT_Y[1] + m))
+        assert region.sum() > 30000
+        assert np.all(np.abs(f.depth[region] - z[region]) < 0.002)
+        q = w.joint_positions()
+        assert np.allclose([q[n] for n in baxter.arm_joint_names("right")], baxter.named_pose("ready"), atol=0.01)
+    finally:
+        w.close()
