@@ -54,7 +54,7 @@ def predict_sequence(model, X: np.ndarray):
 
 
 class IntentPredictor:
-    def __init__(self, model: str = "mlp", consecutive_frames: int = 80, ignored_frames: int = 300,
+    def __init__(self, model: str = "gru", consecutive_frames: int = 80, ignored_frames: int = 300,
                  mapping: LeapMapping | None = None, episode_gap: float = 0.5, model_dir=None):
         self.model, self.meta = models.load(model, model_dir)
         self.kind = model
