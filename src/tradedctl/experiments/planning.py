@@ -11,8 +11,10 @@ joint interpolation), each trajectory checked independently in pybullet
 (``planning/check.py``: the sim's own collision shapes, <= 1 cm joint-space
 steps, any contact = failure). After each successful grasp the retrieve
 motion (lift + drop-off, holding the target) is planned and checked too.
-KOMO (``robotic``) is reported from the reference measurement only when the
-package cannot be imported (see the note printed at the end).
+KOMO (PyPI ``robotic`` 0.4.2, ``planning/komo.py``) runs on the same
+queries with Baxter's right arm built in rai, from the same grasp pose and
+IK start as ours (its time is problem set-up + solve, without that IK);
+``--no-komo`` or a missing package skips it.
 """
 from __future__ import annotations
 
@@ -71,6 +73,45 @@ def reachable(planner, q0, poses, target, direction):
     return True, ""
 
 
+def run_komo(komo, planner, checker, q0, poses, target, direction):
+    """KOMO on one query from our best grasp candidate and its IK; checked like ours."""
+    from tradedctl.planning import grasps as grasp_lib
+    from tradedctl.planning.collision import object_obstacle, robot_fixed_obstacles, table_obstacle
+    from tradedctl.planning.timing import time_path
+    out = dict(komo_planned=False, komo_success=False, komo_contact_free=False, komo_time=float("nan"))
+    planner.model.clear_held()
+    obst = [table_obstacle()] + [object_obstacle(n, T) for n, T in poses.items()] + \
+        robot_fixed_obstacles(planner.cfg.arm)
+    planner.model.set_obstacles(obst)
+    ranked = planner._rank_candidates(q0, grasp_lib.grasp_candidates(target, poses[target], direction),
+                                      [o.name for o in obst].index(target))
+    if not ranked:
+        out["komo_message"] = "no collision-free IK for its start"
+        return out
+    cand, q_pre, appr = ranked[0]
+    try:
+        c0 = time.process_time()
+        ok, path, dt, msg = komo.plan(q0, poses, target, cand.T_pre, cand.T_grasp, q_pre, appr[-1])
+        out["komo_cpu"] = time.process_time() - c0
+    except Exception as e:
+        out["komo_message"] = f"KOMO error: {e}"
+        return out
+    out["komo_time"] = dt
+    out["komo_message"] = msg
+    out["komo_planned"] = bool(ok)
+    if ok:
+        try:
+            tr = time_path(np.vstack([q0, path]), planner.cfg.arm)
+        except ValueError as e:
+            out["komo_message"] = f"toppra: {e}"
+            out["komo_planned"] = False
+            return out
+        okc, _, what, dmin = checker.check(tr.positions, target, cand.T_grasp)
+        out.update(komo_contact_free=okc, komo_contact=what, komo_duration=tr.duration,
+                   komo_clearance_pb=dmin, komo_success=bool(okc))
+    return out
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(description="planner benchmark (ours / naive / KOMO)")
     ap.add_argument("--seed", type=int, default=0)
@@ -78,6 +119,7 @@ def main(argv=None):
     ap.add_argument("--quick", action="store_true", help="20 queries")
     ap.add_argument("--queries", type=int, default=200)
     ap.add_argument("--no-retrieve", action="store_true")
+    ap.add_argument("--no-komo", action="store_true")
     a = ap.parse_args(argv)
     try:
         import torch
@@ -99,6 +141,14 @@ def main(argv=None):
     world = World(seed=a.seed)
     checker = PybulletChecker(world)
     q0 = baxter.named_pose(START_POSE, "right")
+    komo = None
+    komo_note = "robotic not installed (pip install robotic==0.4.2)"
+    if not a.no_komo:
+        from tradedctl.planning import komo as komo_mod
+        if komo_mod.available():
+            komo = komo_mod.KomoBaxter(planner.kin)
+    else:
+        komo_note = "skipped (--no-komo)"
     rows = []
     dropped = {"unplaceable": 0, "pre-grasp": 0, "grasp": 0}
     gen = sample_queries(n_q, a.seed, planner)
@@ -120,7 +170,9 @@ def main(argv=None):
                    direction=direction, scene_seed=sseed)
         for tag, fn in (("ours", lambda: planner.plan(q0, poses, target, direction, "grasp")),
                         ("naive", lambda: plan_naive(planner, q0, poses, target, direction))):
+            c0 = time.process_time()
             r = fn()
+            row[f"{tag}_cpu"] = time.process_time() - c0
             row[f"{tag}_planned"] = r.success
             row[f"{tag}_time"] = r.planning_time
             row[f"{tag}_message"] = r.message
@@ -146,10 +198,13 @@ def main(argv=None):
                     okr, _, what, _ = checker.check(rr.positions, None, None, held=target)
                     row["retrieve_contact"] = what
                 row["retrieve_success"] = bool(rr.success and okr)
+        if komo is not None:
+            row.update(run_komo(komo, planner, checker, q0, poses, target, direction))
         rows.append(row)
         bar.update(1)
-        bar.set_postfix(ours=f"{_pct([r['ours_success'] for r in rows]):.0f}%",
-                        naive=f"{_pct([r['naive_success'] for r in rows]):.0f}%")
+        post = {t: f"{_pct([r[t + '_success'] for r in rows]):.0f}%" for t in ("ours", "naive", "komo")
+                if t + "_success" in row}
+        bar.set_postfix(**post)
     bar.close()
 
     # --- summary ------------------------------------------------------
@@ -157,16 +212,19 @@ def main(argv=None):
         succ = [r[f"{tag}_success"] for r in rows]
         planned = [r[f"{tag}_planned"] for r in rows]
         contact = [r[f"{tag}_planned"] and not r[f"{tag}_contact_free"] for r in rows]
-        t = np.array([r[f"{tag}_time"] for r in rows if r[f"{tag}_planned"]])
-        dur = np.array([r[f"{tag}_duration"] for r in rows if r[f"{tag}_planned"]])
+        if f"{tag}_planned" not in rows[0]:
+            return None
+        t = np.array([r[f"{tag}_time"] for r in rows if np.isfinite(r.get(f"{tag}_time", np.nan))])
+        dur = np.array([r[f"{tag}_duration"] for r in rows if f"{tag}_duration" in r])
         clr = np.array([r.get(f"{tag}_clearance_pb", np.nan) for r in rows if r[f"{tag}_success"]])
         clf = np.array([r.get(f"{tag}_clearance_fcl", np.nan) for r in rows if r[f"{tag}_success"]])
+        cpu = np.array([r[f"{tag}_cpu"] for r in rows if np.isfinite(r.get(f"{tag}_cpu", np.nan))])
         return dict(success=_pct(succ), planned=_pct(planned), contacts=int(np.sum(contact)),
-                    median=_q(t, 50), p90=_q(t, 90), max=float(t.max()) if len(t) else float("nan"),
+                    median=_q(t, 50), median_cpu=_q(cpu, 50), p90_cpu=_q(cpu, 90), p90=_q(t, 90), max=float(t.max()) if len(t) else float("nan"),
                     duration=_q(dur, 50), clearance=float(np.nanmin(clr)) if len(clr) else float("nan"),
                     clearance_fcl=float(np.nanmin(clf)) if len(clf) and not np.all(np.isnan(clf)) else float("nan"))
 
-    S = {t: summary(t) for t in ("ours", "naive")}
+    S = {t: summary(t) for t in ("ours", "naive", "komo")}
     ret = [r["retrieve_success"] for r in rows if "retrieve_success" in r]
     ret_t = np.array([r["retrieve_time"] for r in rows if r.get("retrieve_planned")])
     n_drop = dropped["pre-grasp"] + dropped["grasp"]
@@ -175,7 +233,7 @@ def main(argv=None):
           f"unreachable (obstacle-free IK): {n_drop} (no IK for the pre-grasp: {dropped['pre-grasp']}, "
           f"for the grasp: {dropped['grasp']}); unplaceable scenes skipped: {dropped['unplaceable']}")
     hdr = f"{'planner':28s} {'success%':>8s} {'planned%':>8s} {'contacts':>8s} {'median s':>8s} " \
-          f"{'p90 s':>7s} {'max s':>7s} {'dur s':>6s} {'min clr m':>9s}"
+          f"{'p90 s':>7s} {'max s':>7s} {'dur s':>6s} {'min clr m':>9s} {'cpu med s':>9s} {'cpu p90 s':>9s}"
     print(hdr)
     print(f"{'paper (KOMO in RAI)':28s} {'n/r':>8s} {'n/r':>8s} {'n/r':>8s} {'n/r':>8s} {'n/r':>7s} "
           f"{'n/r':>7s} {'n/r':>6s} {'n/r':>9s}")
@@ -183,11 +241,15 @@ def main(argv=None):
           f"{'':>6s} {'':>9s}")
     print(f"{'ref. KOMO Baxter side (sec7)':28s} {0.0:8.1f} {'':>8s} {'':>8s} {'':>8s} {'':>7s} {'':>7s} "
           f"{'':>6s} {'':>9s}")
-    for tag, label in (("ours", "ours (SQP/OSQP+fcl+toppra)"), ("naive", "naive (IK + joint interp.)")):
+    for tag, label in (("ours", "ours (SQP/OSQP+fcl+toppra)"), ("naive", "naive (IK + joint interp.)"),
+                       ("komo", "KOMO (robotic 0.4.2)")):
         s = S[tag]
+        if s is None:
+            print(f"{label:28s} not run: {komo_note}")
+            continue
         print(f"{label:28s} {s['success']:8.1f} {s['planned']:8.1f} {s['contacts']:8d} {s['median']:8.3f} "
-              f"{s['p90']:7.3f} {s['max']:7.3f} {s['duration']:6.2f} {s['clearance']:9.4f}")
-    print(f"{'KOMO (robotic 0.4.2)':28s} not run: see the note below")
+              f"{s['p90']:7.3f} {s['max']:7.3f} {s['duration']:6.2f} {s['clearance']:9.4f} "
+              f"{s['median_cpu']:9.3f} {s['p90_cpu']:9.3f}")
     if ret:
         print(f"retrieve after our grasps: {_pct(ret):.1f}% contact-free success of {len(ret)}, "
               f"median {_q(ret_t, 50):.3f} s")
@@ -198,9 +260,11 @@ def main(argv=None):
     for r in fails[:10]:
         print(f"  ours failed q{r['query']} {r['target']}/{r['direction']}: "
               f"{r['ours_message'] if not r['ours_planned'] else r.get('ours_contact', '')}")
-    print("note: KOMO -- robotic 0.4.2 was not installed in this environment in the time of this "
-          "issue; the reference's own KOMO-on-Baxter measurement (baxter-planning-intent.md sec. 7: "
-          "top 22/28 feasible, median 0.11 s; side 0/22) is shown instead.")
+    print("note: 'ref.' rows are the reference's own KOMO-on-Baxter measurement "
+          "(baxter-planning-intent.md sec. 7, 50 queries, not these); the paper reports no planner figures "
+          "(n/r). KOMO times here exclude the IK start it is given; ours include IK, SQP, toppra and "
+          "the clearance check. Wall times depend on the machine's load (shared cores); 'cpu' is the "
+          "process CPU time of the call (OMP_NUM_THREADS=1).")
 
     with open(a.out / "queries.csv", "w", newline="") as f:
         keys = sorted({k for r in rows for k in r})
@@ -213,10 +277,10 @@ def main(argv=None):
         matplotlib.use("Agg")
         import matplotlib.pyplot as plt
         fig, ax = plt.subplots(1, 2, figsize=(10, 4))
-        for tag in ("ours", "naive"):
-            t = [r[f"{tag}_time"] for r in rows if r[f"{tag}_planned"]]
+        for tag in [t for t in ("ours", "naive", "komo") if S[t] is not None]:
+            t = [r[f"{tag}_time"] for r in rows if np.isfinite(r.get(f"{tag}_time", np.nan))]
             ax[0].hist(t, bins=30, alpha=0.6, label=tag)
-            c = [r.get(f"{tag}_clearance_pb", np.nan) for r in rows if r[f"{tag}_planned"]]
+            c = [r.get(f"{tag}_clearance_pb", np.nan) for r in rows if r.get(f"{tag}_planned")]
             ax[1].hist(np.clip(np.array(c, dtype=float), -0.01, 0.05), bins=30, alpha=0.6, label=tag)
         ax[0].set_xlabel("planning time (s)")
         ax[1].set_xlabel("min clearance in pybullet (m, clipped at 5 cm)")
@@ -227,11 +291,14 @@ def main(argv=None):
     except Exception as e:  # plots are a bonus
         print(f"plot failed: {e}")
     s = S["ours"]
+    k = S["komo"] or dict(success=float("nan"), median=float("nan"))
     print(f"RESULT success_rate={s['success']:.1f} median_s={s['median']:.4f} p90_s={s['p90']:.4f} "
-          f"max_s={s['max']:.4f} min_clearance={s['clearance']:.4f} queries={len(rows)} "
+          f"max_s={s['max']:.4f} median_cpu_s={s['median_cpu']:.4f} min_clearance={s['clearance']:.4f} queries={len(rows)} "
           f"contacts={s['contacts']} duration_s={s['duration']:.3f} dropped_unreachable={n_drop} "
           f"naive_success_rate={S['naive']['success']:.1f} naive_median_s={S['naive']['median']:.4f} "
-          f"retrieve_success_rate={_pct(ret) if ret else float('nan'):.1f}")
+          f"retrieve_success_rate={_pct(ret) if ret else float('nan'):.1f} "
+          f"komo_success_rate={k['success']:.1f} komo_median_s={k['median']:.4f} "
+          f"komo_median_cpu_s={k.get('median_cpu', float('nan')):.4f}")
 
 
 if __name__ == "__main__":

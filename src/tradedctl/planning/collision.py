@@ -48,6 +48,7 @@ class Body:
     radius: float               # bounding-sphere radius about the body origin
     is_finger: bool = False
     is_held: bool = False
+    shape: tuple = ()           # (URDF geometry tag, sizes) for other tools (KOMO)
     obj: fcl.CollisionObject = field(default=None, repr=False)
 
     def __post_init__(self):
@@ -100,9 +101,12 @@ def robot_bodies(arm: str = "right"):
             o = c.find("origin")
             xyz = [float(v) for v in (o.get("xyz", "0 0 0") if o is not None else "0 0 0").split()]
             rpy = [float(v) for v in (o.get("rpy", "0 0 0") if o is not None else "0 0 0").split()]
-            geom, rad = _geom_from_urdf(c.find("geometry")[0])
+            g = c.find("geometry")[0]
+            geom, rad = _geom_from_urdf(g)
+            sizes = ([float(g.get("length")), float(g.get("radius"))] if g.tag == "cylinder" else
+                     [float(v) for v in g.get("size").split()] if g.tag == "box" else [float(g.get("radius"))])
             out.append(Body(f"{name}#{k}", name, make_pose(rpy_matrix(*rpy), xyz), geom, rad,
-                            is_finger=name in FINGER_LINKS[arm]))
+                            is_finger=name in FINGER_LINKS[arm], shape=(g.tag, sizes)))
     return out
 
 

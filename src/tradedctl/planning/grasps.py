@@ -16,8 +16,8 @@ object    width across tips   grasp point (TCP) and closing axis
 cube      4.0 cm  (fits)      top: centre, TCP 1.7 cm above the table
                               (finger ends 1.2 cm above it), closing along a
                               face normal; right: TCP at 2.2 cm.
-sphere    4.0 cm  (fits)      top: centre, TCP 1.6 cm up, any yaw; right: 2.2 cm.
-lego_toy  3.2 cm  (fits)      top: centre, TCP 1.6 cm up, closing along the
+sphere    4.0 cm  (fits)      top: centre, TCP 1.7 cm up, any yaw; right: 2.2 cm.
+lego_toy  3.2 cm  (fits)      top: centre, TCP 1.7 cm up (right: 2.2 cm), closing along the
                               brick's short (y) side.
 cup       wall 4 mm (fits)    rim pinch: one finger inside, one outside the
                               wall at r = 3.8 cm, TCP 3 cm below the rim,
@@ -39,7 +39,7 @@ Directions (base frame: x forward, y left, z up):
   0/22 plain horizontal side grasps), so the side grasp is defined with a
   **bounded tilt and azimuth**: approach a = (sin psi cos theta,
   cos psi cos theta, -sin theta) with the downward tilt theta in
-  [35, 65] deg and the azimuth psi in [-20, 40] deg from +y toward +x (the
+  [35, 80] deg and the azimuth psi in [-20, 40] deg from +y toward +x (the
   arm comes in from the right-rear, where it reaches). For compact objects
   the closing axis is horizontal and perpendicular to the approach; for the
   rim pinches (cup, bowl, jug) the fingers straddle the rim at its point
@@ -69,16 +69,16 @@ TIP_GAP_OPEN = 0.046
 # (kind, params): kind "centre" (compact), "rim" (pinch at radius r)
 _FEATURES = {
     "cube": dict(kind="centre", z_top=0.017, z_side=0.022, width=0.040, sym=90),
-    "sphere": dict(kind="centre", z_top=0.016, z_side=0.022, width=0.040, sym=None),
-    "lego_toy": dict(kind="centre", z_top=0.016, z_side=0.018, width=0.032, sym=180, axis=(0, 1)),
+    "sphere": dict(kind="centre", z_top=0.017, z_side=0.022, width=0.040, sym=None),
+    "lego_toy": dict(kind="centre", z_top=0.017, z_side=0.022, width=0.032, sym=180, axis=(0, 1)),
     "cup": dict(kind="rim", r=0.038, z=0.070, width=0.004, forbid=(0.0,)),
     "bowl": dict(kind="rim", r=0.0725, z=0.035, width=0.005, forbid=()),
     "jug": dict(kind="rim", r=0.037, z=0.150, width=0.004, forbid=(0.0, np.pi)),
     "teapot": dict(kind="centre", z_top=0.118, z_side=0.121, width=0.024, sym=None),
 }
 TOP_YAWS = np.deg2rad(np.arange(0, 180, 30))
-SIDE_TILTS = np.deg2rad([35, 50, 65])
-RIM_SIDE_TILTS = np.deg2rad([50, 65])
+SIDE_TILTS = np.deg2rad([35, 50, 65, 80])
+RIM_SIDE_TILTS = np.deg2rad([50, 65, 80])
 SIDE_AZIMUTHS = np.deg2rad([-20, 0, 20, 40])
 
 

@@ -48,7 +48,7 @@ class SQPOptions:
     w_acc: float = 1.0
     w_rest: float = 1e-3
     margin: float = 0.02
-    active: float = 0.06          # pairs within margin + this are linearised
+    active: float = 0.04          # pairs within margin + this are linearised
     dist_tol: float = 0.002
     goal_tol_pos: float = 1e-3
     goal_tol_rot: float = 1e-2
@@ -60,9 +60,10 @@ class SQPOptions:
     max_iters: int = 25
     limit_pad: float = 1e-3
     time_limit: float = 2.0
-    qp_eps: float = 1e-4
+    qp_eps: float = 1e-3
     min_iters: int = 2
-    qp_max_iter: int = 600
+    slack_reg: float = 10.0
+    qp_max_iter: int = 200
 
 
 @dataclass
@@ -221,7 +222,9 @@ class PathOptimizer:
             m_g = 6 * ng
             # variables z = [dx (n), s (K), rp (m_g), rn (m_g)]
             nz = n + K + 2 * m_g
-            Pq = sp.block_diag([H, sp.csc_matrix((K + 2 * m_g, K + 2 * m_g))], format="csc")
+            # a small quadratic on the slacks (l1 + l2 penalty) keeps OSQP's ADMM from crawling
+            # on the otherwise linear (LP-like) slack block
+            Pq = sp.block_diag([H, o.slack_reg * mu * sp.identity(K + 2 * m_g)], format="csc")
             qv = np.concatenate([H @ x + c, mu * np.ones(K + 2 * m_g)])
             I_K, I_g = sp.identity(K, format="csc"), sp.identity(m_g, format="csc")
             A_rows = [

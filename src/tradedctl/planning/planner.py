@@ -45,13 +45,13 @@ class PlannerConfig:
     lift_steps: int = 6
     lift_height: float = 0.12
     margin: float = 0.02
-    finger_table_margin: float = 0.01
+    finger_table_margin: float = 0.012
     body_margin: float = 0.01          # arm vs Baxter's own torso / pedestal
     dropoff_position: tuple = (0.45, -0.55, 0.12)
     max_candidates: int = 4
     velocity_scale: float = 1.0
     acceleration_scale: float = 1.0
-    time_limit: float = 2.0
+    time_limit: float = 5.0
     max_iters: int = 25
 
     @classmethod
