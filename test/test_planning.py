@@ -70,7 +70,7 @@ def test_grasp_candidates_all_objects():
                 if d == "top":
                     assert np.allclose(R[:, 2], (0, 0, -1))
                 else:
-                    assert R[1, 2] > 0.15 and R[2, 2] < 0   # toward +y, tilted down
+                    assert R[1, 2] > 0.1 and -0.99 < R[2, 2] < 0   # toward +y, tilted down <= 80 deg
 
 
 @pytest.mark.parametrize("args,expect", [
