@@ -39,3 +39,6 @@ gaussian_filter:
     # extension: a pixel a hypothesis does not cover predicts the object's
     # far side + bg_offset (a finite stand-in for DBOT's background at infinity)
     bg_offset: 0.1
+    # extension: a return this far (m) in front of every sigma point's render
+    # is an unknown occluder and left to the tail
+    occlusion_margin: 0.03

@@ -20,7 +20,10 @@ written for speed (one closed-form weight per pixel), not fl's exact feature.
 The background at infinity of DBOT is made finite for sigma-point moments:
 a pixel where a hypothesis does not render takes ``bg_depth`` = the object's
 far side plus ``bg_offset``, and observed depths beyond it are clipped to it,
-so "the object is not here" predicts "something behind it".
+so "the object is not here" predicts "something behind it". A return more
+than ``occlusion_margin`` in front of every hypothesis is left to the tail
+(an unknown occluder), so that the finite background does not pull the
+object toward the occluder's edge.
 """
 from __future__ import annotations
 
@@ -38,6 +41,7 @@ class BodyTailPixelModel:
     uniform_tail_min: float = -5000.0
     uniform_tail_max: float = 5000.0
     bg_offset: float = 0.1
+    occlusion_margin: float = 0.03
 
     @classmethod
     def from_params(cls, p: dict) -> "BodyTailPixelModel":
@@ -45,7 +49,7 @@ class BodyTailPixelModel:
         return cls(float(p.get("fg_noise_std", d.fg_noise_std)), float(p.get("tail_weight", d.tail_weight)),
                    float(p.get("uniform_tail_min", d.uniform_tail_min)),
                    float(p.get("uniform_tail_max", d.uniform_tail_max)),
-                   float(p.get("bg_offset", d.bg_offset)))
+                   float(p.get("bg_offset", d.bg_offset)), float(p.get("occlusion_margin", d.occlusion_margin)))
 
     def body_weight(self, y, y_hat, S):
         """Posterior body probability of observed ``y`` given predicted mean and variance."""

@@ -151,7 +151,11 @@ class GaussianFilter(MultiObjectFilter):
         yh = wm @ h                                                      # (P,)
         dh = h - yh
         S = wc @ (dh * dh)
-        keep = (S > 1e-12) | (h[0] < bg)
+        # a return well in front of every hypothesis is an unknown occluder (the
+        # arm, a hand): the body cannot explain it and the finite background must
+        # not pull the object toward it; the tail takes it (the pixel is dropped)
+        occluded = ye < h.min(axis=0) - pm.occlusion_margin
+        keep = ((S > 1e-12) | (h[0] < bg)) & ~occluded
         if not np.any(keep):
             return x, P
         dh, S, yh, ye = dh[:, keep], S[keep], yh[keep], ye[keep]
