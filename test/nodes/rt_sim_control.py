@@ -147,6 +147,28 @@ class SimControlTest(unittest.TestCase):
         self.assertLess(abs(rise - hand), 0.01, (rise, hand))
         w.close()
 
+    def test_d_busy_and_reset(self):
+        q0 = self.q()
+        first = {}
+        th = threading.Thread(target=lambda: first.update(r=self.execute(
+            trajectory(ARM, q0, q0 + np.array([0.3, 0, 0, 0, 0, 0, 0]), 4.0))))
+        th.start()
+        rospy.sleep(0.5)
+        r = self.execute(trajectory(ARM, q0, q0, 1.0))
+        self.assertFalse(r.success)
+        self.assertIn("busy", r.message)
+        rospy.set_param("/sim/seed", 5)
+        rospy.set_param("/sim/objects", ["sphere", "jug"])
+        r = self.reset()
+        self.assertTrue(r.success, r.message)
+        th.join(30)
+        self.assertFalse(first["r"].success)
+        self.assertIn("cancelled", first["r"].message)
+        objs = rospy.wait_for_message("/sim/objects_state_base", ObjectsState, 30)
+        self.assertEqual(sorted(o.name for o in objs.objects_state), ["jug", "sphere"])
+        rospy.sleep(0.5)
+        self.assertLess(np.max(np.abs(self.q() - baxter.named_pose("ready"))), 0.01)
+
 
 if __name__ == "__main__":
     rospy.init_node("rt_sim_control")
