@@ -19,7 +19,7 @@ from tradedctl.perception.render import DepthRenderer, MeshModel, PixelGrid, dow
 from tradedctl.perception.tracking import (MultiObjectTracker, SimFrames, TrackRequest,  # noqa: E402
                                            default_params, load_model)
 from tradedctl.scene.camera import CameraModel  # noqa: E402
-from tradedctl.scene.catalogue import load_mesh, spec  # noqa: E402
+from tradedctl.scene.catalogue import spec  # noqa: E402
 
 SCENE = ["cup", "cube", "bowl"]
 
