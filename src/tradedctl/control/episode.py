@@ -100,6 +100,21 @@ def user_choices(names, seed: int, n_picks: int = 3):
     return [str(n) for n in rng.permutation(sorted(names))], [str(d) for d in rng.choice(DIRECTIONS, n_picks)]
 
 
+def _record(timeline, t, frame, r):
+    """One hand frame of the plotted timeline (``t`` None: a gap between demonstrations)."""
+    present = frame is not None and frame.is_present
+    timeline["t"].append(np.nan if t is None else t)
+    timeline["speed"].append(float(np.linalg.norm(frame.palm_velocity)) if present else np.nan)
+    if r is None:
+        timeline["p_object"].append([np.nan] * 3)
+        timeline["p_direction"].append([np.nan] * 2)
+        return
+    timeline["names"] = timeline["names"] or list(r.object_names)
+    po = dict(zip(r.object_names, r.object_probabilities))
+    timeline["p_object"].append([float(po.get(n, np.nan)) for n in timeline["names"]])
+    timeline["p_direction"].append([float(v) for v in r.direction_probabilities])
+
+
 def _perceived(tracker, world) -> dict:
     """{name: T_base_obj} from the tracker's current estimates."""
     T_bc = world.camera.T_base_camera
@@ -125,6 +140,10 @@ def run_episode(pipe: Pipeline, mode: str = "early", user: str = "normal", seed:
     own_world = world is None
     world = world or World(seed=seed, noise=True)
     try:
+        from tradedctl.sim.world import START_POSE
+        world.set_gripper("right", closed=False)           # a reused world: robot back to its start
+        world.set_joint_positions({n: q for arm in baxter.ARMS for n, q in
+                                   zip(baxter.arm_joint_names(arm), baxter.named_pose(START_POSE, arm))})
         truth = world.set_scene(names, seed=seed)
         sv = Supervisor(mode=Mode(mode), n_picks=n_picks)
         outcomes, timeline = [], {"t": [], "speed": [], "p_object": [], "p_direction": [], "names": None,
@@ -163,25 +182,19 @@ def run_episode(pipe: Pipeline, mode: str = "early", user: str = "normal", seed:
             t_end = T0 + ep.frames[-1].t
             cmd = None
             positions = dict(last_pos)
-            for fr in ep.frames:
+            for fr in ep.frames:       # the whole demonstration (plotted); decisions until the goal
                 t = T0 + fr.t
-                timeline["t"].append(t)
-                timeline["speed"].append(float(np.linalg.norm(fr.palm_velocity)) if fr.is_present else np.nan)
                 r = pipe.predictor.update(fr, positions) if len(positions) == 3 else None
+                _record(timeline, t, fr, r)
+                if sv.phase.value != "demonstrating":
+                    continue
                 if r is None:
-                    timeline["p_object"].append([np.nan] * 3)
-                    timeline["p_direction"].append([np.nan] * 2)
                     cmd = sv.intent(t, None, None, False, hand_present=False)
                 else:
-                    timeline["names"] = timeline["names"] or list(r.object_names)
-                    po = dict(zip(r.object_names, r.object_probabilities))
-                    timeline["p_object"].append([float(po.get(n, np.nan)) for n in timeline["names"]])
-                    timeline["p_direction"].append([float(v) for v in r.direction_probabilities])
                     obj, d, ok = goal.update(r.object_names, r.object_probabilities, r.directions,
                                              r.direction_probabilities)
                     cmd = sv.intent(t, obj, d, ok)
-                if cmd is not None or sv.phase.value != "demonstrating":
-                    break
+            _record(timeline, None, None, None)
             if cmd is None and sv.phase.value == "demonstrating":
                 cmd = sv.demo_ended(t_end)
             if cmd is None:                     # aborted (hand lost, no prediction)

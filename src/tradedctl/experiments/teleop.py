@@ -114,8 +114,11 @@ def main(argv=None):
         from tradedctl.control.ros_episode import run_ros_episode as runner
         pipe = None
     else:
-        from tradedctl.control.episode import Pipeline, run_episode as runner
+        from functools import partial
+        from tradedctl.control.episode import Pipeline, run_episode
+        from tradedctl.sim.world import World
         pipe = Pipeline.load(a.tracker, a.intent_model)
+        runner = partial(run_episode, world=World(seed=a.seed, noise=True))   # one world, reset per episode
     per = {}
     records = []
     jobs = [(u, m, a.seed + i) for u in a.users for i in range(a.episodes) for m in a.modes]
