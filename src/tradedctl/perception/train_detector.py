@@ -50,7 +50,8 @@ def validate(model, rgb, seg, min_pixels=20) -> dict:
 
 def train(data, out, epochs=8, batch=4, lr=2e-3, seed=0, n_val=100, ckpt_minutes=4.0,
           resume=False, export=None, max_minutes=None, threads=1, augment=True, limit=None,
-          progress=True, config=None, grow=False, expected_n=None, val_minutes=None):
+          progress=True, config=None, grow=False, expected_n=None, val_minutes=None,
+          reset_best=False):
     torch.set_num_threads(threads)
     seed_all(seed)
     out = Path(out)
@@ -93,6 +94,8 @@ def train(data, out, epochs=8, batch=4, lr=2e-3, seed=0, n_val=100, ckpt_minutes
         model.load_state_dict(ck["model"])
         opt.load_state_dict(ck["optimizer"])
         state.update(ck["extra"])
+        if reset_best:   # e.g. the validation slice changed
+            state["best"] = -1.0
         print(f"resumed from {last}: epoch {state['epoch']} step {state['step']}")
     model.train()
     t_start = time.time() - 60 * state.get("minutes", 0.0)
@@ -195,13 +198,14 @@ def main(argv=None):
     ap.add_argument("--limit", type=int, default=None, help="use only the first N images")
     ap.add_argument("--no-augment", action="store_true")
     ap.add_argument("--resume", action="store_true")
+    ap.add_argument("--reset-best", action="store_true", help="with --resume: forget the best validation score")
     ap.add_argument("--grow", action="store_true", help="re-read the shards at every epoch (data still rendering)")
     ap.add_argument("--expected-n", type=int, default=None, help="images the schedule is planned for (with --grow)")
     ap.add_argument("--export", default=None, help="write compact weights here (e.g. models/maskrcnn_tiny.pt)")
     a = ap.parse_args(argv)
     train(a.data, a.out, a.epochs, a.batch, a.lr, a.seed, a.n_val, a.ckpt_minutes, a.resume, a.export,
           a.max_minutes, a.threads, not a.no_augment, a.limit, grow=a.grow, expected_n=a.expected_n,
-          val_minutes=a.val_minutes)
+          val_minutes=a.val_minutes, reset_best=a.reset_best)
 
 
 if __name__ == "__main__":
