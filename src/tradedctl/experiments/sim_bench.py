@@ -12,7 +12,9 @@ With the seven objects on the table and both arms at the start pose:
 * the sim node's loop without ROS: physics plus a camera frame every
   1/camera_rate sim seconds, rendered inline (the whole cost on one core)
   and through the render process (``AsyncRenderer``; physics never waits,
-  frames are dropped when the renderer is busy).
+  frames are dropped when the renderer is busy) paced at real time as the
+  node runs by default: its RTF shows whether real time holds, its camera
+  rate what the node delivers then.
 
 The paper ran a real Baxter, so it has no figures for this (its first table
 row says so). Figures depend on how busy the shared CPU is.
@@ -73,7 +75,9 @@ def main(argv=None):
     w.start_trajectory(names, ts, q0 + (q1 - q0) * (ts / sim_s)[:, None])
     rtf_moving = _rtf(w, sim_s)
 
-    def node_loop(render_fn, poll_fn=None):
+    def node_loop(render_fn, poll_fn=None, pace=0.0):
+        """The sim node's loop: physics, a camera frame every 1/camera_rate sim s; ``pace`` > 0
+        sleeps to hold that real-time factor (as the node's ~real_time_factor)."""
         period = 1.0 / a.camera_rate
         t0, s0, nxt, frames = time.perf_counter(), w.time, w.time, 0
         while w.time - s0 < sim_s:
@@ -83,6 +87,10 @@ def main(argv=None):
                 frames += bool(render_fn())
             elif poll_fn is not None:
                 frames += bool(poll_fn())
+            if pace > 0:
+                ahead = (w.time - s0) / pace - (time.perf_counter() - t0)
+                if ahead > 0:
+                    time.sleep(ahead)
         return (w.time - s0) / (time.perf_counter() - t0), frames / (w.time - s0)
 
     rtf_inline, cam_inline = node_loop(lambda: w.render() is not None)
@@ -95,7 +103,7 @@ def main(argv=None):
         return got
 
     r.render(w.state())  # warm-up: the mirror builds its objects
-    rtf_async, cam_async = node_loop(async_step, lambda: r.poll() is not None)
+    rtf_async, cam_async = node_loop(async_step, lambda: r.poll() is not None, pace=1.0)
     r.close()
     w.close()
 
@@ -103,7 +111,7 @@ def main(argv=None):
             ("tradedctl sim", f"{render_hz:.2f}", f"{rtf_idle:.1f}", f"{rtf_moving:.1f}",
              f"{rtf_inline:.2f} @ {cam_inline:.1f} Hz", f"{rtf_async:.2f} @ {cam_async:.1f} Hz")]
     head = ("", "render Hz (640x480, 7 obj)", "RTF physics idle", "RTF physics arm moving",
-            f"RTF node loop inline cam {a.camera_rate:g} Hz", "RTF node loop async cam")
+            f"RTF node loop inline cam {a.camera_rate:g} Hz", "RTF node (paced 1.0) async cam")
     widths = [max(len(str(r_[i])) for r_ in [head] + rows) for i in range(len(head))]
     for r_ in [head] + rows:
         print("  ".join(str(c).ljust(wd) for c, wd in zip(r_, widths)))
