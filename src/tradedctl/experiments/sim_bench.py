@@ -4,8 +4,9 @@
 
 With the seven objects on the table and both arms at the start pose:
 
-* render rate: head-camera frames (640x480 RGB + depth + segmentation, the
-  TinyRenderer, in-process) per wall second, with and without depth noise;
+* render rate: head-camera frames (640x480 RGB + depth + segmentation,
+  in-process) per wall second with the default renderer (EGL on mesa
+  llvmpipe when it loads) and with TinyRenderer, with and without noise;
 * physics real-time factor: sim seconds per wall second of ``World.step``
   alone (240 Hz, Baxter + seven objects), idle and while the right arm
   follows a trajectory;
@@ -65,6 +66,17 @@ def main(argv=None):
         times_noise.append(time.perf_counter() - t0)
     render_s = float(np.median(times))
     render_hz = 1.0 / render_s
+    # the other renderer for comparison (a second World in a process never gets EGL)
+    w_tiny = World(seed=a.seed, renderer="tiny")
+    w_tiny.set_scene(list(OBJECT_NAMES), seed=a.seed)
+    w_tiny.render()
+    times_tiny = []
+    for _ in tqdm(range(max(2, n_frames // 4)), desc="render tiny"):
+        t0 = time.perf_counter()
+        w_tiny.render()
+        times_tiny.append(time.perf_counter() - t0)
+    w_tiny.close()
+    render_hz_tiny = 1.0 / float(np.median(times_tiny))
 
     rtf_idle = _rtf(w, sim_s)
     names = baxter.arm_joint_names("right")
@@ -108,7 +120,7 @@ def main(argv=None):
     w.close()
 
     rows = [("paper (real Baxter)", "-", "-", "-", "-", "-"),
-            ("tradedctl sim", f"{render_hz:.2f}", f"{rtf_idle:.1f}", f"{rtf_moving:.1f}",
+            (f"tradedctl sim ({w.renderer})", f"{render_hz:.2f} (tiny {render_hz_tiny:.2f})", f"{rtf_idle:.1f}", f"{rtf_moving:.1f}",
              f"{rtf_inline:.2f} @ {cam_inline:.1f} Hz", f"{rtf_async:.2f} @ {cam_async:.1f} Hz")]
     head = ("", "render Hz (640x480, 7 obj)", "RTF physics idle", "RTF physics arm moving",
             f"RTF node loop inline cam {a.camera_rate:g} Hz", "RTF node (paced 1.0) async cam")
@@ -130,7 +142,8 @@ def main(argv=None):
     with open(a.out / "sim_bench.csv", "w") as f:
         f.write("render_hz,render_s,rtf_physics,rtf_moving,rtf_inline,camera_hz_inline,rtf_async,camera_hz_async\n")
         f.write(f"{render_hz},{render_s},{rtf_idle},{rtf_moving},{rtf_inline},{cam_inline},{rtf_async},{cam_async}\n")
-    print(f"RESULT render_hz={render_hz:.3f} render_s={render_s:.4f} rtf_physics={rtf_idle:.2f} "
+    print(f"RESULT render_hz={render_hz:.3f} render_s={render_s:.4f} render_hz_tiny={render_hz_tiny:.3f} "
+          f"rtf_physics={rtf_idle:.2f} "
           f"rtf_moving={rtf_moving:.2f} rtf_inline={rtf_inline:.3f} camera_hz_inline={cam_inline:.2f} "
           f"rtf_async={rtf_async:.3f} camera_hz_async={cam_async:.2f}")
 
