@@ -10,7 +10,9 @@ translation (t) and rotation (R) accuracies as AUCs, the ADD-S AUC and the
 <2 cm share; a missed object counts as an infinite error. The MEAN row is
 the mean over the seven classes (as Table I). The time is the wall time
 of one ``find`` call for the seven objects (detection + registration),
-median over the scenes, in this process (one thread).
+median over the scenes, in this process (one thread); its CPU time is
+printed too, since on the shared machine the wall time mostly measures
+the other users' load (the load average is printed with it).
 
     python -m tradedctl.experiments.initialization --seed 0
 """
@@ -18,6 +20,7 @@ from __future__ import annotations
 
 import argparse
 import csv
+import os
 import statistics
 from pathlib import Path
 
@@ -58,7 +61,7 @@ def evaluate(n_scenes: int, seed: int, gt_masks: bool = False, weights=None, noi
     world = World(seed=seed, noise=noise)
     init = ObjectInitializer(det, camera=world.camera, mesh_kwargs={"upright": True})
     errs = {n: {c: [] for c in ("mask_t", "mesh_t", "mesh_R", "mesh_adds")} for n in OBJECT_NAMES}
-    times, det_times, reg_times, missed = [], [], [], 0
+    times, det_times, reg_times, cpu_times, missed = [], [], [], [], 0
     for i in tqdm(range(n_scenes), desc="initialization", disable=not progress):
         poses = world.set_scene(list(OBJECT_NAMES), seed=seed * 100_003 + i)
         f = world.render()
@@ -68,6 +71,7 @@ def evaluate(n_scenes: int, seed: int, gt_masks: bool = False, weights=None, noi
             times.append(res.seconds)
             det_times.append(res.detect_s)
             reg_times.append(res.register_s)
+            cpu_times.append(res.cpu_s)
         found = res.by_name()
         T_cam_base = invert(f.camera.T_base_camera)
         for name in OBJECT_NAMES:
@@ -92,6 +96,7 @@ def evaluate(n_scenes: int, seed: int, gt_masks: bool = False, weights=None, noi
     rows["MEAN"] = tuple(float(np.mean([rows[n][k] for n in have])) for k in range(5)) + (
         sum(rows[n][5] for n in have),)
     return {"rows": rows, "errors": errs, "times": times, "det_times": det_times, "reg_times": reg_times,
+            "cpu_times": cpu_times,
             "missed": missed}
 
 
@@ -161,11 +166,18 @@ def main(argv=None):
     med = statistics.median(r["times"]) if r["times"] else float("nan")
     md = statistics.median(r["det_times"]) if r["det_times"] else float("nan")
     mr = statistics.median(r["reg_times"]) if r["reg_times"] else float("nan")
-    print(f"init time, 7 objects: median {med:.3f} s (detection {md:.3f} s, registration {mr:.3f} s), "
+    mc = statistics.median(r["cpu_times"]) if r["cpu_times"] else float("nan")
+    try:
+        load = os.getloadavg()[0]
+    except OSError:
+        load = float("nan")
+    print(f"init time, 7 objects: median {med:.3f} s wall (detection {md:.3f} s, registration {mr:.3f} s), "
+          f"{mc:.3f} s CPU (~ wall on an idle core), load average {load:.1f} on {os.cpu_count()} cores; "
           f"paper 1-16 s; missed {r['missed']}")
     m = rows["MEAN"]
     print(f"RESULT mask_t={m[0]:.2f} mesh_t={m[1]:.2f} mesh_R={m[2]:.2f} mesh_auc={m[3]:.2f} "
           f"mesh_lt2cm={m[4]:.2f} init_s_7={med:.3f} detect_s_7={md:.3f} register_s_7={mr:.3f} "
+          f"init_cpu_s_7={mc:.3f} load_avg={load:.2f} "
           f"instances={m[5]} missed={r['missed']} scenes={n}")
 
 

@@ -45,6 +45,7 @@ class InitResult:
     missing: dict                     # name -> why
     detect_s: float
     register_s: float
+    cpu_s: float = float("nan")   # process CPU time of the call (the wall time on an idle core)
 
     @property
     def seconds(self) -> float:
@@ -115,6 +116,7 @@ class ObjectInitializer:
             raise ValueError(f"rgb {rgb.shape[1]}x{rgb.shape[0]} and depth {depth.shape[1]}x{depth.shape[0]} "
                              "differ in size")
         t0 = time.perf_counter()
+        c0 = time.process_time()
         dets = self.detector.detect(rgb)
         t1 = time.perf_counter()
         up = self.up_cam(cam)
@@ -146,4 +148,4 @@ class ObjectInitializer:
             found.append(FoundObject(name, float(d.score), r.T, T_mask, float(r.fit), int(pts.shape[0]), d.mask))
         t2 = time.perf_counter()
         found.sort(key=lambda f: -f.score)
-        return InitResult(found, missing, t1 - t0, t2 - t1)
+        return InitResult(found, missing, t1 - t0, t2 - t1, time.process_time() - c0)

@@ -207,8 +207,9 @@ def _score(T, name, obs, obs_tree_unused, depth, camera, n_model=400, margin=0.0
 
 
 def mesh_pose(points_cam, name: str, up_cam=None, depth=None, camera=None, n_yaw: int = 8,
-              n_obs: int = 100, n_model: int = 150, coarse_iters: int = 10, refine_iters: int = 20,
-              n_refine: int = 2, w: float = 0.1, upright: bool = False, seed: int = 0) -> MeshPoseResult:
+              n_obs: int = 100, n_model: int = 150, coarse_iters: int = 10, refine_iters: int = 15,
+              n_refine: int = 2, refine_scale: float = 1.5, w: float = 0.1, upright: bool = False,
+              seed: int = 0) -> MeshPoseResult:
     """Rigid CPD of the masked cloud (camera frame) against the mesh of
     ``name`` from several initial rotations; returns the best
     ``T_camera_object`` (see module doc). ``depth``/``camera`` (the full
@@ -224,9 +225,9 @@ def mesh_pose(points_cam, name: str, up_cam=None, depth=None, camera=None, n_yaw
         return A if A.shape[0] <= n else A[rng.choice(A.shape[0], n, replace=False)]
 
     obs_c = sub(obs_all, n_obs)
-    obs_f = sub(obs_all, 2 * n_obs)
+    obs_f = sub(obs_all, int(refine_scale * n_obs))
     Ym_c = sub(M_all, n_model)
-    Ym_f = sub(M_all, 2 * n_model)
+    Ym_f = sub(M_all, int(refine_scale * n_model))
     centroid = obs_all.mean(axis=0)
     # the visible surface is in front: push the model centre back a bit
     ray = centroid / np.linalg.norm(centroid)
