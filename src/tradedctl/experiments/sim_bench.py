@@ -109,13 +109,21 @@ def main(argv=None):
     from tradedctl.sim.renderer import AsyncRenderer
     r = AsyncRenderer(seed=a.seed, camera=w.camera)
 
+    due = {"cam": False}
+
     def async_step():
         got = r.poll() is not None
-        r.request(w.state())
+        due["cam"] = not r.request(w.state())
+        return got
+
+    def async_poll():
+        got = r.poll() is not None
+        if due["cam"] and r.request(w.state()):
+            due["cam"] = False
         return got
 
     r.render(w.state())  # warm-up: the mirror builds its objects
-    rtf_async, cam_async = node_loop(async_step, lambda: r.poll() is not None, pace=1.0)
+    rtf_async, cam_async = node_loop(async_step, async_poll, pace=1.0)
     r.close()
     w.close()
 
