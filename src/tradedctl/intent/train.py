@@ -1,4 +1,4 @@
-"""Train the intent models on simulated users (CPU, one thread, minutes).
+"""Train the intent models on simulated users (CPU, one thread; ~30 min on a busy 2-core machine).
 
     python -m tradedctl.intent.train --model both --seed 0      # -> models/intent_{mlp,gru}.{pt,json}
 
@@ -104,7 +104,7 @@ def main(argv=None):
                     help="episodes per (user, layout); paper size: --users 2 --layouts 4 "
                          "--per-user-layout 44 = 352")
     ap.add_argument("--mlp-epochs", type=int, default=12)
-    ap.add_argument("--gru-epochs", type=int, default=16)
+    ap.add_argument("--gru-epochs", type=int, default=30)
     ap.add_argument("--out", default=None, help="weights directory (default: the package's models/)")
     a = ap.parse_args(argv)
     torch.set_num_threads(1)
