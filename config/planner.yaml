@@ -12,7 +12,7 @@ planner:
   lift_steps: 6                          # retrieve: the first ones on the straight lift
   lift_height: 0.12                      # m
   margin: 0.02                           # m, arm vs table / objects
-  finger_table_margin: 0.012             # m, fingers vs table (low grasps)
+  finger_table_margin: 0.013             # m, fingers vs table (low grasps)
   body_margin: 0.01                      # m, arm vs Baxter's torso / pedestal
   dropoff_position: [0.45, -0.55, 0.12]  # base frame, TCP at the end of retrieve
   max_candidates: 4                      # grasp candidates optimised before giving up

@@ -13,8 +13,8 @@ What fits between the fingers, and how each object is taken
 ========  ==================  ==============================================
 object    width across tips   grasp point (TCP) and closing axis
 ========  ==================  ==============================================
-cube      4.0 cm  (fits)      top: centre, TCP 1.7 cm above the table
-                              (finger ends 1.2 cm above it), closing along a
+cube      4.0 cm  (fits)      top: centre, TCP 1.7 cm above the table (1.87 after
+                              the finger clearance rule below), closing along a
                               face normal; right: TCP at 2.2 cm.
 sphere    4.0 cm  (fits)      top: centre, TCP 1.7 cm up, any yaw; right: 2.2 cm.
 lego_toy  3.2 cm  (fits)      top: centre, TCP 1.7 cm up (right: 2.2 cm), closing along the
@@ -49,6 +49,8 @@ Directions (base frame: x forward, y left, z up):
   its short side only (the closing axis within 25 deg of it), which for
   some yaws needs the steeper 75 deg tilt.
 
+Compact objects' grasp points are raised (by at most 1.5 cm) where a tilted
+approach would bring the open fingers closer than 1.35 cm to the table.
 Every candidate carries the pre-grasp pose 10 cm back along the approach.
 The planner tries the candidates in order of joint-space distance of their
 IK solutions.
@@ -60,9 +62,18 @@ from dataclasses import dataclass
 import numpy as np
 
 from tradedctl.geometry import make_pose
+from tradedctl.scene import workspace
 from tradedctl.scene.catalogue import spec
 
 DIRECTIONS = ("top", "right")
+#: Points bounding the open fingers near their ends, in the TCP frame (from the URDF:
+#: finger boxes and tip cylinders at full opening).
+FINGER_END_POINTS = np.array([[x, y, z] for x in (-0.008, 0.008) for y in (-0.0433, -0.024, 0.024, 0.0433)
+                              for z in (-0.04, 0.0052)])
+#: Open fingers stay this far above the table at the grasp (compact objects are
+#: taken higher when the approach tilts the fingers down).
+FINGER_TABLE_CLEARANCE = 0.0135
+MAX_RAISE = 0.015
 PRE_GRASP_DISTANCE = 0.10
 TIP_GAP_OPEN = 0.046
 
@@ -110,6 +121,19 @@ def _side_approach(psi, theta):
     return np.array([np.sin(psi) * np.cos(theta), np.cos(psi) * np.cos(theta), -np.sin(theta)])
 
 
+def _clear_table(T, table_z=workspace.TABLE_TOP_Z):
+    """Raise a grasp pose so that the open fingers clear the table; None if more than MAX_RAISE."""
+    z = (FINGER_END_POINTS @ T[:3, :3].T + T[:3, 3])[:, 2].min()
+    need = table_z + FINGER_TABLE_CLEARANCE - z
+    if need <= 0:
+        return T
+    if need > MAX_RAISE:
+        return None
+    T = T.copy()
+    T[2, 3] += need
+    return T
+
+
 def feature(name: str) -> dict:
     spec(name)  # ValueError for unknown names
     return _FEATURES[name]
@@ -141,8 +165,9 @@ def grasp_candidates(name: str, T_base_obj, direction: str):
                 c, s = np.cos(yw), np.sin(yw)
                 closing = np.array([c * base_axis[0] - s * base_axis[1],
                                     s * base_axis[0] + c * base_axis[1], 0.0])
-                Tg = tcp_frame(down, closing, p)
-                out.append(GraspPose(Tg, _pre(Tg), f"top yaw {np.rad2deg(yw):.0f}", fits))
+                Tg = _clear_table(tcp_frame(down, closing, p))
+                if Tg is not None:
+                    out.append(GraspPose(Tg, _pre(Tg), f"top yaw {np.rad2deg(yw):.0f}", fits))
         else:
             p = o + R @ np.array([0, 0, f["z_side"]])
             tilts = list(SIDE_TILTS) + ([np.deg2rad(75)] if "axis" in f else [])
@@ -156,7 +181,9 @@ def grasp_candidates(name: str, T_base_obj, direction: str):
                         if np.linalg.norm(closing_h) < 0.9:
                             continue
                     for sgn in (1.0, -1.0):
-                        Tg = tcp_frame(a, sgn * closing_h, p)
+                        Tg = _clear_table(tcp_frame(a, sgn * closing_h, p))
+                        if Tg is None:
+                            continue
                         out.append(GraspPose(Tg, _pre(Tg), f"right tilt {np.rad2deg(th):.0f} "
                                              f"az {np.rad2deg(psi):.0f}", fits))
     else:  # rim pinch

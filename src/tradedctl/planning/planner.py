@@ -45,7 +45,7 @@ class PlannerConfig:
     lift_steps: int = 6
     lift_height: float = 0.12
     margin: float = 0.02
-    finger_table_margin: float = 0.012
+    finger_table_margin: float = 0.013
     body_margin: float = 0.01          # arm vs Baxter's own torso / pedestal
     dropoff_position: tuple = (0.45, -0.55, 0.12)
     max_candidates: int = 4
@@ -136,6 +136,22 @@ class GraspPlanner:
                 return self.cfg.body_margin
             return self.cfg.margin
         return fn
+
+    def _violating(self, Q, skip=None):
+        """Indices of configurations Q (N, 7) closer to an obstacle than its margin
+        (less the optimiser's tolerance): goals the SQP could never meet."""
+        fn = self._margin_fn()
+        c, _, _ = self.model.distances(Q, self.cfg.margin, skip)
+        if not len(c.distance):
+            return np.zeros(0, dtype=int)
+        # the gripper's bodies are fixed by the TCP pose (strict margin); the arm's other
+        # bodies can still move in the null space, so only a near-contact rejects them
+        strict = np.array([self.model.bodies[int(b)].is_finger or
+                           self.model.bodies[int(b)].link.endswith(("gripper_base_link", "hand_link"))
+                           for b in c.body])
+        m = np.array([fn(int(b), int(o)) for b, o in zip(c.body, c.obstacle)]) - self.opt.opt.dist_tol
+        m = np.where(strict, m, 0.005)
+        return np.unique(c.config[c.distance < m])
 
     def _start_collision(self, q_start, skip=None):
         c, _, _ = self.model.distances(np.asarray(q_start)[None], 0.0, skip)
@@ -239,8 +255,7 @@ class GraspPlanner:
         # collision screen of the pre-grasp solutions (every body, every obstacle)
         okk = np.nonzero(ok)[0]
         if len(okk):
-            c, _, _ = self.model.distances(q_pre[okk], 0.005)
-            ok[okk[np.unique(c.config)]] = False
+            ok[okk[self._violating(q_pre[okk])]] = False
         best = {}
         for k in np.nonzero(ok)[0]:
             i = int(k % M)
@@ -267,9 +282,8 @@ class GraspPlanner:
         cand_ids = [k for k, i in enumerate(idx) if ok_all[k]]
         if not cand_ids:
             return []
-        c, _, _ = self.model.distances(appr[cand_ids, -1], 0.005,
-                                       skip=lambda n, b, o: o == target_index and fingers[b])
-        bad = set(int(n) for n in c.config)
+        bad = set(int(n) for n in self._violating(
+            appr[cand_ids, -1], skip=lambda n, b, o: o == target_index and fingers[b]))
         for k, cid in enumerate(cand_ids):
             if k in bad:
                 continue
