@@ -6,6 +6,7 @@ episode_gap: 0.5            # s without a frame (or time going back) starts a ne
 hand_topic: /hand
 leap_topic: /leap_motion/leap_device
 objects_topic: /particle_tracker/objects_state   # ObjectsState, poses in head_camera (or base)
+keep_missing: true          # an object that leaves the tracker output keeps its last position
 # object_positions: {cup: [0.64, -0.32, -0.15], ...}   # base frame; set to use instead of the topic
 mapping:                    # Leap (m, y up, z toward the user) -> base:
   scale: 1.5                #   p_base = base_origin + scale * R_base_leap (p_leap - leap_origin)
