@@ -114,11 +114,15 @@ def initial_poses(world, names, init: str, rng) -> dict:
     return out
 
 
+#: {kind: params dict} overriding config/<kind>_tracker.yaml (``--config kind=file.yaml``)
+CONFIGS = {}
+
+
 def run_static(world, kind, init_poses, names, n_frames, seed):
     """Track a static scene; {checkpoint: {name: scores}}, seconds per update (wall, cpu)."""
     src = SimFrames(world, static=True, seed=seed)
     gt = src.ground_truth()
-    tr = MultiObjectTracker(kind, camera=world.camera, seed=seed)
+    tr = MultiObjectTracker(kind, params=CONFIGS.get(kind), camera=world.camera, seed=seed)
     tr.track([TrackRequest(n, spec(n).mesh_path, init_poses[n]) for n in names])
     out, wall, cpu = {}, [], []
     for k, t, depth in src.frames(n_frames):
@@ -186,7 +190,7 @@ def moving_scenario(kind, seed, seconds=3.0, rate=30.0, carried="cube", occluded
     w.step(0.05)
     src = SimFrames(w, rate=rate, noise=True)
     gt0 = src.ground_truth()
-    tr = MultiObjectTracker(kind, camera=w.camera, seed=seed)
+    tr = MultiObjectTracker(kind, params=CONFIGS.get(kind), camera=w.camera, seed=seed)
     tr.track([TrackRequest(n, spec(n).mesh_path, gt0[n]) for n in (carried, occluded)])
     started = [False]
 
@@ -225,7 +229,13 @@ def main(argv=None):
     ap.add_argument("--init", choices=("mesh", "perturbed"), default="mesh")
     ap.add_argument("--trackers", default="particle,gaussian")
     ap.add_argument("--no-moving", action="store_true")
+    ap.add_argument("--config", action="append", default=[], metavar="KIND=YAML",
+                    help="use this yaml instead of config/<kind>_tracker.yaml")
     a = ap.parse_args(argv)
+    import yaml
+    for c in a.config:
+        k, path = c.split("=", 1)
+        CONFIGS[k] = yaml.safe_load(open(path))
     os.environ.setdefault("OMP_NUM_THREADS", "1")
     # pybullet's EGL plugin crashed here when a World was created after open3d
     # was loaded with another World alive; TinyRenderer is slower but safe
