@@ -16,7 +16,7 @@ catkin_package(CATKIN_DEPENDS message_runtime std_msgs geometry_msgs sensor_msgs
 
 # Every node in scripts/ (one thin adapter per file) is installed with the
 # workspace's python in its shebang.
-file(GLOB TRADEDCTL_NODES RELATIVE ${PROJECT_SOURCE_DIR} scripts/*)
+file(GLOB TRADEDCTL_NODES LIST_DIRECTORIES false RELATIVE ${PROJECT_SOURCE_DIR} scripts/*)
 catkin_install_python(PROGRAMS ${TRADEDCTL_NODES}
   DESTINATION ${CATKIN_PACKAGE_BIN_DESTINATION})
 

@@ -65,9 +65,16 @@ fi
 # 3. catkin workspace ------------------------------------------------------
 mkdir -p "$WS/src"
 exec 9>"$WS/.build.lock"; flock 9   # one build at a time (parallel shells, tests)
-[ -L "$WS/src/tradedctl" ] || ln -sfn "$ROOT" "$WS/src/tradedctl"
+# The package in the workspace is a folder of links to the repo's top-level
+# entries (not one link to the repo, which holds .ws itself: rospack/rosrun
+# would walk into the workspace again and find every node twice).
+PKG="$WS/src/tradedctl"
+[ -L "$PKG" ] && rm -f "$PKG"
+mkdir -p "$PKG"
+for e in "$ROOT"/*; do ln -sfn "$e" "$PKG/$(basename "$e")"; done
+find "$PKG" -maxdepth 1 -xtype l -delete   # entries removed from the repo
 build_hash=$(cat package.xml CMakeLists.txt setup.py msg/*.msg srv/*.srv | sha256sum | cut -d' ' -f1)
-nodes_hash=$(ls scripts | sha256sum | cut -d' ' -f1)
+nodes_hash=$(ls scripts "$ROOT" | sha256sum | cut -d' ' -f1)
 if [ "$(cat "$STAMPS/build" 2>/dev/null)" != "$build_hash-$nodes_hash" ] || [ ! -f "$WS/devel/setup.bash" ]; then
   log "catkin: building the workspace $WS"
   rm -f "$STAMPS/build"
