@@ -19,7 +19,7 @@
   <arg name="tracker" default="particle"/>
   <arg name="seed" default="0"/>
   <arg name="objects" default="[cup, cube, bowl]"/>
-  <arg name="model" default="mlp"/>
+  <arg name="model" default="gru"/>
   <arg name="n_picks" default="3"/>
   <arg name="result_file" default=""/>
   <arg name="exit_when_done" default="true"/>

@@ -46,7 +46,7 @@ class Pipeline:
     tracker_frames: int = 15          # frames tracked before each decision (30 Hz)
 
     @classmethod
-    def load(cls, tracker: str = "particle", intent_model: str = "mlp", planner_config=None,
+    def load(cls, tracker: str = "particle", intent_model: str = "gru", planner_config=None,
              detector_path=None, tracker_frames: int = 15):
         from tradedctl.intent.predictor import IntentPredictor
         from tradedctl.perception.detector import Detector
