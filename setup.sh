@@ -74,12 +74,12 @@ mkdir -p "$PKG"
 for e in "$ROOT"/*; do ln -sfn "$e" "$PKG/$(basename "$e")"; done
 find "$PKG" -maxdepth 1 -xtype l -delete   # entries removed from the repo
 build_hash=$(cat package.xml CMakeLists.txt setup.py msg/*.msg srv/*.srv | sha256sum | cut -d' ' -f1)
-nodes_hash=$(ls scripts "$ROOT" | sha256sum | cut -d' ' -f1)
+nodes_hash=$(ls scripts test "$ROOT" | sha256sum | cut -d' ' -f1)
 if [ "$(cat "$STAMPS/build" 2>/dev/null)" != "$build_hash-$nodes_hash" ] || [ ! -f "$WS/devel/setup.bash" ]; then
   log "catkin: building the workspace $WS"
   rm -f "$STAMPS/build"
   ( cd "$WS" && \
-    catkin_make -DPYTHON_EXECUTABLE="$VENV/bin/python" -DCATKIN_ENABLE_TESTING=ON > "$WS/build.log" 2>&1 ) \
+    catkin_make --force-cmake -DPYTHON_EXECUTABLE="$VENV/bin/python" -DCATKIN_ENABLE_TESTING=ON > "$WS/build.log" 2>&1 ) \
     || { tail -30 "$WS/build.log" >&2; fail "catkin step: catkin_make (log: $WS/build.log)"; }
   mkdir -p "$STAMPS" && echo "$build_hash-$nodes_hash" > "$STAMPS/build"
 else
