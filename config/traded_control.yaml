@@ -7,3 +7,4 @@ hand_timeout: 1.0                 # s without intent during a demonstration = ha
 key_topic: /hand_replay/key       # "start <object> <direction>" / "end"
 planner_service: /planner/plan
 gripper_service: /sim/set_gripper
+find_objects_service: /object_initializer/find_objects

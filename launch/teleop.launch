@@ -58,6 +58,8 @@
     <param name="tracker_ns" value="/$(arg tracker)_tracker"/>
     <param name="result_file" value="$(arg result_file)"/>
     <param name="exit_when_done" value="$(arg exit_when_done)"/>
+    <param name="user" value="$(arg user)"/>
+    <param name="seed" value="$(arg seed)"/>
   </node>
 
   <node pkg="tradedctl" type="hand_replay" name="hand_replay" output="screen">

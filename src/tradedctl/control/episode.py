@@ -100,19 +100,31 @@ def user_choices(names, seed: int, n_picks: int = 3):
     return [str(n) for n in rng.permutation(sorted(names))], [str(d) for d in rng.choice(DIRECTIONS, n_picks)]
 
 
-def _record(timeline, t, frame, r):
-    """One hand frame of the plotted timeline (``t`` None: a gap between demonstrations)."""
-    present = frame is not None and frame.is_present
-    timeline["t"].append(np.nan if t is None else t)
-    timeline["speed"].append(float(np.linalg.norm(frame.palm_velocity)) if present else np.nan)
-    if r is None:
+def new_timeline() -> dict:
+    """What an episode's timeline plot shows, frame by frame (events come from the picks)."""
+    return {"t": [], "speed": [], "p_object": [], "p_direction": [], "names": None}
+
+
+def record(timeline, t, speed, object_names=None, object_probabilities=None, direction_probabilities=None):
+    """One hand frame of the timeline (``t`` None: a gap between demonstrations)."""
+    timeline["t"].append(np.nan if t is None else float(t))
+    timeline["speed"].append(np.nan if speed is None else float(speed))
+    if object_names is None:
         timeline["p_object"].append([np.nan] * 3)
         timeline["p_direction"].append([np.nan] * 2)
         return
-    timeline["names"] = timeline["names"] or list(r.object_names)
-    po = dict(zip(r.object_names, r.object_probabilities))
+    timeline["names"] = timeline["names"] or list(object_names)
+    po = dict(zip(object_names, object_probabilities))
     timeline["p_object"].append([float(po.get(n, np.nan)) for n in timeline["names"]])
-    timeline["p_direction"].append([float(v) for v in r.direction_probabilities])
+    timeline["p_direction"].append([float(v) for v in direction_probabilities])
+
+
+def _record(timeline, t, frame, r):
+    speed = float(np.linalg.norm(frame.palm_velocity)) if frame is not None and frame.is_present else None
+    if r is None:
+        record(timeline, t, speed)
+    else:
+        record(timeline, t, speed, r.object_names, r.object_probabilities, r.direction_probabilities)
 
 
 def _perceived(tracker, world) -> dict:
@@ -146,8 +158,7 @@ def run_episode(pipe: Pipeline, mode: str = "early", user: str = "normal", seed:
                                    zip(baxter.arm_joint_names(arm), baxter.named_pose(START_POSE, arm))})
         truth = world.set_scene(names, seed=seed)
         sv = Supervisor(mode=Mode(mode), n_picks=n_picks)
-        outcomes, timeline = [], {"t": [], "speed": [], "p_object": [], "p_direction": [], "names": None,
-                                  "events": []}
+        outcomes, timeline = [], new_timeline()
 
         # -- perception: initialise the trackers automatically, then track -----------
         frame = world.render()
@@ -178,7 +189,6 @@ def run_episode(pipe: Pipeline, mode: str = "early", user: str = "normal", seed:
             goal.reset()
             T0 = clock
             sv.demo_started(T0, target, direction)
-            timeline["events"].append((T0, "demo_start", target, direction))
             t_end = T0 + ep.frames[-1].t
             cmd = None
             positions = dict(last_pos)
@@ -202,9 +212,7 @@ def run_episode(pipe: Pipeline, mode: str = "early", user: str = "normal", seed:
                 outcomes.append(PickOutcome(target, direction, None, False, sv.picks[-1].message))
                 clock = t_end
                 continue
-            t_dec = sv.picks[-1].goal_time
-            timeline["events"].append((t_dec, "goal", cmd.object_name, cmd.direction))
-            out = _execute_pick(pipe, world, tracker, sv, cmd, t_dec, timeline)
+            out = _execute_pick(pipe, world, tracker, sv, cmd, sv.picks[-1].goal_time)
             out.target, out.direction = target, direction
             outcomes.append(out)
             if out.decided is not None and out.lifted:
@@ -221,9 +229,8 @@ def run_episode(pipe: Pipeline, mode: str = "early", user: str = "normal", seed:
             world.close()
 
 
-def _execute_pick(pipe, world, tracker, sv: Supervisor, cmd: PlanCommand, t_dec: float, timeline) -> PickOutcome:
+def _execute_pick(pipe, world, tracker, sv: Supervisor, cmd: PlanCommand, t_dec: float) -> PickOutcome:
     """Plan and run grasp + retrieve for a decided goal; feeds the supervisor."""
-    from tradedctl.perception.tracking import TrackRequest
     arm = "right"
     jn = baxter.arm_joint_names(arm)
     out = PickOutcome("", "", (cmd.object_name, cmd.direction))
@@ -231,12 +238,10 @@ def _execute_pick(pipe, world, tracker, sv: Supervisor, cmd: PlanCommand, t_dec:
     q = world.joint_positions()
     plan = pipe.planner.plan(np.array([q[n] for n in jn]), poses, cmd.object_name, cmd.direction, "grasp")
     t = t_dec + plan.planning_time
-    timeline["events"].append((t_dec, "plan", t))
     sv.plan_finished(t, plan.success, plan.message)
     if not plan.success:
         out.message = f"grasp plan failed: {plan.message}"
         return out
-    t_exec0 = t
     w0 = world.time
     ok, msg = world.execute_trajectory(plan.joint_names, plan.times, plan.positions)
     if ok:
@@ -254,14 +259,27 @@ def _execute_pick(pipe, world, tracker, sv: Supervisor, cmd: PlanCommand, t_dec:
         out.lifted = bool(ok and T is not None and T[2, 3] > TABLE_TOP_Z + LIFTED_HEIGHT)
         world.set_gripper(arm, closed=False)      # hand over: it drops beside the table
     t += world.time - w0
-    timeline["events"].append((t_exec0, "motion", t))
     sv.execution_finished(t, ok and out.lifted, msg if not ok else ("" if out.lifted else "object not lifted"))
     out.message = msg if not ok else ("" if out.lifted else "object not lifted")
-    # the picked object is gone: track the others from their current estimates
-    rest = [s for s in tracker.states() if s.name != cmd.object_name]
     if out.lifted:
-        if rest:
-            tracker.track([TrackRequest(s.name, catalogue.spec(s.name).mesh_path, s.T_cam_obj, s.ori) for s in rest])
-        else:
-            tracker.stop()
+        _reinitialise(pipe, world, tracker, [s.name for s in tracker.states() if s.name != cmd.object_name])
     return out
+
+
+def _reinitialise(pipe, world, tracker, names):
+    """After a pick: find the objects left on the table again (the arm has moved
+    over them) and restart the tracker on them; an object not found keeps its
+    current estimate. As ``traded_control`` does with ``find_objects``."""
+    from tradedctl.perception.tracking import TrackRequest
+    if not names:
+        tracker.stop()
+        return
+    current = {s.name: s for s in tracker.states()}
+    frame = world.render()
+    found = pipe.initializer.find(frame.rgb, frame.depth, names, camera=world.camera).by_name()
+    reqs = []
+    for n in names:
+        T = found[n].T_mesh if n in found else current[n].T_cam_obj
+        reqs.append(TrackRequest(n, catalogue.spec(n).mesh_path, T, (catalogue.MESH_PACKAGE, catalogue.MESH_DIRECTORY,
+                                                                      catalogue.spec(n).mesh_file)))
+    tracker.track(reqs)

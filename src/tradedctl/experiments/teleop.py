@@ -56,41 +56,63 @@ def paper_rows():
     return {(k, m, u): PAPER[(k, m)][i] for (k, m) in PAPER for i, u in enumerate(USERS)}
 
 
-def plot_timeline(res, path: Path):
+def plot_timeline(timeline: dict, picks, title: str, path: Path):
+    """Hand speed, predicted probabilities, and per pick (``Pick`` objects or their
+    dicts): demonstration start, goal decided, planning, robot motion."""
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
-    tl = res.timeline
-    t = np.asarray(tl["t"])
+    get = (lambda p, k: p[k]) if picks and isinstance(picks[0], dict) else getattr
+    tl = timeline
+    t = np.asarray(tl["t"], dtype=float)
     fig, ax = plt.subplots(3, 1, figsize=(11, 7), sharex=True)
-    ax[0].plot(t, tl["speed"], lw=0.8)
+    ax[0].plot(t, np.asarray(tl["speed"], dtype=float), lw=0.8)
     ax[0].set_ylabel("hand speed (m/s)")
-    po = np.asarray(tl["p_object"], dtype=float)
+    po = np.asarray(tl["p_object"], dtype=float).reshape(len(t), -1)
     for i, n in enumerate(tl["names"] or []):
         ax[1].plot(t, po[:, i], lw=0.8, label=n)
     ax[1].set_ylabel("P(object)")
     ax[1].legend(loc="upper left", fontsize=8)
-    pdir = np.asarray(tl["p_direction"], dtype=float)
+    pdir = np.asarray(tl["p_direction"], dtype=float).reshape(len(t), -1)
     ax[2].plot(t, pdir[:, 0], lw=0.8, label="top")
     ax[2].plot(t, pdir[:, 1], lw=0.8, label="right")
     ax[2].set_ylabel("P(direction)")
     ax[2].legend(loc="upper left", fontsize=8)
-    for ev in tl["events"]:
+    for p in picks:
         for a in ax:
-            if ev[1] == "demo_start":
-                a.axvline(ev[0], color="k", lw=0.6, ls=":")
-            elif ev[1] == "goal":
-                a.axvline(ev[0], color="r", lw=1.0)
-            elif ev[1] == "plan":
-                a.axvspan(ev[0], ev[2], color="orange", alpha=0.4)
-            elif ev[1] == "motion":
-                a.axvspan(ev[0], ev[2], color="green", alpha=0.15)
+            a.axvline(get(p, "demo_start"), color="k", lw=0.6, ls=":")
+            if get(p, "goal_time") is not None:
+                a.axvline(get(p, "goal_time"), color="r", lw=1.0)
+            if get(p, "plan_start") is not None and get(p, "plan_end") is not None:
+                a.axvspan(get(p, "plan_start"), get(p, "plan_end"), color="orange", alpha=0.4)
+            if get(p, "exec_start") is not None and get(p, "exec_end") is not None:
+                a.axvspan(get(p, "exec_start"), get(p, "exec_end"), color="green", alpha=0.15)
     ax[2].set_xlabel("episode time (s)  [dotted: demonstration start, red: goal decided, "
                      "orange: planning, green: robot motion]")
-    fig.suptitle(f"{res.mode} mode, {res.user} user, seed {res.seed}: objects {', '.join(res.objects)}")
+    fig.suptitle(title)
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)
+
+
+def from_json(path: Path, out: Path):
+    """Print the Table III row of one recorded episode (``traded_control``'s
+    ``~result_file``) under the paper's table, and plot its timeline."""
+    import json
+    d = json.loads(Path(path).read_text())
+    s, user = d["summary"], d.get("user", "normal")
+    print(table(paper_rows(), USERS, MODES, "paper (Oh et al., Table III; 12 episodes)"))
+    rows = {(k, s["mode"], user): (float(s[k]), 0.0) for k, _ in CRITERIA}
+    print(table(rows, [user], [s["mode"]], f"this episode (teleop.launch, {s['mode']} mode, {user} user, "
+                                           f"seed {d.get('seed', '?')})"))
+    ok = sum(bool(x) for x in s.get("picks_ok", []))
+    print(f"picks: user chose {s.get('user_order')}, robot picked {s.get('order')}; {ok}/{s['picks']} succeeded")
+    out.mkdir(parents=True, exist_ok=True)
+    png = out / f"timeline_{s['mode']}.png"
+    plot_timeline(d["timeline"], d["picks"], f"{s['mode']} mode, {user} user (teleop.launch)", png)
+    print(f"plot: {png}")
+    print("RESULT " + " ".join(f"{s['mode']}_{k}={float(s[k]):.3f}" for k in
+                               ("duration", "until_execution", "object_accuracy", "direction_accuracy")))
 
 
 def main(argv=None):
@@ -104,7 +126,10 @@ def main(argv=None):
     ap.add_argument("--out", type=Path, default=Path("results/teleop"))
     ap.add_argument("--quick", action="store_true", help="2 episodes, normal user")
     ap.add_argument("--ros", action="store_true", help="run the episodes through teleop.launch")
+    ap.add_argument("--from-json", type=Path, help="only report one recorded episode (traded_control's result_file)")
     a = ap.parse_args(argv)
+    if a.from_json:
+        return from_json(a.from_json, a.out)
     if a.quick:
         a.episodes, a.users = 2, ["normal"]
     a.out.mkdir(parents=True, exist_ok=True)
@@ -129,7 +154,8 @@ def main(argv=None):
         per.setdefault((m, u), []).append(summ)
         records.append(dict(user=u, mode=m, seed=s, objects=" ".join(res.objects), **summ))
         if u == a.users[0] and s == a.seed:
-            plot_timeline(res, a.out / f"timeline_{m}.png")
+            plot_timeline(res.timeline, res.supervisor.picks, f"{m} mode, {u} user, seed {s}: objects "
+                          f"{', '.join(res.objects)}", a.out / f"timeline_{m}.png")
     rows = {}
     for (m, u), ss in per.items():
         for key, _ in CRITERIA:

@@ -1,0 +1,48 @@
+#!/usr/bin/env python3
+"""rostest: a whole Early episode through teleop.launch lifts the three objects
+in the order the simulated user reached for them."""
+import json
+import unittest
+
+import rospy
+import rostest
+from std_msgs.msg import String
+from tradedctl.msg import ObjectsState
+
+TABLE_TOP_Z = -0.15     # base frame (scene/workspace.py)
+LIFT = 0.10
+
+
+class TeleopTest(unittest.TestCase):
+    def test_three_objects_lifted_in_the_users_order(self):
+        user_order, lifted, status = [], [], {}
+
+        def on_key(m):
+            p = m.data.split()
+            if p and p[0] == "start" and len(p) >= 2:
+                user_order.append(p[1])
+
+        def on_scene(m):
+            for o in m.objects_state:
+                if o.pose.pose.position.z > TABLE_TOP_Z + LIFT and o.name not in lifted:
+                    lifted.append(o.name)
+
+        def on_status(m):
+            status.update(json.loads(m.data))
+
+        rospy.Subscriber("/hand_replay/key", String, on_key)
+        rospy.Subscriber("/sim/objects_state_base", ObjectsState, on_scene)
+        rospy.Subscriber("/traded_control/status", String, on_status)
+        deadline = rospy.get_time() + 400.0        # sim seconds
+        while not rospy.is_shutdown() and status.get("phase") != "done" and rospy.get_time() < deadline:
+            rospy.sleep(0.2)
+        rospy.sleep(0.5)
+        self.assertEqual(status.get("phase"), "done", f"episode did not finish: {status}")
+        self.assertEqual(len(user_order), 3, f"demonstrations: {user_order}")
+        self.assertEqual(sorted(user_order), ["bowl", "cube", "cup"])
+        self.assertEqual(lifted, user_order, f"lifted {lifted}, user chose {user_order}")
+
+
+if __name__ == "__main__":
+    rospy.init_node("rt_teleop")
+    rostest.rosrun("tradedctl", "teleop_early_episode", TeleopTest)
