@@ -15,6 +15,7 @@ planner:
   finger_table_margin: 0.013             # m, fingers vs table (low grasps)
   body_margin: 0.01                      # m, arm vs Baxter's torso / pedestal
   dropoff_position: [0.45, -0.55, 0.12]  # base frame, TCP at the end of retrieve
+  dropoff_min_height: 0.10               # m, held object's lowest point above the table top there (TCP raised)
   max_candidates: 4                      # grasp candidates optimised before giving up
   velocity_scale: 1.0                    # of the URDF velocity limits
   acceleration_scale: 1.0                # of 1.0 rad/s^2

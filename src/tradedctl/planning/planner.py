@@ -14,8 +14,10 @@ motion, a start state in collision, an unreachable goal, no poses) gives
 * ``retrieve``: the target is held (attached to the TCP at the pose it has
   now); a straight lift of ``lift_height`` over the first ``lift_steps``
   waypoints, then a free motion to the drop-off pose (``dropoff_position``
-  with the grasp orientation, rotated about the vertical if needed), the
-  held object avoiding the table and the others.
+  with the grasp orientation, rotated about the vertical if needed, raised
+  so that the held object's lowest point stays ``dropoff_min_height`` above
+  the table top: a jug held at its rim would otherwise hang at table level
+  beside the table), the held object avoiding the table and the others.
 """
 from __future__ import annotations
 
@@ -26,12 +28,12 @@ import numpy as np
 
 from tradedctl.geometry import invert, make_pose, rot_z
 from tradedctl.planning import grasps as grasp_lib
-from tradedctl.planning.collision import (CollisionModel, held_body, object_obstacle,
+from tradedctl.planning.collision import (CollisionModel, held_body, object_hull, object_obstacle,
                                          robot_fixed_obstacles, table_obstacle)
 from tradedctl.planning.kinematics import ArmKinematics, pose_errors, solve_ik_batch
 from tradedctl.planning.optimizer import Goal, PathOptimizer, SQPOptions
 from tradedctl.planning.timing import time_path
-from tradedctl.scene import baxter
+from tradedctl.scene import baxter, workspace
 from tradedctl.scene.catalogue import OBJECT_NAMES
 
 MOTIONS = ("grasp", "retrieve")
@@ -48,6 +50,7 @@ class PlannerConfig:
     finger_table_margin: float = 0.013
     body_margin: float = 0.01          # arm vs Baxter's own torso / pedestal
     dropoff_position: tuple = (0.45, -0.55, 0.12)
+    dropoff_min_height: float = 0.10   # held object's lowest point above the table top at the drop-off
     max_candidates: int = 4
     velocity_scale: float = 1.0
     acceleration_scale: float = 1.0
@@ -322,10 +325,17 @@ class GraspPlanner:
                 self.model.clear_held()
                 return self._fail("goal unreachable: the arm cannot lift straight up from here", t0)
             lift_q.append(q_l.copy())
-        # drop-off: the grasp orientation at the drop-off position, yawed if needed
+        # drop-off: the grasp orientation at the drop-off position, yawed if needed, the TCP
+        # raised where the held object would hang lower than dropoff_min_height above the
+        # table top (tall objects taken high: the jug at its rim, the teapot at its knob)
+        T_tcp_obj = invert(T_tcp) @ poses[target]
+        v_obj, _ = object_hull(target)
         drops = []
         for yaw in np.deg2rad([0, 30, -30, 60, -60, 90, -90, 120, -120, 180]):
             D = make_pose(rot_z(yaw) @ T_tcp[:3, :3], cfg.dropoff_position)
+            M = D @ T_tcp_obj
+            low = float((v_obj @ M[:3, :3].T + M[:3, 3])[:, 2].min())
+            D[2, 3] += max(0.0, workspace.TABLE_TOP_Z + cfg.dropoff_min_height - low)
             drops.append(D)
         qd, okd, _ = solve_ik_batch(self.kin, np.array(drops), np.broadcast_to(q_l, (len(drops), 7)),
                                     iters=80)
