@@ -51,6 +51,13 @@ Directions (base frame: x forward, y left, z up):
 
 Compact objects' grasp points are raised (by at most 1.5 cm) where a tilted
 approach would bring the open fingers closer than 1.35 cm to the table.
+Perceived poses are tilted by the tracker's error: ``upright_pose`` first
+takes the cube's and sphere's frame axis nearest the vertical as their up
+axis (their tracked orientation may be any of the cube's 24 symmetric
+ones), then turns a pose within ``UPRIGHT_TOLERANCE`` (15 deg) of upright
+to exactly upright about the object's centre, keeping its yaw; the grasp
+candidates are built from that (a tilted cube got no top grasp at all,
+its closing axis tipped the fingers into the table).
 Every candidate carries the pre-grasp pose 10 cm back along the approach.
 The planner tries the candidates in order of joint-space distance of their
 IK solutions.
@@ -61,9 +68,16 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from scipy.spatial.transform import Rotation
+
 from tradedctl.geometry import make_pose
 from tradedctl.scene import workspace
 from tradedctl.scene.catalogue import spec
+
+#: Perceived poses within this tilt of upright are taken as upright (tracker error).
+UPRIGHT_TOLERANCE = np.deg2rad(15.0)
+#: Objects whose frame may come in any cube-symmetric orientation.
+_CUBE_SYMMETRIC = ("cube", "sphere")
 
 DIRECTIONS = ("top", "right")
 #: Points bounding the open fingers near their ends, in the TCP frame (from the URDF:
@@ -134,6 +148,31 @@ def _clear_table(T, table_z=workspace.TABLE_TOP_Z):
     return T
 
 
+def upright_pose(name: str, T_base_obj) -> np.ndarray:
+    """The perceived pose ``T_base_obj`` made upright about the object's centre when it
+    is within ``UPRIGHT_TOLERANCE`` of it (for the cube and sphere after picking the
+    frame axis nearest the vertical as z); other poses come back unchanged."""
+    T = np.asarray(T_base_obj, dtype=float)
+    R, o = T[:3, :3], T[:3, 3]
+    h = float(spec(name).extents[2])
+    centre = o + R[:, 2] * (h / 2)
+    if name in _CUBE_SYMMETRIC:
+        k = int(np.argmax(np.abs(R[2, :])))
+        z = np.sign(R[2, k]) * R[:, k]
+        x = R[:, (k + 1) % 3]
+        R = np.column_stack([x, np.cross(z, x), z])
+    if np.arccos(np.clip(R[2, 2], -1.0, 1.0)) <= UPRIGHT_TOLERANCE:
+        # the smallest rotation taking z to the vertical, then the yaw of the result
+        axis = np.cross(R[:, 2], [0.0, 0.0, 1.0])
+        n = np.linalg.norm(axis)
+        if n > 1e-12:
+            ang = np.arctan2(n, R[2, 2])
+            R = Rotation.from_rotvec(axis / n * ang).as_matrix() @ R
+        yaw = np.arctan2(R[1, 0], R[0, 0])
+        R = np.array([[np.cos(yaw), -np.sin(yaw), 0.0], [np.sin(yaw), np.cos(yaw), 0.0], [0.0, 0.0, 1.0]])
+    return make_pose(R, centre - R[:, 2] * (h / 2))
+
+
 def feature(name: str) -> dict:
     spec(name)  # ValueError for unknown names
     return _FEATURES[name]
@@ -144,7 +183,7 @@ def grasp_candidates(name: str, T_base_obj, direction: str):
     if direction not in DIRECTIONS:
         raise ValueError(f"unknown direction {direction!r}; known: {', '.join(DIRECTIONS)}")
     f = feature(name)
-    T = np.asarray(T_base_obj, dtype=float)
+    T = upright_pose(name, T_base_obj)
     R, o = T[:3, :3], T[:3, 3]
     fits = f["width"] <= TIP_GAP_OPEN
     out = []

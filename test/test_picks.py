@@ -1,0 +1,70 @@
+"""Physical picks: grasp candidates from tilted / symmetric perceived poses, the
+drop-off raised for tall held objects, and whole picks (grasp -> close ->
+retrieve to the episode's drop-off off the table) lifted in the sim from noisy
+poses, as ``control/episode.py`` runs them (``experiments/picks.py``)."""
+import numpy as np
+import pytest
+
+from tradedctl.geometry import make_pose, rot_x, rot_y, rot_z
+from tradedctl.planning.grasps import grasp_candidates, upright_pose
+from tradedctl.scene.workspace import TABLE_TOP_Z
+
+P = np.array([0.70, -0.20, TABLE_TOP_Z])
+
+
+def _resting(R, centre_height=0.02):
+    """A 4 cm cube resting on the table with orientation R (origin = bottom-face centre of R's frame)."""
+    c = P + [0, 0, centre_height]
+    return make_pose(R, c - R[:, 2] * centre_height)
+
+
+@pytest.mark.parametrize("R", [rot_x(np.deg2rad(6)) @ rot_z(0.4),          # slightly tilted
+                               rot_y(np.deg2rad(-12)) @ rot_x(np.deg2rad(5)),
+                               rot_x(np.pi / 2) @ rot_z(0.2),               # its y axis up
+                               rot_y(np.pi) @ rot_x(np.deg2rad(4))])        # upside down
+def test_tilted_cube_keeps_candidates(R):
+    T = _resting(R)
+    U = upright_pose("cube", T)
+    assert np.allclose(U[:3, 2], [0, 0, 1], atol=1e-9)
+    assert np.linalg.norm(U[:3, 3] - P) < 0.006
+    for d in ("top", "right"):
+        c = grasp_candidates("cube", T, d)
+        assert len(c) >= (4 if d == "top" else 16), d
+        # the grasp point is the cube's centre height (+ the finger clearance raise)
+        z = np.array([g.T_grasp[2, 3] for g in c]) - TABLE_TOP_Z
+        assert np.all((z > 0.012) & (z < 0.04)), z
+
+
+def test_far_tilt_left_alone():
+    T = make_pose(rot_x(np.deg2rad(40)), P)
+    assert np.allclose(upright_pose("cup", T), T)
+    T = make_pose(rot_z(0.7) @ rot_x(np.deg2rad(10)), P)
+    U = upright_pose("cup", T)
+    assert np.allclose(U[:3, 2], [0, 0, 1]) and abs(np.arctan2(U[1, 0], U[0, 0]) - 0.7) < 0.05
+
+
+@pytest.fixture(scope="module")
+def planner():
+    from tradedctl.control.episode import DROPOFF_POSITION
+    from tradedctl.planning.planner import GraspPlanner
+    return GraspPlanner({"dropoff_position": DROPOFF_POSITION})
+
+
+@pytest.fixture(scope="module")
+def world():
+    from tradedctl.sim.world import World
+    w = World(seed=0)
+    yield w
+    w.close()
+
+
+@pytest.mark.parametrize("names,seed,target,direction", [
+    (["jug", "cube", "bowl"], 1, "jug", "top"),
+    (["teapot", "cup", "sphere"], 2, "teapot", "right"),
+    (["cup", "lego_toy", "bowl"], 3, "cup", "right"),
+])
+def test_pick_lifted_from_noisy_poses(planner, world, names, seed, target, direction):
+    from tradedctl.experiments.picks import run_pick
+    lifted, stage, msg = run_pick(world, planner, names, seed, target, direction,
+                                  np.random.default_rng(seed))
+    assert lifted, f"{stage}: {msg}"
