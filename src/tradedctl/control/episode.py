@@ -261,8 +261,9 @@ def _execute_pick(pipe, world, tracker, sv: Supervisor, cmd: PlanCommand, t_dec:
     t += world.time - w0
     sv.execution_finished(t, ok and out.lifted, msg if not ok else ("" if out.lifted else "object not lifted"))
     out.message = msg if not ok else ("" if out.lifted else "object not lifted")
-    if out.lifted:
-        _reinitialise(pipe, world, tracker, [s.name for s in tracker.states() if s.name != cmd.object_name])
+    # the arm moved over the table (and may have pushed something): find what is left
+    _reinitialise(pipe, world, tracker, [s.name for s in tracker.states()
+                                         if not (out.lifted and s.name == cmd.object_name)])
     return out
 
 
