@@ -68,3 +68,33 @@ def test_pick_lifted_from_noisy_poses(planner, world, names, seed, target, direc
     lifted, stage, msg = run_pick(world, planner, names, seed, target, direction,
                                   np.random.default_rng(seed))
     assert lifted, f"{stage}: {msg}"
+
+
+@pytest.mark.parametrize("name", ["jug", "cup"])
+def test_side_rim_pinch_for_every_yaw(name):
+    """The handle / lip facing the arm moves the pinch round the rim instead of leaving none."""
+    for yaw in np.deg2rad(np.arange(0, 360, 15)):
+        c = grasp_candidates(name, make_pose(rot_z(yaw), P), "right")
+        assert len(c) >= 12, np.rad2deg(yaw)
+
+
+def test_grasp_starts_with_fingers_shallowly_in_the_target(planner):
+    """A retry with the fingers still at the target (a failed grasp, the object knocked
+    1 cm sideways) moves out of it; a start inside another object stays an error."""
+    from tradedctl.scene import scenes
+    poses = scenes.place(["cup", "cube", "bowl"], 0)
+    g = planner.plan(baxter_ready(), poses, "cube", "top", "grasp")
+    assert g.success, g.message
+    q = g.positions[-1]
+    knocked = dict(poses)
+    knocked["cube"] = poses["cube"].copy()
+    knocked["cube"][:3, 3] += 0.012 * g.T_grasp[:3, 1]     # along the closing axis: into a finger
+    r = planner.plan(q, knocked, "cube", "top", "grasp")
+    assert r.success, r.message
+    r = planner.plan(q, knocked, "cup", "top", "grasp")
+    assert not r.success and "start state in collision" in r.message and "cube" in r.message, r.message
+
+
+def baxter_ready():
+    from tradedctl.scene import baxter
+    return baxter.named_pose("ready")

@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import re
 import os
 from collections import Counter, defaultdict
 from pathlib import Path
@@ -130,7 +131,7 @@ def main(argv=None):
             continue
         by[(t, d)].append(lifted)
         if not lifted:
-            reasons[f"{t}/{d} {stage}: {msg[:110]}"] += 1
+            reasons[f"{t}/{d} {stage}: " + re.sub(r"-?\d+(\.\d+)?", "#", msg)[:110]] += 1
         rows.append(dict(scene=ss, objects=names, target=t, direction=d, lifted=lifted, stage=stage,
                          message=msg))
     world.close()

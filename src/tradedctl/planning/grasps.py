@@ -43,8 +43,9 @@ Directions (base frame: x forward, y left, z up):
   arm comes in from the right-rear, where it reaches). For compact objects
   the closing axis is horizontal and perpendicular to the approach; for the
   rim pinches (cup, bowl, jug) the fingers straddle the rim at its point
-  nearest to the gripper, closing along the wall normal projected
-  perpendicular to the approach (tilt >= 50 deg so the pads reach over the
+  nearest to the gripper (or up to 50 deg round the rim from it, where
+  the jug's handle or lip faces the arm), closing along the wall normal
+  projected perpendicular to the approach (tilt >= 50 deg so the pads reach over the
   rim). The teapot knob is taken the compact way. The brick closes along
   its short side only (the closing axis within 25 deg of it), which for
   some yaws needs the steeper 75 deg tilt.
@@ -105,6 +106,8 @@ TOP_YAWS = np.deg2rad(np.arange(0, 180, 30))
 SIDE_TILTS = np.deg2rad([35, 50, 65, 80])
 RIM_SIDE_TILTS = np.deg2rad([50, 65, 80])
 SIDE_AZIMUTHS = np.deg2rad([-20, 0, 20, 40])
+#: Side rim pinches: rim points this far round from the one nearest the gripper.
+RIM_SIDE_OFFSETS = np.deg2rad([0, 25, -25, 50, -50])
 
 
 @dataclass
@@ -240,15 +243,20 @@ def grasp_candidates(name: str, T_base_obj, direction: str):
                 for psi in SIDE_AZIMUTHS:
                     a = _side_approach(psi, th)
                     ah = a[:2] / np.linalg.norm(a[:2])
-                    # rim point nearest the incoming gripper (object frame angle)
-                    radial_b = -np.array([ah[0], ah[1], 0.0])
-                    rl = R.T @ radial_b
-                    phi = np.arctan2(rl[1], rl[0])
-                    if any(abs(np.angle(np.exp(1j * (phi - fb)))) < np.deg2rad(40) for fb in f["forbid"]):
-                        continue
-                    p = o + R @ np.array([f["r"] * np.cos(phi), f["r"] * np.sin(phi), f["z"]])
-                    for sgn in (1.0, -1.0):
-                        Tg = tcp_frame(a, sgn * radial_b, p)
-                        out.append(GraspPose(Tg, _pre(Tg), f"right rim tilt {np.rad2deg(th):.0f} "
-                                             f"az {np.rad2deg(psi):.0f}", fits))
+                    # rim point nearest the incoming gripper (object frame angle), else the
+                    # first allowed one up to 50 deg round the rim (handle / lip facing the arm)
+                    rl0 = R.T @ -np.array([ah[0], ah[1], 0.0])
+                    phi0 = np.arctan2(rl0[1], rl0[0])
+                    for off in RIM_SIDE_OFFSETS:
+                        phi = phi0 + off
+                        if any(abs(np.angle(np.exp(1j * (phi - fb)))) < np.deg2rad(40) for fb in f["forbid"]):
+                            continue
+                        radial_b = R @ np.array([np.cos(phi), np.sin(phi), 0.0])
+                        p = o + R @ np.array([f["r"] * np.cos(phi), f["r"] * np.sin(phi), f["z"]])
+                        for sgn in (1.0, -1.0):
+                            Tg = tcp_frame(a, sgn * radial_b, p)
+                            out.append(GraspPose(Tg, _pre(Tg), f"right rim tilt {np.rad2deg(th):.0f} "
+                                                 f"az {np.rad2deg(psi):.0f} off {np.rad2deg(off):.0f}",
+                                                 fits))
+                        break   # the first allowed rim point only
     return out

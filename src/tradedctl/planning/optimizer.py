@@ -153,13 +153,16 @@ class PathOptimizer:
         return viol_c, viol_g
 
     # --- main ---------------------------------------------------------
-    def solve(self, q0, X_init, goals, q_rest=None, skip_fn=None, margin_fn=None) -> SQPResult:
+    def solve(self, q0, X_init, goals, q_rest=None, skip_fn=None, margin_fn=None,
+              step_margin_fn=None) -> SQPResult:
         """Optimise the path from ``q0`` with initial waypoints ``X_init`` (T, 7).
 
         ``goals``: list of ``Goal`` (6-D TCP pose at a step). ``skip_fn((step,
         is_mid), body, obstacle) -> bool`` drops collision pairs (e.g. the
         fingers against the target during the approach). ``margin_fn(body,
-        obstacle) -> metres`` overrides the margin per pair.
+        obstacle) -> metres`` overrides the margin per pair; ``step_margin_fn((step,
+        is_mid), body, obstacle, margin) -> metres`` then adjusts it per waypoint
+        (e.g. a margin that grows over the lift out of a low grasp).
         """
         t_start = time.perf_counter()
         o = self.opt
@@ -175,8 +178,13 @@ class PathOptimizer:
 
         def margins(cn):
             if margin_fn is None or len(cn.distance) == 0:
-                return np.full(len(cn.distance), o.margin)
-            return np.array([margin_fn(int(b), int(ob)) for b, ob in zip(cn.body, cn.obstacle)])
+                m = np.full(len(cn.distance), o.margin)
+            else:
+                m = np.array([margin_fn(int(b), int(ob)) for b, ob in zip(cn.body, cn.obstacle)])
+            if step_margin_fn is not None and len(m):
+                m = np.array([step_margin_fn(self._check_step(int(n), T), int(b), int(ob), float(mk))
+                              for n, b, ob, mk in zip(cn.config, cn.body, cn.obstacle, m)])
+            return m
 
         self._margins = margins
 

@@ -13,7 +13,8 @@ motion, a start state in collision, an unreachable goal, no poses) gives
   during the approach (they must go round it).
 * ``retrieve``: the target is held (attached to the TCP at the pose it has
   now); a straight lift of ``lift_height`` over the first ``lift_steps``
-  waypoints, then a free motion to the drop-off pose (``dropoff_position``
+  waypoints (the hand's, fingers' and held object's margin to the table
+  grows from 0 to ``margin`` over them: a low grasp starts inside it), then a free motion to the drop-off pose (``dropoff_position``
   with the grasp orientation, rotated about the vertical if needed, raised
   so that the held object's lowest point stays ``dropoff_min_height`` above
   the table top: a jug held at its rim would otherwise hang at table level
@@ -156,13 +157,39 @@ class GraspPlanner:
         m = np.where(strict, m, 0.005)
         return np.unique(c.config[c.distance < m])
 
-    def _start_collision(self, q_start, skip=None):
+    #: A grasp whose start state has the fingers / hand at most this far inside the
+    #: target (left at it by a failed attempt; a knocked object) may still move out of it.
+    START_ESCAPE_DEPTH = 0.02
+    START_ESCAPE_STEPS = 3
+
+    def _start_collision(self, q_start, skip=None, escapable=()):
+        """(error message or None, {(body, obstacle)} escape pairs): a start state in
+        collision is an error unless only the gripper is shallowly inside obstacles named in
+        ``escapable``; those pairs are then left out over the first ``START_ESCAPE_STEPS``
+        waypoints."""
         c, _, _ = self.model.distances(np.asarray(q_start)[None], 0.0, skip)
-        if len(c.distance):
-            k = int(np.argmin(c.distance))
-            return (f"start state in collision: {self.model.bodies[c.body[k]].link} penetrates "
-                    f"{self.model.obstacles[c.obstacle[k]].name} by {-c.distance[k] * 100:.1f} cm")
-        return None
+        if not len(c.distance):
+            return None, set()
+        pairs = set()
+        for b, o, d in zip(c.body, c.obstacle, c.distance):
+            body, obst = self.model.bodies[int(b)], self.model.obstacles[int(o)]
+            gripper = body.is_finger or body.link.endswith(("gripper_base_link", "hand_link"))
+            if not gripper or obst.name not in escapable or -d > self.START_ESCAPE_DEPTH:
+                k = int(np.argmin(c.distance))
+                return (f"start state in collision: {self.model.bodies[c.body[k]].link} penetrates "
+                        f"{self.model.obstacles[c.obstacle[k]].name} by {-c.distance[k] * 100:.1f} cm"), set()
+            pairs.add((int(b), int(o)))
+        return None, pairs
+
+    def _escape_skip(self, pairs, skip=None):
+        """``skip`` extended by the start-escape pairs over the first waypoints."""
+        if not pairs:
+            return skip
+        n = self.START_ESCAPE_STEPS
+
+        def fn(step_mid, b, o):
+            return (step_mid[0] <= n and (b, o) in pairs) or (skip is not None and skip(step_mid, b, o))
+        return fn
 
     def clearance(self, positions, exclude=(), skip=None, active: float = 0.1) -> float:
         """Smallest robot-obstacle distance (m) along ``positions`` over obstacles
@@ -197,7 +224,7 @@ class GraspPlanner:
             robot_fixed_obstacles(cfg.arm)
         self.model.set_obstacles(obstacles)
         ti = [o.name for o in obstacles].index(target)
-        err = self._start_collision(q0)
+        err, escape = self._start_collision(q0, escapable=(target,))
         if err:
             return self._fail(err, t0)
         cands = grasp_lib.grasp_candidates(target, poses[target], direction)
@@ -225,7 +252,8 @@ class GraspPlanner:
             X0 = np.vstack([q0 + s * (q_pre - q0), q_approach])
             goals = [Goal(k_pre + i, P) for i, P in enumerate(self._line(cand.T_pre, cand.T_grasp, A))]
             ts = time.perf_counter()
-            res = self.opt.solve(q0, X0, goals, q_rest=q0, skip_fn=skip, margin_fn=margin_fn)
+            res = self.opt.solve(q0, X0, goals, q_rest=q0, skip_fn=self._escape_skip(escape, skip),
+                                 margin_fn=margin_fn)
             timing["sqp"] = timing.get("sqp", 0.0) + time.perf_counter() - ts
             last = res
             if res.success:
@@ -304,12 +332,14 @@ class GraspPlanner:
         self.model.clear_held()
         others = [object_obstacle(n, T) for n, T in poses.items() if n != target]
         self.model.set_obstacles([table_obstacle()] + others + robot_fixed_obstacles(cfg.arm))
-        err = self._start_collision(q0)
+        err, escape = self._start_collision(q0)
         if err:
             return self._fail(err, t0)
         self.model.add_held(held_body(target, invert(T_tcp) @ poses[target], self.kin.tcp_link))
         held = np.array([b.is_held for b in self.model.bodies])
         fingers = np.array([b.is_finger for b in self.model.bodies])
+        near_tcp = np.array([b.is_finger or b.link.endswith(("gripper_base_link", "hand_link"))
+                             for b in self.model.bodies])
         T, L = cfg.steps, cfg.lift_steps
         T_lift = T_tcp.copy()
         T_lift[:3, 3] += [0, 0, cfg.lift_height]
@@ -350,7 +380,15 @@ class GraspPlanner:
         def skip(step_mid, b, o):
             step, mid = step_mid
             # the held object leaves the table during the lift; fingers at the start
-            return o == 0 and (held[b] or fingers[b]) and step <= 2
+            return o == 0 and (held[b] or fingers[b]) and step <= 1
+
+        def ramp(step_mid, b, o, m):
+            # a low grasp starts inside the table margin: the hand, fingers and held
+            # object reach it over the straight lift (the lift line is constrained anyway)
+            step, mid = step_mid
+            if o == 0 and step <= L and (held[b] or near_tcp[b]):
+                return m * max(0.0, (step - (0.5 if mid else 0.0)) / L)
+            return m
 
         last = None
         for k in order[:cfg.max_candidates]:
@@ -360,7 +398,8 @@ class GraspPlanner:
             X0 = np.vstack([np.array(lift_q), q_l + s * (qd[k] - q_l)])
             goals = [Goal(i + 1, P) for i, P in enumerate(lift_poses)] + [Goal(T, drops[k])]
             ts = time.perf_counter()
-            res = self.opt.solve(q0, X0, goals, q_rest=q0, skip_fn=skip, margin_fn=margin_fn)
+            res = self.opt.solve(q0, X0, goals, q_rest=q0, skip_fn=self._escape_skip(escape, skip),
+                                 margin_fn=margin_fn, step_margin_fn=ramp)
             timing["sqp"] = timing.get("sqp", 0.0) + time.perf_counter() - ts
             last = res
             if res.success:
