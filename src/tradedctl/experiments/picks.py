@@ -137,15 +137,35 @@ def main(argv=None):
     world.close()
     (out / "picks.json").write_text(json.dumps(rows, indent=1))
     print(f"{'object':10s} {'dir':6s} {'lifted':>8s} {'n':>4s}")
-    print(f"{'paper':10s} {'-':6s} {'-':>8s} {'-':>4s}")
+    print(f"{'paper':10s} {'-':6s} {'n/r':>8s} {'-':>4s}   (the paper reports no pick success rate)")
     for (t, d), v in sorted(by.items()):
         print(f"{t:10s} {d:6s} {100 * np.mean(v):7.1f}% {len(v):4d}")
     print("failures:")
     for r, c in reasons.most_common():
         print(f"  {c:3d}  {r}")
+    _plot(by, out / "picks.png")
     allv = [x for v in by.values() for x in v]
     rate = 100 * float(np.mean(allv)) if allv else float("nan")
-    print(f"RESULT lifted={rate:.1f} n={len(allv)}")
+    per_dir = " ".join(f"lifted_{d}={100 * np.mean([x for (t, dd), v in by.items() if dd == d for x in v]):.1f}"
+                       for d in dirs if any(dd == d for _, dd in by))
+    print(f"RESULT lifted={rate:.1f} {per_dir} n={len(allv)}")
+
+
+def _plot(by, path):
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    keys = sorted(by)
+    fig, ax = plt.subplots(figsize=(8, 3.2))
+    ax.bar(range(len(keys)), [100 * np.mean(by[k]) for k in keys],
+           color=["tab:blue" if d == "top" else "tab:orange" for _, d in keys])
+    ax.set_xticks(range(len(keys)), [f"{t}\n{d} ({len(by[(t, d)])})" for t, d in keys], fontsize=7)
+    ax.set_ylabel("lifted (%)")
+    ax.set_ylim(0, 105)
+    ax.set_title("picks lifted per object x direction")
+    fig.tight_layout()
+    fig.savefig(path, dpi=100)
+    plt.close(fig)
 
 
 if __name__ == "__main__":
