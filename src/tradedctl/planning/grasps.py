@@ -26,7 +26,10 @@ bowl      wall 5 mm (fits)    rim pinch at r = 7.25 cm, TCP 2.5 cm below the
                               rim (z 3.5 cm).
 jug       wall 4 mm (fits)    rim pinch at r = 3.7 cm, TCP 3 cm below the rim
                               (z 15 cm); not on the handle (-x) or lip (+x).
-teapot    knob 2.4 cm (fits)  the lid knob, TCP at z 11.8 cm.
+teapot    knob 2.4 cm (fits)  the lid knob's upper half, TCP at z 12.4 cm (top;
+                              12.5 cm side): the sim's collision hull of the
+                              body rises conically to the knob, 4.5 cm wide at
+                              11.8 cm, so lower the open fingers pushed it away.
 ========  ==================  ==============================================
 
 Directions (base frame: x forward, y left, z up):
@@ -56,8 +59,9 @@ Perceived poses are tilted by the tracker's error: ``upright_pose`` first
 takes the cube's and sphere's frame axis nearest the vertical as their up
 axis (their tracked orientation may be any of the cube's 24 symmetric
 ones), then turns a pose within ``UPRIGHT_TOLERANCE`` (15 deg) of upright
-to exactly upright about the object's centre, keeping its yaw; the grasp
-candidates are built from that (a tilted cube got no top grasp at all,
+to exactly upright about the object's centre, keeping its yaw, and one
+within 2.5 cm of the table top onto it; the planner plans with these poses
+and the grasp candidates are built from them (a tilted cube got no top grasp at all,
 its closing axis tipped the fingers into the table).
 Every candidate carries the pre-grasp pose 10 cm back along the approach.
 The planner tries the candidates in order of joint-space distance of their
@@ -77,6 +81,9 @@ from tradedctl.scene.catalogue import spec
 
 #: Perceived poses within this tilt of upright are taken as upright (tracker error).
 UPRIGHT_TOLERANCE = np.deg2rad(15.0)
+#: Upright perceived poses this close to the table top are taken as standing on it
+#: (the tracker's height error; a cube 1 cm too low left no grasp clear of the table).
+TABLE_SNAP = 0.025
 #: Objects whose frame may come in any cube-symmetric orientation.
 _CUBE_SYMMETRIC = ("cube", "sphere")
 
@@ -100,7 +107,7 @@ _FEATURES = {
     "cup": dict(kind="rim", r=0.038, z=0.070, width=0.004, forbid=(0.0,)),
     "bowl": dict(kind="rim", r=0.0725, z=0.035, width=0.005, forbid=()),
     "jug": dict(kind="rim", r=0.037, z=0.150, width=0.004, forbid=(0.0, np.pi)),
-    "teapot": dict(kind="centre", z_top=0.118, z_side=0.121, width=0.024, sym=None),
+    "teapot": dict(kind="centre", z_top=0.124, z_side=0.125, width=0.024, sym=None),
 }
 TOP_YAWS = np.deg2rad(np.arange(0, 180, 30))
 SIDE_TILTS = np.deg2rad([35, 50, 65, 80])
@@ -151,10 +158,11 @@ def _clear_table(T, table_z=workspace.TABLE_TOP_Z):
     return T
 
 
-def upright_pose(name: str, T_base_obj) -> np.ndarray:
+def upright_pose(name: str, T_base_obj, table_z: float | None = workspace.TABLE_TOP_Z) -> np.ndarray:
     """The perceived pose ``T_base_obj`` made upright about the object's centre when it
     is within ``UPRIGHT_TOLERANCE`` of it (for the cube and sphere after picking the
-    frame axis nearest the vertical as z); other poses come back unchanged."""
+    frame axis nearest the vertical as z), and then standing on the table (origin at
+    ``table_z``) when it is within ``TABLE_SNAP`` of it; other poses come back unchanged."""
     T = np.asarray(T_base_obj, dtype=float)
     R, o = T[:3, :3], T[:3, 3]
     h = float(spec(name).extents[2])
@@ -173,6 +181,10 @@ def upright_pose(name: str, T_base_obj) -> np.ndarray:
             R = Rotation.from_rotvec(axis / n * ang).as_matrix() @ R
         yaw = np.arctan2(R[1, 0], R[0, 0])
         R = np.array([[np.cos(yaw), -np.sin(yaw), 0.0], [np.sin(yaw), np.cos(yaw), 0.0], [0.0, 0.0, 1.0]])
+        o = centre - R[:, 2] * (h / 2)
+        if table_z is not None and abs(o[2] - table_z) <= TABLE_SNAP:
+            o = np.array([o[0], o[1], table_z])
+        return make_pose(R, o)
     return make_pose(R, centre - R[:, 2] * (h / 2))
 
 

@@ -210,7 +210,8 @@ class GraspPlanner:
             if err:
                 return self._fail(err, t0)
             q0 = np.asarray(q_start, dtype=float)
-            poses = {n: np.asarray(T, dtype=float) for n, T in object_poses_base.items()}
+            # objects stand on the table: the tracker's small tilt and height errors removed
+            poses = {n: grasp_lib.upright_pose(n, T) for n, T in object_poses_base.items()}
             if motion == "grasp":
                 return self._plan_grasp(q0, poses, target, direction, t0)
             return self._plan_retrieve(q0, poses, target, t0)
