@@ -98,3 +98,13 @@ def test_grasp_starts_with_fingers_shallowly_in_the_target(planner):
 def baxter_ready():
     from tradedctl.scene import baxter
     return baxter.named_pose("ready")
+
+
+@pytest.mark.parametrize("dz", [-0.012, 0.015])
+def test_height_error_stands_on_table(dz):
+    T = make_pose(rot_z(0.3), P + [0, 0, dz])
+    U = upright_pose("cube", T)
+    assert abs(U[2, 3] - TABLE_TOP_Z) < 1e-9
+    assert len(grasp_candidates("cube", T, "top")) == 4
+    lifted = make_pose(rot_z(0.3), P + [0, 0, 0.05])     # held / stacked: left alone
+    assert np.allclose(upright_pose("cube", lifted), lifted)
