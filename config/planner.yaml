@@ -16,6 +16,7 @@ planner:
   body_margin: 0.01                      # m, arm vs Baxter's torso / pedestal
   dropoff_position: [0.45, -0.55, 0.12]  # base frame, TCP at the end of retrieve
   dropoff_min_height: 0.10               # m, held object's lowest point above the table top there (TCP raised)
+  upright_tolerance: 90.0                # deg, perceived poses tilted less are stood upright on the table
   max_candidates: 4                      # grasp candidates optimised before giving up
   velocity_scale: 1.0                    # of the URDF velocity limits
   acceleration_scale: 1.0                # of 1.0 rad/s^2

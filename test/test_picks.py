@@ -108,3 +108,18 @@ def test_height_error_stands_on_table(dz):
     assert len(grasp_candidates("cube", T, "top")) == 4
     lifted = make_pose(rot_z(0.3), P + [0, 0, 0.05])     # held / stacked: left alone
     assert np.allclose(upright_pose("cube", lifted), lifted)
+
+
+def test_tipped_tracker_pose_planned_upright(planner):
+    """A teapot the tracker has tipped 60 deg (its centre right) is planned as standing."""
+    from tradedctl.scene import scenes
+    poses = scenes.place(["teapot", "cube", "bowl"], 4)
+    T = poses["teapot"]
+    c = T[:3, 3] + [0, 0, 0.065]
+    R = rot_x(np.deg2rad(60)) @ T[:3, :3]
+    tipped = dict(poses)
+    tipped["teapot"] = make_pose(R, c - R[:, 2] * 0.065)
+    r = planner.plan(baxter_ready(), tipped, "teapot", "top", "grasp")
+    assert r.success, r.message
+    knob = T[:3, 3] + [0, 0, 0.124]
+    assert np.linalg.norm(r.T_grasp[:3, 3] - knob) < 0.01

@@ -158,9 +158,10 @@ def _clear_table(T, table_z=workspace.TABLE_TOP_Z):
     return T
 
 
-def upright_pose(name: str, T_base_obj, table_z: float | None = workspace.TABLE_TOP_Z) -> np.ndarray:
+def upright_pose(name: str, T_base_obj, table_z: float | None = workspace.TABLE_TOP_Z,
+                 tolerance: float = UPRIGHT_TOLERANCE) -> np.ndarray:
     """The perceived pose ``T_base_obj`` made upright about the object's centre when it
-    is within ``UPRIGHT_TOLERANCE`` of it (for the cube and sphere after picking the
+    is within ``tolerance`` (rad) of it (for the cube and sphere after picking the
     frame axis nearest the vertical as z), and then standing on the table (origin at
     ``table_z``) when it is within ``TABLE_SNAP`` of it; other poses come back unchanged."""
     T = np.asarray(T_base_obj, dtype=float)
@@ -172,7 +173,7 @@ def upright_pose(name: str, T_base_obj, table_z: float | None = workspace.TABLE_
         z = np.sign(R[2, k]) * R[:, k]
         x = R[:, (k + 1) % 3]
         R = np.column_stack([x, np.cross(z, x), z])
-    if np.arccos(np.clip(R[2, 2], -1.0, 1.0)) <= UPRIGHT_TOLERANCE:
+    if np.arccos(np.clip(R[2, 2], -1.0, 1.0)) <= tolerance:
         # the smallest rotation taking z to the vertical, then the yaw of the result
         axis = np.cross(R[:, 2], [0.0, 0.0, 1.0])
         n = np.linalg.norm(axis)

@@ -5,6 +5,13 @@ motion)`` returns a ``PlanResult``; bad input (unknown object, direction or
 motion, a start state in collision, an unreachable goal, no poses) gives
 ``success=False`` with the reason, never an exception.
 
+Perceived poses are first stood upright on the table (``grasps.upright_pose``
+with ``upright_tolerance``, 90 deg: in the teleoperation task every object
+stands, but the particle tracker's orientation of the teapot and the brick
+is at times tipped by 20-90 deg while its centre is right within ~2 cm;
+a teapot tracked 88 deg tipped was missed with its own tilt and lifted when
+stood upright).
+
 * ``grasp``: a free motion to the pre-grasp pose (10 cm back along the
   approach axis, ``grasps.py``), then a straight approach over the last
   ``approach_steps`` waypoints (the TCP pose is constrained on the line at
@@ -52,6 +59,7 @@ class PlannerConfig:
     body_margin: float = 0.01          # arm vs Baxter's own torso / pedestal
     dropoff_position: tuple = (0.45, -0.55, 0.12)
     dropoff_min_height: float = 0.10   # held object's lowest point above the table top at the drop-off
+    upright_tolerance: float = 90.0    # deg: perceived poses tilted less are stood upright on the table
     max_candidates: int = 4
     velocity_scale: float = 1.0
     acceleration_scale: float = 1.0
@@ -211,7 +219,8 @@ class GraspPlanner:
                 return self._fail(err, t0)
             q0 = np.asarray(q_start, dtype=float)
             # objects stand on the table: the tracker's small tilt and height errors removed
-            poses = {n: grasp_lib.upright_pose(n, T) for n, T in object_poses_base.items()}
+            tol = np.deg2rad(self.cfg.upright_tolerance)
+            poses = {n: grasp_lib.upright_pose(n, T, tolerance=tol) for n, T in object_poses_base.items()}
             if motion == "grasp":
                 return self._plan_grasp(q0, poses, target, direction, t0)
             return self._plan_retrieve(q0, poses, target, t0)
