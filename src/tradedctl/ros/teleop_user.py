@@ -84,6 +84,17 @@ def teleop_users(pub, key):
             if rospy.is_shutdown():
                 return
             pub.publish(frame_to_hand_msg(f, rospy.Time.from_sec(start + f.t)))
+        end_demonstration(key, status)
+    status.wait(lambda s: s.get("phase") == "done", timeout=300.0)   # keep the key topic up until the end
+
+
+def end_demonstration(key, status, timeout: float = 10.0):
+    """Press end, and again until traded_control's status shows the demonstration
+    ended (a key press must not be lost, e.g. when this node exits next)."""
+    ended = lambda s: s.get("phase") in ("waiting", "done") or (s.get("current") or {}).get("demo_end") is not None
+    for _ in range(int(timeout)):
         key.publish(String("end"))
-        # wait until the supervisor has seen this demonstration before looking again
-        status.wait(lambda s: s.get("phase") != "waiting" or s.get("picks", 0) > k, timeout=10.0)
+        if status.wait(ended, timeout=1.0) is not None:
+            return True
+    rospy.logwarn("hand_replay: traded_control did not see the end of the demonstration")
+    return False
