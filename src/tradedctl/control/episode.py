@@ -18,7 +18,6 @@ never to decide.
 """
 from __future__ import annotations
 
-import time
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -145,7 +144,7 @@ def run_episode(pipe: Pipeline, mode: str = "early", user: str = "normal", seed:
     """Run one episode; see the module docstring."""
     from tradedctl.intent.layout import Layout
     from tradedctl.intent.users import SimulatedUser
-    from tradedctl.perception.tracking import MultiObjectTracker, TrackRequest
+    from tradedctl.perception.tracking import MultiObjectTracker
     from tradedctl.sim.world import World
 
     names = sorted(objects) if objects else episode_objects(seed)
@@ -164,9 +163,7 @@ def run_episode(pipe: Pipeline, mode: str = "early", user: str = "normal", seed:
         frame = world.render()
         init = pipe.initializer.find(frame.rgb, frame.depth, names, camera=world.camera)
         tracker = MultiObjectTracker(pipe.tracker_kind, camera=world.camera, seed=seed)
-        reqs = [TrackRequest(f.name, catalogue.spec(f.name).mesh_path, f.T_mesh,
-                             (catalogue.MESH_PACKAGE, catalogue.MESH_DIRECTORY, catalogue.spec(f.name).mesh_file))
-                for f in init.found]
+        reqs = [_track_request(f.name, f.T_mesh) for f in init.found]
         init_msg = "; ".join(f"{n}: {why}" for n, why in init.missing.items())
         if reqs:
             tracker.track(reqs)
@@ -259,8 +256,8 @@ def _execute_pick(pipe, world, tracker, sv: Supervisor, cmd: PlanCommand, t_dec:
         out.lifted = bool(ok and T is not None and T[2, 3] > TABLE_TOP_Z + LIFTED_HEIGHT)
         world.set_gripper(arm, closed=False)      # hand over: it drops beside the table
     t += world.time - w0
-    sv.execution_finished(t, ok and out.lifted, msg if not ok else ("" if out.lifted else "object not lifted"))
     out.message = msg if not ok else ("" if out.lifted else "object not lifted")
+    sv.execution_finished(t, ok and out.lifted, out.message)
     # the arm moved over the table (and may have pushed something): find what is left
     _reinitialise(pipe, world, tracker, [s.name for s in tracker.states()
                                          if not (out.lifted and s.name == cmd.object_name)])
@@ -271,16 +268,18 @@ def _reinitialise(pipe, world, tracker, names):
     """After a pick: find the objects left on the table again (the arm has moved
     over them) and restart the tracker on them; an object not found keeps its
     current estimate. As ``traded_control`` does with ``find_objects``."""
-    from tradedctl.perception.tracking import TrackRequest
     if not names:
         tracker.stop()
         return
     current = {s.name: s for s in tracker.states()}
     frame = world.render()
     found = pipe.initializer.find(frame.rgb, frame.depth, names, camera=world.camera).by_name()
-    reqs = []
-    for n in names:
-        T = found[n].T_mesh if n in found else current[n].T_cam_obj
-        reqs.append(TrackRequest(n, catalogue.spec(n).mesh_path, T, (catalogue.MESH_PACKAGE, catalogue.MESH_DIRECTORY,
-                                                                      catalogue.spec(n).mesh_file)))
-    tracker.track(reqs)
+    tracker.track([_track_request(n, found[n].T_mesh if n in found else current[n].T_cam_obj) for n in names])
+
+
+def _track_request(name: str, T_cam_obj):
+    """A tracker request for a catalogue object, its mesh named as ObjectOri."""
+    from tradedctl.perception.tracking import TrackRequest
+    spec = catalogue.spec(name)
+    return TrackRequest(name, spec.mesh_path, T_cam_obj,
+                        (catalogue.MESH_PACKAGE, catalogue.MESH_DIRECTORY, spec.mesh_file))
