@@ -194,6 +194,15 @@ def feature(name: str) -> dict:
     return _FEATURES[name]
 
 
+def _rim_point(f: dict, R, o, phi):
+    """(radial direction, point) of the rim at object-frame angle ``phi`` (base
+    frame), or None within 40 deg of a forbidden angle (handle, lip)."""
+    if any(abs(np.angle(np.exp(1j * (phi - fb)))) < np.deg2rad(40) for fb in f["forbid"]):
+        return None
+    radial = R @ np.array([np.cos(phi), np.sin(phi), 0.0])
+    return radial, o + R @ np.array([f["r"] * np.cos(phi), f["r"] * np.sin(phi), f["z"]])
+
+
 def grasp_candidates(name: str, T_base_obj, direction: str):
     """All grasp poses of object ``name`` at ``T_base_obj`` for ``direction``."""
     if direction not in DIRECTIONS:
@@ -244,10 +253,10 @@ def grasp_candidates(name: str, T_base_obj, direction: str):
     else:  # rim pinch
         if direction == "top":
             for phi in np.deg2rad(np.arange(0, 360, 30)):
-                if any(abs(np.angle(np.exp(1j * (phi - fb)))) < np.deg2rad(40) for fb in f["forbid"]):
+                rim = _rim_point(f, R, o, phi)
+                if rim is None:
                     continue
-                radial = R @ np.array([np.cos(phi), np.sin(phi), 0.0])
-                p = o + R @ np.array([f["r"] * np.cos(phi), f["r"] * np.sin(phi), f["z"]])
+                radial, p = rim
                 for sgn in (1.0, -1.0):
                     Tg = tcp_frame(down, sgn * radial, p)
                     out.append(GraspPose(Tg, _pre(Tg), f"top rim {np.rad2deg(phi):.0f}", fits))
@@ -261,11 +270,10 @@ def grasp_candidates(name: str, T_base_obj, direction: str):
                     rl0 = R.T @ -np.array([ah[0], ah[1], 0.0])
                     phi0 = np.arctan2(rl0[1], rl0[0])
                     for off in RIM_SIDE_OFFSETS:
-                        phi = phi0 + off
-                        if any(abs(np.angle(np.exp(1j * (phi - fb)))) < np.deg2rad(40) for fb in f["forbid"]):
+                        rim = _rim_point(f, R, o, phi0 + off)
+                        if rim is None:
                             continue
-                        radial_b = R @ np.array([np.cos(phi), np.sin(phi), 0.0])
-                        p = o + R @ np.array([f["r"] * np.cos(phi), f["r"] * np.sin(phi), f["z"]])
+                        radial_b, p = rim
                         for sgn in (1.0, -1.0):
                             Tg = tcp_frame(a, sgn * radial_b, p)
                             out.append(GraspPose(Tg, _pre(Tg), f"right rim tilt {np.rad2deg(th):.0f} "
