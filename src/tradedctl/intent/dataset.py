@@ -15,11 +15,13 @@ from tqdm import tqdm
 
 from tradedctl.intent.features import features
 from tradedctl.intent.hand import LeapMapping, stack_frames
-from tradedctl.intent.layout import DIRECTIONS, TEST_LAYOUT_SEED, TRAIN_LAYOUT_SEEDS, random_layout
+from tradedctl.intent.layout import (DIRECTIONS, TEST_LAYOUT_SEED, TRAIN_LAYOUT_SEEDS, VALIDATION_LAYOUT_SEED,
+                                     random_layout)
 from tradedctl.intent.users import Episode, SimulatedUser
 
 TRAIN_USER_SEEDS = (101, 102)
 TEST_USER_SEEDS = (201, 202, 203)
+VALIDATION_USER_SEEDS = (301, 302, 303)
 
 
 @dataclass
@@ -36,7 +38,7 @@ class Sequence:
 def episodes(user_seeds, layout_seeds, per_user_layout: int, kind: str = "normal",
              seed: int = 0, mapping: LeapMapping | None = None, progress: bool = True):
     """Balanced episodes: each user in each layout reaches every (object, direction)
-    pair in turn, ``per_user_layout`` times in all."""
+    pair in turn (from a seeded starting pair), ``per_user_layout`` times in all."""
     out = []
     combos = [(o, d) for o in range(3) for d in DIRECTIONS]
     total = len(user_seeds) * len(layout_seeds) * per_user_layout
@@ -45,9 +47,11 @@ def episodes(user_seeds, layout_seeds, per_user_layout: int, kind: str = "normal
         user = SimulatedUser(kind, us, mapping=mapping)
         for ls in layout_seeds:
             layout = random_layout(ls)
-            order = np.random.default_rng([seed, us, ls]).permutation(per_user_layout)
+            rng = np.random.default_rng([seed, us, ls])
+            order = rng.permutation(per_user_layout)
+            shift = int(rng.integers(len(combos)))   # so that a short cycle is not always object 0
             for j in range(per_user_layout):
-                o, d = combos[int(order[j]) % len(combos)]
+                o, d = combos[(int(order[j]) + shift) % len(combos)]
                 out.append(user.episode(layout, layout.names[o], d, seed=seed * 100000 + ls * 1000 + j))
                 bar.update(1)
     bar.close()
@@ -68,7 +72,8 @@ def train_seeds(n_users: int, n_layouts: int):
     first, then more (never the held-out ones)."""
     users = TRAIN_USER_SEEDS + tuple(range(103, 103 + max(n_users - 2, 0)))
     layouts = TRAIN_LAYOUT_SEEDS + tuple(range(100, 100 + max(n_layouts - 4, 0)))
-    assert not set(users) & set(TEST_USER_SEEDS) and TEST_LAYOUT_SEED not in layouts
+    assert not set(users) & set(TEST_USER_SEEDS + VALIDATION_USER_SEEDS)
+    assert TEST_LAYOUT_SEED not in layouts and VALIDATION_LAYOUT_SEED not in layouts
     return users[:n_users], layouts[:n_layouts]
 
 
@@ -83,7 +88,13 @@ def train_set(mapping=None, per_user_layout: int = 44, seed: int = 0, progress=T
 
 
 def test_episodes(kind: str = "normal", per_user: int = 18, seed: int = 1000, mapping=None,
-                  user_seeds=TEST_USER_SEEDS, progress=True):
-    """Held-out episodes: held-out users in the held-out layout."""
-    return episodes(user_seeds, (TEST_LAYOUT_SEED,), per_user, kind=kind, seed=seed,
-                    mapping=mapping, progress=progress)
+                  user_seeds=TEST_USER_SEEDS, progress=True, split: str = "test"):
+    """Held-out episodes: held-out users in the held-out layout (``split="validation"``:
+    other held-out users in another held-out layout, to choose between models)."""
+    if split == "validation":
+        user_seeds, layout = VALIDATION_USER_SEEDS[:len(user_seeds)], VALIDATION_LAYOUT_SEED
+    elif split == "test":
+        layout = TEST_LAYOUT_SEED
+    else:
+        raise ValueError(f"unknown split {split!r}; known: test, validation")
+    return episodes(user_seeds, (layout,), per_user, kind=kind, seed=seed, mapping=mapping, progress=progress)

@@ -83,3 +83,4 @@ def random_layout(seed: int, names=None) -> Layout:
 #: The four training layouts and the held-out test layout (seeds of random_layout).
 TRAIN_LAYOUT_SEEDS = (11, 12, 13, 14)
 TEST_LAYOUT_SEED = 21
+VALIDATION_LAYOUT_SEED = 22     # for choosing between trained models, never the test layout
