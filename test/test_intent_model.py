@@ -92,3 +92,21 @@ def test_experiment_quick_prints_result(tmp_path):
     assert float(kv["object_acc_moving"]) > 60 and float(kv["direction_final"]) > 60
     assert float(kv["object_acc"]) <= float(kv["object_ceiling"]) + 1e-6 or float(kv["object_acc"]) < 100
     assert (tmp_path / "intent_accuracy.png").stat().st_size > 1000
+
+
+def test_gru_heading_inputs_read_zero_at_rest_and_the_distance_moved():
+    m, _ = models.load("gru")
+    palm0 = np.array([0.0, 0.2, 0.0])
+    aim = LeapMapping().to_leap(np.asarray(POS["cup"]))
+    step = (aim - palm0) / np.linalg.norm(aim - palm0)
+    frames = [HandFrame(t=i / 180.0, palm_center=palm0 + (0.0 if i < 40 else 0.0005 * (i - 40)) * step)
+              for i in range(140)]
+    from tradedctl.intent.features import features
+    X = torch.as_tensor(features(frames, LAYOUT.positions, LeapMapping()))[None]
+    with torch.no_grad():
+        inp, _ = m._inputs(X, None)
+    head = inp[0, :, -m.N_HEADING:].numpy()
+    assert np.abs(head[:40]).max() < 1e-5                  # at rest: no heading, nothing moved
+    moved_base = np.linalg.norm(LeapMapping().to_base(frames[-1].palm_center) - LeapMapping().to_base(palm0))
+    assert head[-1, 6] == pytest.approx(moved_base * m.MAG[0], rel=1e-3)
+    assert np.all(np.abs(head[-1, :6]) <= 1.0) and head[-1, :6].max() > 0.5

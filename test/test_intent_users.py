@@ -2,7 +2,7 @@
 import numpy as np
 import pytest
 
-from tradedctl.intent.features import FEATURE_NAMES, features, order_objects
+from tradedctl.intent.features import FEATURE_NAMES, N_FEATURES, features, order_objects
 from tradedctl.intent.hand import R_BASE_LEAP, HandFrame, LeapMapping, rpy_from_vectors, stack_frames
 from tradedctl.intent.layout import Layout, random_layout
 from tradedctl.intent.users import SimulatedUser
@@ -41,12 +41,14 @@ def test_features_are_the_papers_eight():
     f = HandFrame(t=0.0, palm_center=np.array([0.03, 0.15, -0.1]), direction=np.array([0.2, -0.3, -0.93]),
                   normal=np.array([-0.1, -0.95, 0.3]), yaw=0.21)
     X = features(f, LAYOUT.positions, LeapMapping())
-    assert X.shape == (8,) and len(FEATURE_NAMES) == 8
+    assert X.shape == (17,) and len(FEATURE_NAMES) == 17 and N_FEATURES == 8
     pb = LeapMapping().to_base(f.palm_center)
     assert np.allclose(X[:3], np.linalg.norm(LAYOUT.positions - pb, axis=1), atol=1e-6)
-    assert np.allclose(X[3:], [0.03, 0.2, -0.1, -0.95, 0.21], atol=1e-6)
+    assert np.allclose(X[3:8], [0.03, 0.2, -0.1, -0.95, 0.21], atol=1e-6)
+    # beyond the paper: the palm -> object vectors, whose norms are the first three
+    assert np.allclose(X[8:].reshape(3, 3), LAYOUT.positions - pb, atol=1e-6)
     Xs = features([f, f], LAYOUT.positions, LeapMapping())
-    assert Xs.shape == (2, 8) and np.allclose(Xs[0], X)
+    assert Xs.shape == (2, 17) and np.allclose(Xs[0], X)
     with pytest.raises(ValueError):
         features(f, LAYOUT.positions[:2], LeapMapping())
 

@@ -4,9 +4,10 @@
 
 Data: ``dataset.train_set``. The paper's size (~350 trajectories of two users
 in four layouts) is ``--users 2 --layouts 4 --per-user-layout 44`` (352);
-the default is 8 simulated persons x 16 layouts x 8 = 1024 episodes, because
-two persons in four layouts do not teach a model to generalise to a new
-layout (it learns where the objects of those four layouts lie instead of
+the default is 8 simulated persons x 24 layouts x 6 = 1152 episodes (each
+person reaches for every (object, direction) pair once in every layout),
+because two persons in four layouts do not teach a model to generalise to a
+new layout (it learns where the objects of those four layouts lie instead of
 "the object near the hand"; see the report). Every frame is labelled with
 the episode's target object and direction (the rest frames too, as the
 paper's key-press-delimited recordings are).
@@ -72,7 +73,7 @@ def train_gru(seqs, epochs=30, seed=0, lr=3e-3, batch=8, progress=True):
         for i in range(0, len(order), batch):
             group = [seqs[j] for j in order[i:i + batch]]
             L = max(len(s.X) for s in group)
-            x = torch.zeros(len(group), L, 8)
+            x = torch.zeros(len(group), L, group[0].X.shape[1])
             mask = torch.zeros(len(group), L)
             yo = torch.zeros(len(group), L, dtype=torch.long)
             yd = torch.zeros(len(group), L, dtype=torch.long)
@@ -99,8 +100,8 @@ def main(argv=None):
     ap.add_argument("--model", choices=("mlp", "gru", "both"), default="both")
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--users", type=int, default=8, help="simulated persons (paper: 2)")
-    ap.add_argument("--layouts", type=int, default=16, help="table layouts (paper: 4)")
-    ap.add_argument("--per-user-layout", type=int, default=8,
+    ap.add_argument("--layouts", type=int, default=24, help="table layouts (paper: 4)")
+    ap.add_argument("--per-user-layout", type=int, default=6,
                     help="episodes per (user, layout); paper size: --users 2 --layouts 4 "
                          "--per-user-layout 44 = 352")
     ap.add_argument("--mlp-epochs", type=int, default=12)
