@@ -18,7 +18,9 @@ prediction). Reported:
   at termination; accuracy at 30 %;
 * the goal rule (t = 80, k = 300): how often it fires, and how often the
   identified goal is right;
-* the same for the paper's noisy and biased users.
+* the same for the paper's noisy and biased users;
+* a geometric heading reference (:func:`heading_reference`) over the moving
+  part, to show how much the first centimetres of a reach tell.
 """
 from __future__ import annotations
 
@@ -85,6 +87,7 @@ def evaluate(model, seqs, k=300, t=80):
         "object_acc": curve_o.mean(), "direction_acc": curve_d.mean(),
         "object_ceiling": 100 * ceil_o.mean(), "direction_ceiling": 100 * ceil_d.mean(),
         "object_acc_moving": 100 * mo.mean(), "direction_acc_moving": 100 * md.mean(),
+        "curve_object_moving": 100 * mo.mean(0),
         "object_100_at": o100, "direction_final": curve_d[-1], "object_final": curve_o[-1],
         "object_at30": curve_o[30], "direction_at30": curve_d[30],
         "goal_fired": 100 * np.mean(fired),
@@ -94,6 +97,30 @@ def evaluate(model, seqs, k=300, t=80):
         "episodes": n,
         "rest_fraction": 100 * np.mean([s.onset / s.n_frames for s in seqs]),
     }
+
+
+def heading_reference(episodes, seqs, mapping) -> np.ndarray:
+    """Object accuracy over the moving part (onset to end, 101 points) of a
+    geometric reference that is told the movement onset: it picks the object
+    one of whose two grab points (top, right; the catalogue's) lies most
+    nearly along the palm's displacement since onset (0.1 s means, Leap frame).
+    No deployed predictor knows the onset or the grab points; this measures
+    how much the early trajectory tells at all."""
+    acc = []
+    for e, s in zip(episodes, seqs):
+        P = np.array([f.palm_center for f in e.frames])
+        aims = np.array([[mapping.to_leap(e.layout.grab_point(n, d)) for d in ("top", "right")]
+                         for n in e.layout.names])                       # (3 objects, 2, 3)
+        p0 = P[max(s.onset - 18, 0):s.onset + 1].mean(0)
+        u = aims - p0
+        u /= np.linalg.norm(u, axis=2, keepdims=True)
+        midx = s.onset + np.round(FRACTIONS * (s.n_frames - 1 - s.onset)).astype(int)
+        row = []
+        for i in midx:
+            d = P[max(i - 17, 0):i + 1].mean(0) - p0
+            row.append(int(np.argmax((u @ d).max(1))) == s.obj)
+        acc.append(row)
+    return 100.0 * np.mean(acc, axis=0)
 
 
 def plot(results: dict, path: Path):
@@ -126,6 +153,8 @@ def main(argv=None):
     ap.add_argument("--quick", action="store_true", help="6 episodes of one user, no noisy/biased")
     ap.add_argument("--model-dir", default=None)
     ap.add_argument("--per-user", type=int, default=18)
+    ap.add_argument("--split", choices=("test", "validation"), default="test",
+                    help="validation: other held-out users and layout, for choosing between trained models")
     a = ap.parse_args(argv)
     torch.set_num_threads(1)
     out = Path(a.out)
@@ -137,10 +166,13 @@ def main(argv=None):
     kinds = ("normal",) if a.quick else ("normal", "noisy", "biased")
     res = {}
     for kind in kinds:
-        eps = dataset.test_episodes(kind, per_user, seed=1000 + a.seed, mapping=mapping, user_seeds=users)
+        eps = dataset.test_episodes(kind, per_user, seed=1000 + a.seed, mapping=mapping, user_seeds=users,
+                                    split=a.split)
         seqs = [dataset.to_sequence(e, mapping) for e in eps]
         for m in models.MODEL_KINDS:
             res[(kind, m)] = evaluate(loaded[m][0], seqs)
+        if kind == "normal":
+            ref_moving = heading_reference(eps, seqs, mapping)
     cols = ["object_acc", "object_ceiling", "direction_acc", "direction_ceiling", "object_acc_moving",
             "direction_acc_moving", "object_100_at", "direction_final", "object_at30", "goal_fired",
             "goal_object", "goal_direction"]
@@ -150,9 +182,13 @@ def main(argv=None):
     for (kind, m), r in res.items():
         print(f"{kind + ' ' + m:<16}" + "".join(f"{r[c]:>15.1f}" for c in cols))
     n = res[("normal", "mlp")]
-    print(f"held-out episodes: {n['episodes']} per model and user kind ({len(users)} held-out users x "
-          f"{per_user}, layout seed {dataset.TEST_LAYOUT_SEED}); mean rest {n['rest_fraction']:.1f} % "
-          f"of the episode")
+    layout = dataset.VALIDATION_LAYOUT_SEED if a.split == "validation" else dataset.TEST_LAYOUT_SEED
+    print(f"held-out {a.split} episodes: {n['episodes']} per model and user kind ({len(users)} held-out users x "
+          f"{per_user}, layout seed {layout}); mean rest {n['rest_fraction']:.1f} % of the episode")
+    print(f"heading reference (told the onset; normal users), object accuracy over the moving part: "
+          f"{ref_moving.mean():.1f} % (at 10 / 20 / 30 % of it: {ref_moving[10]:.0f} / {ref_moving[20]:.0f} / "
+          f"{ref_moving[30]:.0f} %); GRU at the same points: "
+          + " / ".join(f"{res[('normal', 'gru')]['curve_object_moving'][j]:.0f}" for j in (10, 20, 30)) + " %")
     png = out / "intent_accuracy.png"
     plot({m: res[("normal", m)] for m in models.MODEL_KINDS}, png)
     with open(out / "intent_curves.csv", "w") as f:
@@ -176,6 +212,7 @@ def main(argv=None):
             r = res[(kind, m)]
             parts += [f"{kind}_{m}_{k}={r[k]:.1f}" for k in ("object_acc", "direction_acc", "goal_object",
                                                            "goal_direction")]
+    parts.append(f"heading_reference_moving={ref_moving.mean():.1f}")
     parts.append(f"episodes={n['episodes']}")
     print("RESULT " + " ".join(parts))
 
