@@ -95,3 +95,17 @@ def test_events_out_of_phase_are_ignored():
     assert sv.demo_ended(0.0) is None
     sv.plan_finished(0.0, True)
     assert sv.phase == Phase.WAITING and sv.picks == []
+
+
+def test_time_budget_and_the_bound_on_earlys_saving():
+    from tradedctl.control.supervisor import Pick
+    from tradedctl.experiments.teleop import early_saving_bound, time_budget
+    picks = [Pick(0, demo_start=0.0, demo_end=4.0, plan_start=4.0, plan_end=4.5, exec_start=4.5, exec_end=12.5),
+             Pick(1, demo_start=13.0, demo_end=16.0, plan_start=16.0, plan_end=16.2, exec_start=16.2,
+                  exec_end=20.0)]
+    b = time_budget(picks)
+    assert b == pytest.approx({"picks": 2, "demonstration": 7.0, "planning": 0.7, "motion": 11.8})
+    assert time_budget([p.__dict__ for p in picks]) == pytest.approx(b)
+    # goals 2 s into each demonstration: at most 2 + 1 s of a 20 s episode = 15 %
+    assert early_saving_bound([b], [20.0], 2.0) == pytest.approx(15.0)
+    assert early_saving_bound([b], [20.0], 5.0) == 0.0

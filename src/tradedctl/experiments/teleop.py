@@ -23,6 +23,9 @@ from pathlib import Path
 import numpy as np
 from tqdm import tqdm
 
+from tradedctl.intent.goal import GoalRule
+from tradedctl.intent.hand import FRAME_RATE
+
 PAPER = {  # Table III of the paper: (mean, std) per (criterion, mode, user)
     ("until_execution", "early"): [(9.6, 1.1), (10.3, 0.9), (10.1, 1.3)],
     ("until_execution", "late"): [(14.6, 1.4), (14.7, 1.2), (14.1, 1.5)],
@@ -62,7 +65,7 @@ def plot_timeline(timeline: dict, picks, title: str, path: Path):
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
-    get = (lambda p, k: p[k]) if picks and isinstance(picks[0], dict) else getattr
+    get = _field
     tl = timeline
     t = np.asarray(tl["t"], dtype=float)
     fig, ax = plt.subplots(3, 1, figsize=(11, 7), sharex=True)
@@ -93,6 +96,33 @@ def plot_timeline(timeline: dict, picks, title: str, path: Path):
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)
+
+
+def _field(pick, key):
+    """A field of a ``Pick`` or of its dict (as ``traded_control``'s result file holds it)."""
+    return pick[key] if isinstance(pick, dict) else getattr(pick, key)
+
+
+def time_budget(picks) -> dict:
+    """Per episode, summed over its picks (``Pick`` objects or their dicts): the
+    number of picks, demonstration time, planning time and robot motion time, s."""
+    get = _field
+
+    def span(p, a, b):
+        ta, tb = get(p, a), get(p, b)
+        return tb - ta if ta is not None and tb is not None else 0.0
+    return {"picks": len(picks), "demonstration": sum(span(p, "demo_start", "demo_end") for p in picks),
+            "planning": sum(span(p, "plan_start", "plan_end") for p in picks),
+            "motion": sum(span(p, "exec_start", "exec_end") for p in picks)}
+
+
+def early_saving_bound(late_budgets, late_durations, earliest_goal_s: float) -> float:
+    """The most Early could save against Late, in % of Late's duration: every goal
+    decided at the goal rule's earliest frame (``earliest_goal_s`` into every
+    demonstration) and the robot's planning and motion unchanged, Early gains at
+    most the rest of each demonstration, ``demonstration - earliest_goal_s``."""
+    gains = [max(b["demonstration"] - b["picks"] * earliest_goal_s, 0.0) for b in late_budgets]
+    return 100.0 * float(np.mean(gains)) / float(np.mean(late_durations))
 
 
 def from_json(path: Path, out: Path):
@@ -144,7 +174,7 @@ def main(argv=None):
         from tradedctl.sim.world import World
         pipe = Pipeline.load(a.tracker, a.intent_model)
         runner = partial(run_episode, world=World(seed=a.seed, noise=True))   # one world, reset per episode
-    per = {}
+    per, budgets = {}, {}
     records = []
     jobs = [(u, m, a.seed + i) for u in a.users for i in range(a.episodes) for m in a.modes]
     for u, m, s in tqdm(jobs, desc="episodes"):
@@ -152,7 +182,10 @@ def main(argv=None):
                                                                                    tracker=a.tracker)
         summ = res.summary
         per.setdefault((m, u), []).append(summ)
-        records.append(dict(user=u, mode=m, seed=s, objects=" ".join(res.objects), **summ))
+        budgets.setdefault((m, u), []).append(time_budget(res.supervisor.picks))
+        records.append(dict(user=u, mode=m, seed=s, objects=" ".join(res.objects), **summ,
+                            messages=" | ".join(_field(p, "message") for p in res.supervisor.picks
+                                                if _field(p, "message"))))
         if u == a.users[0] and s == a.seed:
             plot_timeline(res.timeline, res.supervisor.picks, f"{m} mode, {u} user, seed {s}: objects "
                           f"{', '.join(res.objects)}", a.out / f"timeline_{m}.png")
@@ -175,6 +208,19 @@ def main(argv=None):
             l_ = np.mean([x["duration"] for x in per[("late", u)]])
             print(f"{u:8s}: Early episode duration {100 * (e - l_) / l_:+.1f} % vs Late")
     print(f"picks physically successful (object lifted): {lifted}/{picks} = {100 * lifted / max(picks, 1):.1f} %")
+    earliest = (GoalRule().k + GoalRule().t) / FRAME_RATE
+    print("time budget per episode (mean s): demonstration / planning / robot motion / duration")
+    for (m, u), bs in budgets.items():
+        print(f"  {u:8s}{m:6s}" + " / ".join(f"{np.mean([b[k] for b in bs]):5.2f}" for k in
+                                            ("demonstration", "planning", "motion"))
+              + f" / {np.mean([x['duration'] for x in per[(m, u)]]):5.2f}")
+    bounds = {}
+    for u in a.users:
+        if ("late", u) in budgets:
+            bounds[u] = early_saving_bound(budgets[("late", u)], [x["duration"] for x in per[("late", u)]],
+                                           earliest)
+            print(f"{u:8s}: Early can be at most {bounds[u]:.1f} % shorter than Late (every goal decided "
+                  f"{earliest:.2f} s into its demonstration, the goal rule's earliest frame)")
     print(f"plots: {a.out}/timeline_*.png, table: {a.out}/teleop.csv")
 
     def mean_of(key, m):
@@ -185,6 +231,12 @@ def main(argv=None):
     kv.update({f"{m}_object": mean_of("object_accuracy", m) for m in a.modes})
     kv.update({f"{m}_direction": mean_of("direction_accuracy", m) for m in a.modes})
     kv["lifted_pct"] = 100.0 * lifted / max(picks, 1)
+    kv.update({f"{u}_early_saving_bound_pct": b for u, b in bounds.items()})
+    for u in a.users:
+        if ("early", u) in per and ("late", u) in per:
+            e = np.mean([x["duration"] for x in per[("early", u)]])
+            l_ = np.mean([x["duration"] for x in per[("late", u)]])
+            kv[f"{u}_early_vs_late_pct"] = 100 * (e - l_) / l_
     kv["episodes"] = a.episodes
     print("RESULT " + " ".join(f"{k}={v:.3f}" for k, v in kv.items()))
 
