@@ -86,9 +86,10 @@ class IntentGRU(_Normalised):
     N_HEADING = 14            # 6 + 1 (since the reference), 6 + 1 (over the last 1/6 s)
     AIM_INIT = ((0.0, 0.0, 0.08), (0.0, -0.06, 0.04))   # m, base frame: above / right of the origin
 
-    def __init__(self, hidden: int = 64):
+    def __init__(self, hidden: int = 64, heading_dropout: float = 0.0):
         super().__init__()
         self.hidden = hidden
+        self.heading_dropout = float(heading_dropout)   # training only
         self.aim = nn.Parameter(torch.tensor(self.AIM_INIT))      # (2 directions, 3)
         self.enc = nn.Sequential(nn.Linear(4 * N_FEATURES + self.N_HEADING, hidden), nn.ReLU())
         self.gru = nn.GRU(hidden, hidden, batch_first=True)
@@ -133,8 +134,13 @@ class IntentGRU(_Normalised):
         ref_sum, ref_n = ref_sum + r[:, :take].sum(1), ref_n + take
         moved = (ref - r).mean(2)
         step = (rf[:, torch.clamp(pos - self.LAGS[0], min=0)] - r).mean(2)
-        parts += [self._cosines(moved, ref, self.SOFT[0], self.MAG[0]),
-                  self._cosines(step, r, self.SOFT[1], self.MAG[1])]
+        heading = torch.cat([self._cosines(moved, ref, self.SOFT[0], self.MAG[0]),
+                             self._cosines(step, r, self.SOFT[1], self.MAG[1])], dim=-1)
+        if self.training and self.heading_dropout > 0:
+            # whole sequences without the heading, so that the model also learns to
+            # decide from the distances (a target in line behind another misleads it)
+            heading = heading * (torch.rand(B, 1, 1) >= self.heading_dropout).to(heading.dtype)
+        parts.append(heading)
         keep = max(self.LAGS)
         return torch.cat(parts, dim=-1), (h, full[:, -keep:], first, ref_sum, ref_n)
 

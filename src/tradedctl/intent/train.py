@@ -59,10 +59,11 @@ def train_mlp(seqs, epochs=12, seed=0, lr=1e-3, batch=256, progress=True):
     return m, {"epochs": epochs, "final_loss": tot / len(X), "frames": int(len(X))}
 
 
-def train_gru(seqs, epochs=30, seed=0, lr=3e-3, batch=8, progress=True):
+def train_gru(seqs, epochs=30, seed=0, lr=3e-3, batch=8, progress=True, heading_dropout=0.0):
     torch.manual_seed(seed)
     rng = np.random.default_rng(seed)
     m = models.build("gru")
+    m.heading_dropout = heading_dropout
     m.set_normalisation(*_normalisation(seqs))
     opt = torch.optim.Adam(m.parameters(), lr=lr)
     sched = torch.optim.lr_scheduler.CosineAnnealingLR(opt, epochs)
@@ -92,7 +93,9 @@ def train_gru(seqs, epochs=30, seed=0, lr=3e-3, batch=8, progress=True):
             tot, cnt = tot + float(loss), cnt + 1
         sched.step()
     m.eval()
-    return m, {"epochs": epochs, "final_loss": tot / max(cnt, 1), "sequences": len(seqs)}
+    m.heading_dropout = 0.0
+    return m, {"epochs": epochs, "final_loss": tot / max(cnt, 1), "sequences": len(seqs),
+               "heading_dropout": heading_dropout}
 
 
 def main(argv=None):
@@ -106,6 +109,8 @@ def main(argv=None):
                          "--per-user-layout 44 = 352")
     ap.add_argument("--mlp-epochs", type=int, default=12)
     ap.add_argument("--gru-epochs", type=int, default=30)
+    ap.add_argument("--heading-dropout", type=float, default=0.3,
+                    help="GRU: fraction of training sequences seen without the heading inputs")
     ap.add_argument("--out", default=None, help="weights directory (default: the package's models/)")
     a = ap.parse_args(argv)
     torch.set_num_threads(1)
@@ -122,7 +127,7 @@ def main(argv=None):
         if kind == "mlp":
             m, info = train_mlp(seqs, a.mlp_epochs, a.seed)
         else:
-            m, info = train_gru(seqs, a.gru_epochs, a.seed)
+            m, info = train_gru(seqs, a.gru_epochs, a.seed, heading_dropout=a.heading_dropout)
         path = models.save(m, dict(meta, **info, train_s=time.time() - t1), a.out)
         print(f"{kind}: {info} -> {path} ({time.time() - t1:.0f} s)")
     print(f"total {time.time() - t0:.0f} s")
