@@ -20,7 +20,8 @@ prediction). Reported:
   identified goal is right;
 * the same for the paper's noisy and biased users;
 * a geometric heading reference (:func:`heading_reference`) over the moving
-  part, to show how much the first centimetres of a reach tell.
+  part, to show how much the first centimetres of a reach tell;
+* the goal rule on the scenes traded control uses (:func:`scene_check`).
 """
 from __future__ import annotations
 
@@ -123,6 +124,37 @@ def heading_reference(episodes, seqs, mapping) -> np.ndarray:
     return 100.0 * np.mean(acc, axis=0)
 
 
+def scene_check(loaded: dict, mapping, n_scenes: int = 30) -> dict:
+    """The goal rule on the scenes traded control uses (``scene.scenes.place`` of
+    ``control.episode.episode_objects``, the teleop persons): for each of
+    ``n_scenes`` seeded scenes, a Normal user reaches for every object from both
+    directions. Per model: % of the decided goals (goal rule, else the last
+    prediction) with the right object / direction, % right at the last frame."""
+    from tradedctl.control.episode import episode_objects
+    from tradedctl.intent.layout import Layout
+    from tradedctl.intent.users import SimulatedUser
+    from tradedctl.scene.scenes import place
+    hits = {k: [] for k in loaded}
+    for seed in range(n_scenes):
+        poses = place(sorted(episode_objects(seed)), seed)
+        layout = Layout.from_dict({n: T[:3, 3] for n, T in poses.items()})
+        person = SimulatedUser("normal", seed=100003 + seed, mapping=mapping)
+        for name in layout.names:
+            for d in ("top", "right"):
+                seq = dataset.to_sequence(person.episode(layout, name, d), mapping)
+                for k, model in loaded.items():
+                    po, pd = predict_sequence(model, seq.X)
+                    rule, goal = GoalRule(), None
+                    for a, b in zip(po.argmax(1), pd.argmax(1)):
+                        if rule.update((int(a), int(b))):
+                            goal = (a, b)
+                            break
+                    goal = goal or (po[-1].argmax(), pd[-1].argmax())
+                    hits[k].append((goal[0] == seq.obj, goal[1] == seq.direction, po[-1].argmax() == seq.obj))
+    return {k: dict(zip(("goal_object", "goal_direction", "final_object"), 100.0 * np.mean(v, axis=0)))
+            for k, v in hits.items()}
+
+
 def plot(results: dict, path: Path):
     import matplotlib
     matplotlib.use("Agg")
@@ -189,6 +221,11 @@ def main(argv=None):
           f"{ref_moving.mean():.1f} % (at 10 / 20 / 30 % of it: {ref_moving[10]:.0f} / {ref_moving[20]:.0f} / "
           f"{ref_moving[30]:.0f} %); GRU at the same points: "
           + " / ".join(f"{res[('normal', 'gru')]['curve_object_moving'][j]:.0f}" for j in (10, 20, 30)) + " %")
+    scenes = scene_check({m: loaded[m][0] for m in models.MODEL_KINDS}, mapping, 6 if a.quick else 30)
+    for m, r in scenes.items():
+        print(f"teleop scenes ({6 if a.quick else 30} x 3 objects x 2 directions), {m}: goal object "
+              f"{r['goal_object']:.1f} %, goal direction {r['goal_direction']:.1f} %, last frame object "
+              f"{r['final_object']:.1f} %")
     png = out / "intent_accuracy.png"
     plot({m: res[("normal", m)] for m in models.MODEL_KINDS}, png)
     with open(out / "intent_curves.csv", "w") as f:
@@ -213,6 +250,8 @@ def main(argv=None):
             parts += [f"{kind}_{m}_{k}={r[k]:.1f}" for k in ("object_acc", "direction_acc", "goal_object",
                                                            "goal_direction")]
     parts.append(f"heading_reference_moving={ref_moving.mean():.1f}")
+    for m, r in scenes.items():
+        parts += [f"scenes_{m}_{k}={v:.1f}" for k, v in r.items()]
     parts.append(f"episodes={n['episodes']}")
     print("RESULT " + " ".join(parts))
 
