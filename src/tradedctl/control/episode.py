@@ -238,6 +238,8 @@ def _execute_pick(pipe, world, tracker, sv: Supervisor, cmd: PlanCommand, t_dec:
     sv.plan_finished(t, plan.success, plan.message)
     if not plan.success:
         out.message = f"grasp plan failed: {plan.message}"
+        # perhaps planned on a bad estimate: find the objects again for the next try
+        _reinitialise(pipe, world, tracker, [s.name for s in tracker.states()])
         return out
     w0 = world.time
     ok, msg = world.execute_trajectory(plan.joint_names, plan.times, plan.positions)
