@@ -59,13 +59,17 @@ def paper_rows():
     return {(k, m, u): PAPER[(k, m)][i] for (k, m) in PAPER for i, u in enumerate(USERS)}
 
 
+def _field(pick, key):
+    """A field of a ``Pick`` or of its dict (as ``traded_control``'s result file holds it)."""
+    return pick[key] if isinstance(pick, dict) else getattr(pick, key)
+
+
 def plot_timeline(timeline: dict, picks, title: str, path: Path):
     """Hand speed, predicted probabilities, and per pick (``Pick`` objects or their
     dicts): demonstration start, goal decided, planning, robot motion."""
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
-    get = _field
     tl = timeline
     t = np.asarray(tl["t"], dtype=float)
     fig, ax = plt.subplots(3, 1, figsize=(11, 7), sharex=True)
@@ -83,13 +87,13 @@ def plot_timeline(timeline: dict, picks, title: str, path: Path):
     ax[2].legend(loc="upper left", fontsize=8)
     for p in picks:
         for a in ax:
-            a.axvline(get(p, "demo_start"), color="k", lw=0.6, ls=":")
-            if get(p, "goal_time") is not None:
-                a.axvline(get(p, "goal_time"), color="r", lw=1.0)
-            if get(p, "plan_start") is not None and get(p, "plan_end") is not None:
-                a.axvspan(get(p, "plan_start"), get(p, "plan_end"), color="orange", alpha=0.4)
-            if get(p, "exec_start") is not None and get(p, "exec_end") is not None:
-                a.axvspan(get(p, "exec_start"), get(p, "exec_end"), color="green", alpha=0.15)
+            a.axvline(_field(p, "demo_start"), color="k", lw=0.6, ls=":")
+            if _field(p, "goal_time") is not None:
+                a.axvline(_field(p, "goal_time"), color="r", lw=1.0)
+            if _field(p, "plan_start") is not None and _field(p, "plan_end") is not None:
+                a.axvspan(_field(p, "plan_start"), _field(p, "plan_end"), color="orange", alpha=0.4)
+            if _field(p, "exec_start") is not None and _field(p, "exec_end") is not None:
+                a.axvspan(_field(p, "exec_start"), _field(p, "exec_end"), color="green", alpha=0.15)
     ax[2].set_xlabel("episode time (s)  [dotted: demonstration start, red: goal decided, "
                      "orange: planning, green: robot motion]")
     fig.suptitle(title)
@@ -98,18 +102,11 @@ def plot_timeline(timeline: dict, picks, title: str, path: Path):
     plt.close(fig)
 
 
-def _field(pick, key):
-    """A field of a ``Pick`` or of its dict (as ``traded_control``'s result file holds it)."""
-    return pick[key] if isinstance(pick, dict) else getattr(pick, key)
-
-
 def time_budget(picks) -> dict:
     """Per episode, summed over its picks (``Pick`` objects or their dicts): the
     number of picks, demonstration time, planning time and robot motion time, s."""
-    get = _field
-
     def span(p, a, b):
-        ta, tb = get(p, a), get(p, b)
+        ta, tb = _field(p, a), _field(p, b)
         return tb - ta if ta is not None and tb is not None else 0.0
     return {"picks": len(picks), "demonstration": sum(span(p, "demo_start", "demo_end") for p in picks),
             "planning": sum(span(p, "plan_start", "plan_end") for p in picks),
@@ -202,11 +199,13 @@ def main(argv=None):
                                         f"{a.seed + a.episodes - 1}, tracker {a.tracker}, intent {a.intent_model}"))
     picks = sum(r["picks"] for r in records)
     lifted = sum(r["lifted"] for r in records)
+    change = {}       # Early's episode duration against Late's, %
     for u in a.users:
         if ("early", u) in per and ("late", u) in per:
             e = np.mean([x["duration"] for x in per[("early", u)]])
             l_ = np.mean([x["duration"] for x in per[("late", u)]])
-            print(f"{u:8s}: Early episode duration {100 * (e - l_) / l_:+.1f} % vs Late")
+            change[u] = 100 * (e - l_) / l_
+            print(f"{u:8s}: Early episode duration {change[u]:+.1f} % vs Late")
     print(f"picks physically successful (object lifted): {lifted}/{picks} = {100 * lifted / max(picks, 1):.1f} %")
     earliest = (GoalRule().k + GoalRule().t) / FRAME_RATE
     print("time budget per episode (mean s): demonstration / planning / robot motion / duration")
@@ -232,11 +231,7 @@ def main(argv=None):
     kv.update({f"{m}_direction": mean_of("direction_accuracy", m) for m in a.modes})
     kv["lifted_pct"] = 100.0 * lifted / max(picks, 1)
     kv.update({f"{u}_early_saving_bound_pct": b for u, b in bounds.items()})
-    for u in a.users:
-        if ("early", u) in per and ("late", u) in per:
-            e = np.mean([x["duration"] for x in per[("early", u)]])
-            l_ = np.mean([x["duration"] for x in per[("late", u)]])
-            kv[f"{u}_early_vs_late_pct"] = 100 * (e - l_) / l_
+    kv.update({f"{u}_early_vs_late_pct": c for u, c in change.items()})
     kv["episodes"] = a.episodes
     print("RESULT " + " ".join(f"{k}={v:.3f}" for k, v in kv.items()))
 

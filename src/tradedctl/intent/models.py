@@ -63,10 +63,14 @@ class IntentMLP(_Normalised):
 class IntentGRU(_Normalised):
     """The temporal model: each frame's features, their change over the last
     1/6 s and 1/2 s and since the episode's first frame, the *heading* of the
-    hand (the cosine between its displacement since the episode's first 0.1 s,
-    and its velocity over the last 1/6 s, and the direction to each object,
-    taken from the palm -> object vectors), a dense encoder, a one-layer GRU
-    over the frames of the episode, two heads.
+    hand (the cosines between its displacement -- since the episode's first
+    0.1 s, and over the last 1/6 s -- and the direction to two learned aim
+    points per object, above it and to its right, taken from the palm ->
+    object vectors), a dense encoder, a one-layer GRU over the frames of the
+    episode, two heads. In training a share of the sequences
+    (``heading_dropout``) goes without the heading, so that the model also
+    decides from the distances: an object in line with the target misleads
+    the heading.
 
     The heading is what static features cannot see and what tells the target
     a few centimetres into the reach, long before the hand is near it; the
@@ -137,8 +141,7 @@ class IntentGRU(_Normalised):
         heading = torch.cat([self._cosines(moved, ref, self.SOFT[0], self.MAG[0]),
                              self._cosines(step, r, self.SOFT[1], self.MAG[1])], dim=-1)
         if self.training and self.heading_dropout > 0:
-            # whole sequences without the heading, so that the model also learns to
-            # decide from the distances (a target in line behind another misleads it)
+            # whole sequences without the heading (see the class docstring)
             heading = heading * (torch.rand(B, 1, 1) >= self.heading_dropout).to(heading.dtype)
         parts.append(heading)
         keep = max(self.LAGS)
