@@ -36,6 +36,8 @@ FINGER_LINKS = {"right": FINGER_LINKS_RIGHT,
 ARM_LINK_SUFFIXES = ("upper_shoulder", "lower_shoulder", "upper_elbow", "upper_elbow_visual",
                      "lower_elbow", "upper_forearm", "upper_forearm_visual", "lower_forearm",
                      "wrist", "hand_link", "gripper_base_link")
+#: Links of the gripper base and hand (with the fingers: ``Body.is_gripper``).
+GRIPPER_LINK_SUFFIXES = ("gripper_base_link", "hand_link")
 
 
 @dataclass
@@ -53,6 +55,11 @@ class Body:
 
     def __post_init__(self):
         self.obj = fcl.CollisionObject(self.geom, fcl.Transform())
+
+    @property
+    def is_gripper(self) -> bool:
+        """A finger, the gripper base or the hand: the bodies the TCP pose fixes."""
+        return self.is_finger or self.link.endswith(GRIPPER_LINK_SUFFIXES)
 
 
 @dataclass

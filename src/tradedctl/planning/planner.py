@@ -158,9 +158,7 @@ class GraspPlanner:
             return np.zeros(0, dtype=int)
         # the gripper's bodies are fixed by the TCP pose (strict margin); the arm's other
         # bodies can still move in the null space, so only a near-contact rejects them
-        strict = np.array([self.model.bodies[int(b)].is_finger or
-                           self.model.bodies[int(b)].link.endswith(("gripper_base_link", "hand_link"))
-                           for b in c.body])
+        strict = np.array([self.model.bodies[int(b)].is_gripper for b in c.body])
         m = np.array([fn(int(b), int(o)) for b, o in zip(c.body, c.obstacle)]) - self.opt.opt.dist_tol
         m = np.where(strict, m, 0.005)
         return np.unique(c.config[c.distance < m])
@@ -181,8 +179,7 @@ class GraspPlanner:
         pairs = set()
         for b, o, d in zip(c.body, c.obstacle, c.distance):
             body, obst = self.model.bodies[int(b)], self.model.obstacles[int(o)]
-            gripper = body.is_finger or body.link.endswith(("gripper_base_link", "hand_link"))
-            if not gripper or obst.name not in escapable or -d > self.START_ESCAPE_DEPTH:
+            if not body.is_gripper or obst.name not in escapable or -d > self.START_ESCAPE_DEPTH:
                 k = int(np.argmin(c.distance))
                 return (f"start state in collision: {self.model.bodies[c.body[k]].link} penetrates "
                         f"{self.model.obstacles[c.obstacle[k]].name} by {-c.distance[k] * 100:.1f} cm"), set()
@@ -348,8 +345,7 @@ class GraspPlanner:
         self.model.add_held(held_body(target, invert(T_tcp) @ poses[target], self.kin.tcp_link))
         held = np.array([b.is_held for b in self.model.bodies])
         fingers = np.array([b.is_finger for b in self.model.bodies])
-        near_tcp = np.array([b.is_finger or b.link.endswith(("gripper_base_link", "hand_link"))
-                             for b in self.model.bodies])
+        near_tcp = np.array([b.is_gripper for b in self.model.bodies])
         T, L = cfg.steps, cfg.lift_steps
         T_lift = T_tcp.copy()
         T_lift[:3, 3] += [0, 0, cfg.lift_height]
