@@ -43,12 +43,9 @@ def run_pick(world, planner, names, scene_seed, target, direction, rng, noise=No
     from tradedctl.control.episode import LIFTED_HEIGHT
     from tradedctl.scene import baxter
     from tradedctl.scene.workspace import TABLE_TOP_Z
-    from tradedctl.sim.world import START_POSE
     arm = "right"
     jn = baxter.arm_joint_names(arm)
-    world.set_gripper(arm, closed=False)
-    world.set_joint_positions({n: q for a in baxter.ARMS for n, q in
-                               zip(baxter.arm_joint_names(a), baxter.named_pose(START_POSE, a))})
+    world.reset_robot(arm)
     truth = world.set_scene(names, seed=scene_seed)
     poses = {n: noisy_pose(T, rng, **(noise or {})) for n, T in truth.items()}
     q = world.joint_positions()

@@ -49,6 +49,7 @@ from tradedctl.scene.scenes import place
 #: sides, grippers down, out of the head camera's view of the placement
 #: region (``baxter.named_pose("ready")``).
 START_POSE = "ready"
+
 #: Physics step (s) and solver iterations per step (30 holds grasps and stacks; 50 costs ~1.5x).
 TIME_STEP = 1.0 / 240.0
 SOLVER_ITERATIONS = 30
@@ -74,6 +75,12 @@ TINY_DV = float(os.environ.get("TRADEDCTL_TINY_DV", 0.5))
 #: on this CPU) when it loads, else TinyRenderer. Env TRADEDCTL_RENDERER overrides.
 RENDERER = os.environ.get("TRADEDCTL_RENDERER", "auto")
 _EGL_CLIENTS = set()   # pybullet clients of this process that render with EGL
+
+
+def start_joint_positions() -> dict:
+    """Both arms' joint positions at :data:`START_POSE`."""
+    return {n: q for arm in baxter.ARMS for n, q in
+            zip(baxter.arm_joint_names(arm), baxter.named_pose(START_POSE, arm))}
 
 
 @dataclass
@@ -222,9 +229,8 @@ class World:
         self.upper = {n: lims[n].upper for n in self.movable}
         self.vmax = {n: lims[n].velocity for n in self.movable}
         self.effort = {n: lims[n].effort for n in self.movable}
-        q0 = {}
+        q0 = start_joint_positions()
         for arm in baxter.ARMS:
-            q0.update(dict(zip(baxter.arm_joint_names(arm), baxter.named_pose(START_POSE, arm))))
             l, r = self.finger_joints[arm]
             q0[l], q0[r] = FINGER_OPEN, -FINGER_OPEN
         self.set_joint_positions(q0)
@@ -379,6 +385,12 @@ class World:
             if len(bad):
                 raise ValueError("joint limits exceeded: " + ", ".join(
                     f"{names[i]} in [{lo[i] + tol:.4f}, {hi[i] - tol:.4f}]" for i in bad))
+
+    def reset_robot(self, arm: str = "right"):
+        """The robot back at its start: ``arm``'s gripper opened (what it held let go),
+        both arms teleported to :data:`START_POSE` (a reused world between episodes)."""
+        self.set_gripper(arm, closed=False)
+        self.set_joint_positions(start_joint_positions())
 
     def set_joint_positions(self, q: dict):
         """Teleport joints (no physics); motors then hold the new positions. ValueError on bad input."""
@@ -628,4 +640,5 @@ class World:
         self.close()
 
 
-__all__ = ["World", "Frame", "projection_matrix", "view_matrix", "START_POSE", "OBJECT_NAMES", "CATALOGUE"]
+__all__ = ["World", "Frame", "projection_matrix", "view_matrix", "START_POSE", "start_joint_positions",
+           "OBJECT_NAMES", "CATALOGUE"]
