@@ -99,6 +99,14 @@ def user_choices(names, seed: int, n_picks: int = 3):
     return [str(n) for n in rng.permutation(sorted(names))], [str(d) for d in rng.choice(DIRECTIONS, n_picks)]
 
 
+def episode_user(kind: str, seed: int, mapping=None):
+    """The simulated person of episode ``seed`` (``kind``: normal / noisy / biased):
+    the in-process experiment, hand_replay's teleop mode and the intent
+    experiment's teleop scenes all use this one."""
+    from tradedctl.intent.users import SimulatedUser
+    return SimulatedUser(kind, seed=100003 + seed, mapping=mapping)
+
+
 def new_timeline() -> dict:
     """What an episode's timeline plot shows, frame by frame (events come from the picks)."""
     return {"t": [], "speed": [], "p_object": [], "p_direction": [], "names": None}
@@ -143,7 +151,6 @@ def run_episode(pipe: Pipeline, mode: str = "early", user: str = "normal", seed:
                 objects=None, n_picks: int = 3, world=None) -> EpisodeResult:
     """Run one episode; see the module docstring."""
     from tradedctl.intent.layout import Layout
-    from tradedctl.intent.users import SimulatedUser
     from tradedctl.perception.tracking import MultiObjectTracker
     from tradedctl.sim.world import World
 
@@ -151,10 +158,7 @@ def run_episode(pipe: Pipeline, mode: str = "early", user: str = "normal", seed:
     own_world = world is None
     world = world or World(seed=seed, noise=True)
     try:
-        from tradedctl.sim.world import START_POSE
-        world.set_gripper("right", closed=False)           # a reused world: robot back to its start
-        world.set_joint_positions({n: q for arm in baxter.ARMS for n, q in
-                                   zip(baxter.arm_joint_names(arm), baxter.named_pose(START_POSE, arm))})
+        world.reset_robot("right")                          # a reused world: robot back to its start
         truth = world.set_scene(names, seed=seed)
         sv = Supervisor(mode=Mode(mode), n_picks=n_picks)
         outcomes, timeline = [], new_timeline()
@@ -171,7 +175,7 @@ def run_episode(pipe: Pipeline, mode: str = "early", user: str = "normal", seed:
         last_pos = {n: T[:3, 3].copy() for n, T in _perceived(tracker, world).items()}
 
         # -- the user picks the objects one after another ------------------------------
-        person = SimulatedUser(user, seed=100003 + seed)
+        person = episode_user(user, seed)
         layout = Layout.from_dict({n: T[:3, 3] for n, T in truth.items()})
         order, dirs = user_choices(names, seed, n_picks)
         goal = RemainingGoal(pipe.predictor.rule.t, pipe.predictor.rule.k)

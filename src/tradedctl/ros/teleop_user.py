@@ -6,7 +6,8 @@ person looks at the table, the robot does not get this), waits until
 an object still on the table, then presses start, reaches (180 Hz ``/hand``
 frames in sim time) and presses end. The choices (order, directions) and the
 person come from ``~seed`` the same way as in the in-process experiment
-(``tradedctl.control.episode``): ``user_choices`` is that one rule.
+(``tradedctl.control.episode``): ``episode_user`` and ``user_choices`` are
+that one rule.
 
 A bag (``~bag``) in teleop mode is one demonstration: start before the
 first frame, end after the last.
@@ -18,9 +19,8 @@ import json
 import rospy
 from std_msgs.msg import String
 
-from tradedctl.control.episode import user_choices
+from tradedctl.control.episode import episode_user, user_choices
 from tradedctl.intent.layout import Layout
-from tradedctl.intent.users import SimulatedUser
 from tradedctl.msg import ObjectsState
 from tradedctl.ros.intent import frame_to_hand_msg, objects_state_to_positions
 from tradedctl.scene.workspace import TABLE_TOP_Z
@@ -59,7 +59,7 @@ def teleop_users(pub, key):
         rospy.logerr("hand_replay: no scene of three objects on %s", rospy.get_param("~scene_topic", "/sim/objects_state"))
         return
     layout = Layout.from_dict(first)
-    user = SimulatedUser(kind, seed=100003 + seed)
+    user = episode_user(kind, seed)
     order, dirs = user_choices(sorted(first), seed)
     rospy.loginfo("hand_replay: teleop with a %s user, layout %s, order %s", kind, layout.names, order)
     for k in range(n_eps):
