@@ -27,6 +27,8 @@ def test_goal_rule_ignores_k_then_needs_t_consecutive():
     assert not r.update((2, 0)) and r.consecutive == 1
     r.reset()
     assert r.frames == 0 and not r.identified
+    assert r.earliest_frames == 15
+    assert r.first([(1, 0)] * 20) == 14 and r.first([(1, 0)] * 14) is None
     with pytest.raises(ValueError):
         GoalRule(0, 3)
 

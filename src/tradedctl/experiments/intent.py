@@ -54,6 +54,19 @@ def frame_predictions(model, seq):
     return obj, dire, po, pd
 
 
+def moving_index(seq) -> np.ndarray:
+    """Frame indices of the 101 points of an episode's moving part (onset to end)."""
+    return seq.onset + np.round(FRACTIONS * (seq.n_frames - 1 - seq.onset)).astype(int)
+
+
+def first_goal(rule: GoalRule, po, pd):
+    """(row, object, direction) where ``rule`` first identifies a goal on the
+    per-frame probabilities, or None."""
+    oi, di = po.argmax(1), pd.argmax(1)
+    j = rule.first(zip(oi.tolist(), di.tolist()))
+    return None if j is None else (j, int(oi[j]), int(di[j]))
+
+
 def evaluate(model, seqs, k=300, t=80):
     n = len(seqs)
     co, cd = np.zeros((n, 101)), np.zeros((n, 101))
@@ -66,19 +79,14 @@ def evaluate(model, seqs, k=300, t=80):
         co[i], cd[i] = obj[idx] == s.obj, dire[idx] == s.direction
         rest = idx < s.onset
         ceil_o[i], ceil_d[i] = np.where(rest, 1 / 3, 1.0), np.where(rest, 1 / 2, 1.0)
-        midx = s.onset + np.round(FRACTIONS * (s.n_frames - 1 - s.onset)).astype(int)
+        midx = moving_index(s)
         mo[i], md[i] = obj[midx] == s.obj, dire[midx] == s.direction
-        rule = GoalRule(t, k)
-        hit = None
-        for j, (a, b) in enumerate(zip(po.argmax(1), pd.argmax(1))):
-            if rule.update((int(a), int(b))):
-                hit = (int(a), int(b), s.index[j] / (s.n_frames - 1))
-                break
+        hit = first_goal(GoalRule(t, k), po, pd)
         fired.append(hit is not None)
         if hit:
-            goal_ok_o.append(hit[0] == s.obj)
-            goal_ok_d.append(hit[1] == s.direction)
-            goal_frac.append(hit[2])
+            goal_ok_o.append(hit[1] == s.obj)
+            goal_ok_d.append(hit[2] == s.direction)
+            goal_frac.append(s.index[hit[0]] / (s.n_frames - 1))
     curve_o, curve_d = 100 * co.mean(0), 100 * cd.mean(0)
     full = np.nonzero(curve_o < 100.0 - 1e-9)[0]
     o100 = 0.0 if len(full) == 0 else (101.0 if full[-1] == 100 else FRACTIONS[full[-1] + 1] * 100)
@@ -115,9 +123,8 @@ def heading_reference(episodes, seqs, mapping) -> np.ndarray:
         p0 = P[max(s.onset - 18, 0):s.onset + 1].mean(0)
         u = aims - p0
         u /= np.linalg.norm(u, axis=2, keepdims=True)
-        midx = s.onset + np.round(FRACTIONS * (s.n_frames - 1 - s.onset)).astype(int)
         row = []
-        for i in midx:
+        for i in moving_index(s):
             d = P[max(i - 17, 0):i + 1].mean(0) - p0
             row.append(int(np.argmax((u @ d).max(1))) == s.obj)
         acc.append(row)
@@ -130,26 +137,21 @@ def scene_check(loaded: dict, mapping, n_scenes: int = 30) -> dict:
     ``n_scenes`` seeded scenes, a Normal user reaches for every object from both
     directions. Per model: % of the decided goals (goal rule, else the last
     prediction) with the right object / direction, % right at the last frame."""
-    from tradedctl.control.episode import episode_objects
+    from tradedctl.control.episode import episode_objects, episode_user
     from tradedctl.intent.layout import Layout
-    from tradedctl.intent.users import SimulatedUser
     from tradedctl.scene.scenes import place
     hits = {k: [] for k in loaded}
     for seed in range(n_scenes):
         poses = place(sorted(episode_objects(seed)), seed)
         layout = Layout.from_dict({n: T[:3, 3] for n, T in poses.items()})
-        person = SimulatedUser("normal", seed=100003 + seed, mapping=mapping)
+        person = episode_user("normal", seed, mapping)
         for name in layout.names:
             for d in ("top", "right"):
                 seq = dataset.to_sequence(person.episode(layout, name, d), mapping)
                 for k, model in loaded.items():
                     po, pd = predict_sequence(model, seq.X)
-                    rule, goal = GoalRule(), None
-                    for a, b in zip(po.argmax(1), pd.argmax(1)):
-                        if rule.update((int(a), int(b))):
-                            goal = (a, b)
-                            break
-                    goal = goal or (po[-1].argmax(), pd[-1].argmax())
+                    hit = first_goal(GoalRule(), po, pd)
+                    goal = hit[1:] if hit else (po[-1].argmax(), pd[-1].argmax())
                     hits[k].append((goal[0] == seq.obj, goal[1] == seq.direction, po[-1].argmax() == seq.obj))
     return {k: dict(zip(("goal_object", "goal_direction", "final_object"), 100.0 * np.mean(v, axis=0)))
             for k, v in hits.items()}

@@ -207,7 +207,7 @@ def main(argv=None):
             change[u] = 100 * (e - l_) / l_
             print(f"{u:8s}: Early episode duration {change[u]:+.1f} % vs Late")
     print(f"picks physically successful (object lifted): {lifted}/{picks} = {100 * lifted / max(picks, 1):.1f} %")
-    earliest = (GoalRule().k + GoalRule().t) / FRAME_RATE
+    earliest = GoalRule().earliest_frames / FRAME_RATE
     print("time budget per episode (mean s): demonstration / planning / robot motion / duration")
     for (m, u), bs in budgets.items():
         print(f"  {u:8s}{m:6s}" + " / ".join(f"{np.mean([b[k] for b in bs]):5.2f}" for k in

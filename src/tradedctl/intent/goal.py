@@ -36,3 +36,17 @@ class GoalRule:
     @property
     def identified(self) -> bool:
         return self.pair is not None and self.consecutive >= self.t
+
+    @property
+    def earliest_frames(self) -> int:
+        """Frames of an episode before the goal can first be identified (k + t)."""
+        return self.k + self.t
+
+    def first(self, pairs):
+        """Index of the frame at which a new episode of per-frame arg-max ``pairs``
+        has its goal identified, or None; the rule is reset first."""
+        self.reset()
+        for i, pair in enumerate(pairs):
+            if self.update(pair):
+                return i
+        return None
