@@ -168,15 +168,20 @@ def test_depth_noise_is_kinect_like():
         w.close()
 
 
+def table_hits(cam):
+    """Per pixel: the depth (camera z) and the base-frame point where its ray meets the
+    table-top plane."""
+    R, t = cam.T_base_camera[:3, :3], cam.T_base_camera[:3, 3]
+    d = cam.rays() @ R.T
+    z = (workspace.TABLE_TOP_Z - t[2]) / d[..., 2]
+    return z, t + d * z[..., None]
+
+
 def test_table_depth_matches_the_camera_model_exactly(world):
     """Each pixel's depth on the table top equals the analytic ray/plane depth of CameraModel."""
     world.set_scene(["cube"], seed=0)
     f = world.render()
-    cam = f.camera
-    R, t = cam.T_base_camera[:3, :3], cam.T_base_camera[:3, 3]
-    d = cam.rays() @ R.T
-    z = (workspace.TABLE_TOP_Z - t[2]) / d[..., 2]
-    P = t + d * z[..., None]
+    z, P = table_hits(f.camera)
     on_table = ((np.abs(P[..., 0] - workspace.TABLE_CENTER[0]) < workspace.TABLE_SIZE[0] / 2 - 0.02)
                 & (np.abs(P[..., 1] - workspace.TABLE_CENTER[1]) < workspace.TABLE_SIZE[1] / 2 - 0.02)
                 & (f.seg == 0) & np.isfinite(f.depth))
@@ -204,11 +209,7 @@ def test_start_pose_leaves_the_placement_region_in_view():
     try:
         w.set_scene([], seed=0)
         f = w.render()
-        cam = f.camera
-        R, t = cam.T_base_camera[:3, :3], cam.T_base_camera[:3, 3]
-        d = cam.rays() @ R.T
-        z = (workspace.TABLE_TOP_Z - t[2]) / d[..., 2]
-        P = t + d * z[..., None]
+        z, P = table_hits(f.camera)
         m = 0.08
         region = ((P[..., 0] > workspace.PLACEMENT_X[0] - m) & (P[..., 0] < workspace.PLACEMENT_X[1] + m)
                   & (P[..., 1] > workspace.PLACEMENT_Y[0] - m) & (P[..., 1] < workspace.PLACEMENT_Y[1] + m))

@@ -1,6 +1,7 @@
 #!/usr/bin/env python3
 """rostest: a whole Early episode through teleop.launch lifts the three objects
-in the order the simulated user reached for them."""
+in the order the simulated user reached for them. ``watch_episode`` is also
+what ``rt_teleop_bag.py`` follows its episode with."""
 import json
 import unittest
 
@@ -13,30 +14,43 @@ TABLE_TOP_Z = -0.15     # base frame (scene/workspace.py)
 LIFT = 0.10
 
 
+def watch_episode(timeout: float) -> dict:
+    """Follow a teleop.launch episode until traded_control's status says ``done``
+    (or ``timeout`` sim seconds): ``user_order`` (the objects of the start key
+    presses), ``lifted`` (objects risen LIFT above the table, in order),
+    ``status`` (the last status) and ``current`` (the last pick in it)."""
+    seen = {"user_order": [], "lifted": [], "status": {}, "current": {}}
+
+    def on_key(m):
+        p = m.data.split()
+        if p and p[0] == "start" and len(p) >= 2:
+            seen["user_order"].append(p[1])
+
+    def on_scene(m):
+        for o in m.objects_state:
+            if o.pose.pose.position.z > TABLE_TOP_Z + LIFT and o.name not in seen["lifted"]:
+                seen["lifted"].append(o.name)
+
+    def on_status(m):
+        s = json.loads(m.data)
+        seen["status"].update(s)
+        if s.get("current"):
+            seen["current"].update(s["current"])
+
+    rospy.Subscriber("/hand_replay/key", String, on_key)
+    rospy.Subscriber("/sim/objects_state_base", ObjectsState, on_scene)
+    rospy.Subscriber("/traded_control/status", String, on_status)
+    deadline = rospy.get_time() + timeout
+    while not rospy.is_shutdown() and seen["status"].get("phase") != "done" and rospy.get_time() < deadline:
+        rospy.sleep(0.2)
+    rospy.sleep(0.5)
+    return seen
+
+
 class TeleopTest(unittest.TestCase):
     def test_three_objects_lifted_in_the_users_order(self):
-        user_order, lifted, status = [], [], {}
-
-        def on_key(m):
-            p = m.data.split()
-            if p and p[0] == "start" and len(p) >= 2:
-                user_order.append(p[1])
-
-        def on_scene(m):
-            for o in m.objects_state:
-                if o.pose.pose.position.z > TABLE_TOP_Z + LIFT and o.name not in lifted:
-                    lifted.append(o.name)
-
-        def on_status(m):
-            status.update(json.loads(m.data))
-
-        rospy.Subscriber("/hand_replay/key", String, on_key)
-        rospy.Subscriber("/sim/objects_state_base", ObjectsState, on_scene)
-        rospy.Subscriber("/traded_control/status", String, on_status)
-        deadline = rospy.get_time() + 400.0        # sim seconds
-        while not rospy.is_shutdown() and status.get("phase") != "done" and rospy.get_time() < deadline:
-            rospy.sleep(0.2)
-        rospy.sleep(0.5)
+        seen = watch_episode(400.0)
+        status, user_order, lifted = seen["status"], seen["user_order"], seen["lifted"]
         self.assertEqual(status.get("phase"), "done", f"episode did not finish: {status}")
         self.assertEqual(len(user_order), 3, f"demonstrations: {user_order}")
         self.assertEqual(sorted(user_order), ["bowl", "cube", "cup"])
