@@ -44,6 +44,10 @@ def count(files):
             continue
         for s in ([r] if r.tag == "testsuite" else r.iter("testsuite")):
             t += int(s.get("tests", 0)); f += int(s.get("failures", 0)) + int(s.get("errors", 0))
+        for case in r.iter("testcase"):     # say why, so that a CI log alone explains a failure
+            for bad in list(case.iter("failure")) + list(case.iter("error")):
+                text = (bad.get("message") or "") + "\n" + (bad.text or "")
+                print(f"FAILED {case.get('classname')}.{case.get('name')}:\n  " + text.strip()[-1500:].replace("\n", "\n  "))
     return t, f
 pt, pf = count([sys.argv[1]])
 # per-test results are in rosunit-*.xml; rostest-*.xml fail only when a launch breaks

@@ -9,8 +9,8 @@ person come from ``~seed`` the same way as in the in-process experiment
 (``tradedctl.control.episode``): ``episode_user`` and ``user_choices`` are
 that one rule.
 
-A bag (``~bag``) in teleop mode is one demonstration: start before the
-first frame, end after the last.
+A bag (``~bag``) in teleop mode is one demonstration (``teleop_bag``): once
+traded_control waits for one, start before the first frame, end after the last.
 """
 from __future__ import annotations
 
@@ -52,8 +52,7 @@ def teleop_users(pub, key):
     n_eps = int(rospy.get_param("~episodes", 3))
     scene = _Latest(rospy.get_param("~scene_topic", "/sim/objects_state"), ObjectsState,
                     objects_state_to_positions)
-    status = _Latest(rospy.get_param("~status_topic", "/traded_control/status"), String,
-                     lambda m: json.loads(m.data))
+    status = _status()
     first = scene.wait(lambda m: len(m) == 3)
     if first is None:
         rospy.logerr("hand_replay: no scene of three objects on %s", rospy.get_param("~scene_topic", "/sim/objects_state"))
@@ -63,8 +62,7 @@ def teleop_users(pub, key):
     order, dirs = user_choices(sorted(first), seed)
     rospy.loginfo("hand_replay: teleop with a %s user, layout %s, order %s", kind, layout.names, order)
     for k in range(n_eps):
-        if status.wait(lambda s: s.get("phase") == "waiting", timeout=300.0) is None:
-            rospy.logwarn("hand_replay: traded_control is not waiting for a demonstration; stopping")
+        if not wait_for_turn(status):
             return
         rospy.sleep(float(rospy.get_param("~pause", 0.5)))
         on_table = {n for n, p in (scene.msg or {}).items() if abs(p[2] - TABLE_TOP_Z) < 0.05}
@@ -74,17 +72,51 @@ def teleop_users(pub, key):
             return
         target, direction = remaining[0], str(dirs[k % len(dirs)])
         ep = user.episode(layout, target, direction)
-        key.publish(String(f"start {target} {direction}"))
-        start = rospy.get_time()
-        for f in ep.frames:
-            wait = start + f.t - rospy.get_time()
-            if wait > 0:
-                rospy.sleep(wait)
-            if rospy.is_shutdown():
-                return
-            pub.publish(frame_to_hand_msg(f, rospy.Time.from_sec(start + f.t)))
-        end_demonstration(key, status)
+        demonstrate(key, status, f"start {target} {direction}", lambda: play_frames(pub, ep.frames))
     status.wait(lambda s: s.get("phase") == "done", timeout=300.0)   # keep the key topic up until the end
+
+
+def teleop_bag(key, play):
+    """One recorded demonstration: wait until traded_control waits for one (its
+    objects are perceived), press start, ``play()`` the bag, press end."""
+    status = _status()
+    if wait_for_turn(status):
+        rospy.loginfo("hand_replay: traded_control is waiting; the bag is the demonstration")
+        demonstrate(key, status, "start", play)
+        status.wait(lambda s: s.get("phase") == "done", timeout=300.0)
+
+
+def _status():
+    return _Latest(rospy.get_param("~status_topic", "/traded_control/status"), String,
+                   lambda m: json.loads(m.data))
+
+
+def wait_for_turn(status, timeout: float = 300.0) -> bool:
+    """Until traded_control's status says ``waiting``: before that it is still
+    initialising (no perceived objects) or busy with the last pick, and a
+    demonstration would be lost."""
+    if status.wait(lambda s: s.get("phase") == "waiting", timeout=timeout) is None:
+        rospy.logwarn("hand_replay: traded_control is not waiting for a demonstration; stopping")
+        return False
+    return True
+
+
+def play_frames(pub, frames):
+    """Publish a simulated episode's frames at their times from now (sim time)."""
+    start = rospy.get_time()
+    for f in frames:
+        wait = start + f.t - rospy.get_time()
+        if wait > 0:
+            rospy.sleep(wait)
+        if rospy.is_shutdown():
+            return
+        pub.publish(frame_to_hand_msg(f, rospy.Time.from_sec(start + f.t)))
+
+
+def demonstrate(key, status, start_key: str, play):
+    key.publish(String(start_key))
+    play()
+    end_demonstration(key, status)
 
 
 def end_demonstration(key, status, timeout: float = 10.0):
