@@ -96,14 +96,18 @@ def depth_image_to_array(msg: Image) -> np.ndarray:
     raise ValueError(f"unsupported depth encoding {msg.encoding!r} (want 32FC1 or 16UC1)")
 
 
-def array_to_depth_image(depth, frame_id: str, stamp=None) -> Image:
-    d = np.ascontiguousarray(depth, dtype="<f4")
-    m = Image(height=d.shape[0], width=d.shape[1], encoding="32FC1", is_bigendian=0,
-              step=d.shape[1] * 4, data=d.tobytes())
+def _image(a: np.ndarray, encoding: str, frame_id: str, stamp) -> Image:
+    """An Image of the contiguous (H, W[, C]) array ``a``, rows unpadded."""
+    m = Image(height=a.shape[0], width=a.shape[1], encoding=encoding, is_bigendian=0,
+              step=a.strides[0], data=a.tobytes())
     m.header.frame_id = frame_id
     if stamp is not None:
         m.header.stamp = stamp
     return m
+
+
+def array_to_depth_image(depth, frame_id: str, stamp=None) -> Image:
+    return _image(np.ascontiguousarray(depth, dtype="<f4"), "32FC1", frame_id, stamp)
 
 
 def rgb_image_to_array(msg: Image) -> np.ndarray:
@@ -122,10 +126,4 @@ def rgb_image_to_array(msg: Image) -> np.ndarray:
 
 
 def array_to_rgb_image(rgb, frame_id: str, stamp=None) -> Image:
-    a = np.ascontiguousarray(rgb[..., :3], dtype=np.uint8)
-    m = Image(height=a.shape[0], width=a.shape[1], encoding="rgb8", is_bigendian=0,
-              step=a.shape[1] * 3, data=a.tobytes())
-    m.header.frame_id = frame_id
-    if stamp is not None:
-        m.header.stamp = stamp
-    return m
+    return _image(np.ascontiguousarray(rgb[..., :3], dtype=np.uint8), "rgb8", frame_id, stamp)
