@@ -116,7 +116,8 @@ def play_frames(pub, frames):
 def demonstrate(key, status, start_key: str, play):
     key.publish(String(start_key))
     play()
-    end_demonstration(key, status)
+    if not rospy.is_shutdown():
+        end_demonstration(key, status)
 
 
 def end_demonstration(key, status, timeout: float = 10.0):
