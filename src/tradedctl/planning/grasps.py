@@ -173,7 +173,8 @@ def upright_pose(name: str, T_base_obj, table_z: float | None = workspace.TABLE_
         z = np.sign(R[2, k]) * R[:, k]
         x = R[:, (k + 1) % 3]
         R = np.column_stack([x, np.cross(z, x), z])
-    if np.arccos(np.clip(R[2, 2], -1.0, 1.0)) <= tolerance:
+    upright = np.arccos(np.clip(R[2, 2], -1.0, 1.0)) <= tolerance
+    if upright:
         # the smallest rotation taking z to the vertical, then the yaw of the result
         axis = np.cross(R[:, 2], [0.0, 0.0, 1.0])
         n = np.linalg.norm(axis)
@@ -182,11 +183,10 @@ def upright_pose(name: str, T_base_obj, table_z: float | None = workspace.TABLE_
             R = Rotation.from_rotvec(axis / n * ang).as_matrix() @ R
         yaw = np.arctan2(R[1, 0], R[0, 0])
         R = np.array([[np.cos(yaw), -np.sin(yaw), 0.0], [np.sin(yaw), np.cos(yaw), 0.0], [0.0, 0.0, 1.0]])
-        o = centre - R[:, 2] * (h / 2)
-        if table_z is not None and abs(o[2] - table_z) <= TABLE_SNAP:
-            o = np.array([o[0], o[1], table_z])
-        return make_pose(R, o)
-    return make_pose(R, centre - R[:, 2] * (h / 2))
+    o = centre - R[:, 2] * (h / 2)
+    if upright and table_z is not None and abs(o[2] - table_z) <= TABLE_SNAP:
+        o[2] = table_z
+    return make_pose(R, o)
 
 
 def feature(name: str) -> dict:
