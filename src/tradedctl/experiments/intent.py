@@ -223,9 +223,10 @@ def main(argv=None):
           f"{ref_moving.mean():.1f} % (at 10 / 20 / 30 % of it: {ref_moving[10]:.0f} / {ref_moving[20]:.0f} / "
           f"{ref_moving[30]:.0f} %); GRU at the same points: "
           + " / ".join(f"{res[('normal', 'gru')]['curve_object_moving'][j]:.0f}" for j in (10, 20, 30)) + " %")
-    scenes = scene_check({m: loaded[m][0] for m in models.MODEL_KINDS}, mapping, 6 if a.quick else 30)
+    n_scenes = 6 if a.quick else 30
+    scenes = scene_check({m: loaded[m][0] for m in models.MODEL_KINDS}, mapping, n_scenes)
     for m, r in scenes.items():
-        print(f"teleop scenes ({6 if a.quick else 30} x 3 objects x 2 directions), {m}: goal object "
+        print(f"teleop scenes ({n_scenes} x 3 objects x 2 directions), {m}: goal object "
               f"{r['goal_object']:.1f} %, goal direction {r['goal_direction']:.1f} %, last frame object "
               f"{r['final_object']:.1f} %")
     png = out / "intent_accuracy.png"
