@@ -92,8 +92,7 @@ def train_gru(seqs, epochs=30, seed=0, lr=3e-3, batch=8, progress=True, heading_
             opt.step()
             tot, cnt = tot + float(loss), cnt + 1
         sched.step()
-    m.eval()
-    m.heading_dropout = 0.0
+    m.eval()     # the heading dropout acts in training mode only
     return m, {"epochs": epochs, "final_loss": tot / max(cnt, 1), "sequences": len(seqs),
                "heading_dropout": heading_dropout}
 
