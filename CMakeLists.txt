@@ -6,9 +6,10 @@ find_package(catkin REQUIRED COMPONENTS
 
 catkin_python_setup()
 
-add_message_files(FILES ObjectOri.msg ObjectState.msg ObjectsState.msg Hand.msg Intent.msg)
+add_message_files(FILES ObjectOri.msg ObjectState.msg ObjectsState.msg Hand.msg Intent.msg
+  TrackStatus.msg TradedControlStatus.msg)
 add_service_files(FILES RunObjectTracker.srv RunMultiObjectTracker.srv FindObjects.srv
-  PlanGrasp.srv ExecuteTrajectory.srv)
+  PlanGrasp.srv ExecuteTrajectory.srv SetObjectPose.srv)
 generate_messages(DEPENDENCIES std_msgs geometry_msgs sensor_msgs trajectory_msgs)
 
 catkin_package(CATKIN_DEPENDS message_runtime std_msgs geometry_msgs sensor_msgs

@@ -82,6 +82,28 @@ trajectory_msgs/JointTrajectory trajectory
 ---
 bool success
 string message
+# TrackStatus.msg
+std_msgs/Header header
+string[] names
+float32[] confidence
+bool[] lost
+float32[] seconds_unsupported
+# TradedControlStatus.msg
+std_msgs/Header header
+string mode
+string phase
+uint32 pick
+uint32 picks_total
+string object_name
+string direction
+string message
+string[] unavailable
+# SetObjectPose.srv
+string name
+geometry_msgs/Pose pose
+---
+bool success
+string message
 """
 
 
@@ -135,7 +157,8 @@ DEFS = contract()
 def test_contract_found_everything():
     assert set(DEFS) == {"ObjectOri.msg", "ObjectState.msg", "ObjectsState.msg", "Hand.msg",
                          "Intent.msg", "RunObjectTracker.srv", "RunMultiObjectTracker.srv",
-                         "FindObjects.srv", "PlanGrasp.srv", "ExecuteTrajectory.srv"}
+                         "FindObjects.srv", "PlanGrasp.srv", "ExecuteTrajectory.srv",
+                         "TrackStatus.msg", "TradedControlStatus.msg", "SetObjectPose.srv"}
 
 
 @pytest.mark.parametrize("name", sorted(DEFS))
