@@ -56,3 +56,62 @@ def test_t_and_r_errors():
     assert r > 0.01
     th, acc = M.accuracy_curve([0.0, 0.05, np.inf])
     assert acc[0] == pytest.approx(100 / 3) and acc[-1] == pytest.approx(200 / 3)
+
+
+# --- rotation error modulo symmetry (hand-made poses) ------------------------
+from scipy.spatial.transform import Rotation as _Rot  # noqa: E402
+
+from tradedctl.perception.metrics import rotation_error, add_or_adds  # noqa: E402
+
+
+def _T(rotvec_deg=(0, 0, 0), t=(0, 0, 0), seq=None, angles=None):
+    T = np.eye(4)
+    if seq is not None:
+        T[:3, :3] = _Rot.from_euler(seq, angles, degrees=True).as_matrix()
+    else:
+        T[:3, :3] = _Rot.from_rotvec(np.radians(rotvec_deg)).as_matrix()
+    T[:3, 3] = t
+    return T
+
+
+def test_rotation_error_asymmetric_objects_see_every_yaw():
+    for name in ("teapot", "jug", "cup"):
+        assert rotation_error(name, _T((0, 0, 90)), _T()) == pytest.approx(90.0, abs=1e-6)
+        assert rotation_error(name, _T((0, 0, 180)), _T()) == pytest.approx(180.0, abs=1e-6)
+        assert rotation_error(name, _T((0, 0, 7)), _T((0, 0, 0))) == pytest.approx(7.0, abs=1e-6)
+
+
+def test_rotation_error_lego_half_turn_is_free_but_quarter_is_not():
+    assert rotation_error("lego_toy", _T((0, 0, 180)), _T()) == pytest.approx(0.0, abs=1e-6)
+    assert rotation_error("lego_toy", _T((0, 0, 90)), _T()) == pytest.approx(90.0, abs=1e-6)
+    assert rotation_error("lego_toy", _T((0, 0, 170)), _T()) == pytest.approx(10.0, abs=1e-6)
+    # a flip (studs down) is not a symmetry of the brick
+    assert rotation_error("lego_toy", _T((180, 0, 0)), _T()) == pytest.approx(180.0, abs=1e-6)
+
+
+def test_rotation_error_bowl_ignores_yaw_and_sees_tilt():
+    assert rotation_error("bowl", _T((0, 0, 123)), _T()) == pytest.approx(0.0, abs=1e-6)
+    assert rotation_error("bowl", _T(seq="zx", angles=(40, 15)), _T()) == pytest.approx(15.0, abs=1e-6)
+
+
+def test_rotation_error_cube_group_and_sphere():
+    for rv in ((90, 0, 0), (0, 90, 0), (0, 0, 90), (0, 0, 180), (120 / np.sqrt(3),) * 3):
+        assert rotation_error("cube", _T(rv), _T()) == pytest.approx(0.0, abs=1e-4)
+    assert rotation_error("cube", _T((0, 0, 45)), _T()) == pytest.approx(45.0, abs=1e-6)
+    assert rotation_error("cube", _T((0, 0, 100)), _T()) == pytest.approx(10.0, abs=1e-6)
+    assert rotation_error("sphere", _T((33, 12, 80)), _T()) == 0.0
+
+
+def test_rotation_error_is_relative_to_the_truth_and_a_miss_is_inf():
+    gt = _T((10, -20, 65), t=(0.5, 0.1, 0.2))
+    est = gt.copy()
+    est[:3, :3] = est[:3, :3] @ _Rot.from_rotvec(np.radians([0, 0, 30])).as_matrix()
+    assert rotation_error("teapot", est, gt) == pytest.approx(30.0, abs=1e-6)
+    assert rotation_error("teapot", None, gt) == np.inf
+
+
+def test_add_or_adds_picks_add_for_asymmetric():
+    pts = np.array([[0.1, 0, 0], [-0.1, 0, 0], [0, 0.05, 0], [0, -0.05, 0]])
+    half = _T((0, 0, 180))
+    assert add_or_adds("lego_toy", pts, half, _T()) == pytest.approx(0.0, abs=1e-9)   # ADD-S
+    assert add_or_adds("teapot", pts, half, _T()) > 0.09                             # ADD

@@ -24,6 +24,14 @@ translation-only error ``||t_est - t_gt||`` and ``r_error`` is ADD-S with the
 estimated rotation but the true translation; both go through the same
 ``auc`` on the 0.1 m scale.
 
+Rotation error modulo symmetry (``rotation_error``, degrees): ADD-S hides a
+teapot turned by 90 degrees about its axis, so the rotation is scored on its
+own too, as the smallest angle between the estimate and any rotation of the
+truth by one of the object's symmetries (``ObjectSpec.symmetry`` in the
+catalogue: none, a half turn about z, any turn about z, the cube's 24, all).
+``add_or_adds`` is the rotation-aware distance of the BOP / PoseCNN
+convention: ADD for objects without symmetry, ADD-S for the others.
+
 Poses follow :mod:`tradedctl.geometry` (4x4 ``T_frame_object``).
 """
 from __future__ import annotations
@@ -32,7 +40,8 @@ import numpy as np
 from scipy.spatial import cKDTree
 
 __all__ = ["add", "add_s", "t_error", "r_error", "auc", "lt2cm",
-           "accuracy_curve", "summarize"]
+           "accuracy_curve", "summarize", "rotation_error", "add_or_adds",
+           "symmetry_rotations"]
 
 MAX_THRESHOLD = 0.1
 
@@ -80,6 +89,72 @@ def r_error(model_points, T_est, T_gt) -> float:
     T = np.array(T_est, dtype=float)
     T[:3, 3] = np.asarray(T_gt, float)[:3, 3]
     return add_s(model_points, T, T_gt)
+
+
+def _cube_rotations() -> np.ndarray:
+    """The 24 signed permutation matrices with determinant +1."""
+    import itertools
+    out = []
+    for perm in itertools.permutations(range(3)):
+        for signs in itertools.product((1, -1), repeat=3):
+            m = np.zeros((3, 3))
+            m[range(3), perm] = signs
+            if np.linalg.det(m) > 0:
+                out.append(m)
+    return np.array(out)
+
+
+def symmetry_rotations(symmetry: str) -> np.ndarray | None:
+    """(K, 3, 3) discrete symmetry rotations of a catalogue symmetry class;
+    None for the continuous classes ``z`` and ``full``."""
+    if symmetry == "none":
+        return np.eye(3)[None]
+    if symmetry == "z2":
+        return np.array([np.eye(3), np.diag([-1.0, -1.0, 1.0])])
+    if symmetry == "cube":
+        return _cube_rotations()
+    if symmetry in ("z", "full"):
+        return None
+    raise ValueError(f"unknown symmetry {symmetry!r}")
+
+
+def _symmetry_of(name_or_symmetry: str) -> str:
+    from tradedctl.scene.catalogue import CATALOGUE, SYMMETRIES
+    if name_or_symmetry in SYMMETRIES:
+        return name_or_symmetry
+    if name_or_symmetry in CATALOGUE:
+        return CATALOGUE[name_or_symmetry].symmetry
+    raise ValueError(f"{name_or_symmetry!r} is neither an object nor a symmetry class")
+
+
+def _angle_deg(R) -> float:
+    c = (np.trace(R) - 1.0) / 2.0
+    return float(np.degrees(np.arccos(np.clip(c, -1.0, 1.0))))
+
+
+def rotation_error(name_or_symmetry: str, T_est, T_gt) -> float:
+    """Rotation error in degrees modulo the object's symmetry: the smallest
+    geodesic angle between ``R_est`` and ``R_gt @ S`` over the symmetry
+    rotations ``S``. Takes 4x4 poses or 3x3 rotations; ``inf`` for a miss.
+    For ``z`` symmetry it is the tilt between the two z axes, for ``full`` 0."""
+    if not _valid(T_est):
+        return float("inf")
+    R_est = np.asarray(T_est, float)[:3, :3]
+    R_gt = np.asarray(T_gt, float)[:3, :3]
+    sym = _symmetry_of(name_or_symmetry)
+    if sym == "full":
+        return 0.0
+    Q = R_gt.T @ R_est               # the estimate in the true object frame
+    if sym == "z":
+        return float(np.degrees(np.arccos(np.clip(Q[2, 2], -1.0, 1.0))))
+    return min(_angle_deg(S.T @ Q) for S in symmetry_rotations(sym))
+
+
+def add_or_adds(name: str, model_points, T_est, T_gt) -> float:
+    """ADD for an object without symmetry, ADD-S for one with (metres)."""
+    if _symmetry_of(name) == "none":
+        return add(model_points, T_est, T_gt)
+    return add_s(model_points, T_est, T_gt)
 
 
 def _prepare(errors, max_threshold):

@@ -28,6 +28,7 @@ class ObjectSpec:
     rgba: tuple              # render colour
     mass: float              # kg
     concave: bool            # needs convex decomposition for collision
+    symmetry: str = "none"   # rotations that leave the shape unchanged (see SYMMETRIES)
 
     @property
     def mesh_file(self) -> str:
@@ -39,15 +40,25 @@ class ObjectSpec:
 
 
 _SPECS = (
-    ObjectSpec("cube", 1, (0.04, 0.04, 0.04), (0.85, 0.10, 0.10, 1.0), 0.10, False),
-    ObjectSpec("sphere", 2, (0.04, 0.04, 0.04), (0.10, 0.35, 0.90, 1.0), 0.10, False),
-    ObjectSpec("lego_toy", 3, (0.064, 0.032, 0.028), (0.95, 0.85, 0.10, 1.0), 0.05, False),
-    ObjectSpec("teapot", 4, (0.223, 0.14, 0.13), (0.60, 0.20, 0.75, 1.0), 0.40, True),
-    ObjectSpec("cup", 5, (0.112, 0.08, 0.10), (0.10, 0.75, 0.25, 1.0), 0.15, True),
-    ObjectSpec("jug", 6, (0.144, 0.114, 0.18), (0.95, 0.50, 0.10, 1.0), 0.40, True),
-    ObjectSpec("bowl", 7, (0.15, 0.15, 0.06), (0.10, 0.80, 0.85, 1.0), 0.20, True),
+    ObjectSpec("cube", 1, (0.04, 0.04, 0.04), (0.85, 0.10, 0.10, 1.0), 0.10, False, "cube"),
+    ObjectSpec("sphere", 2, (0.04, 0.04, 0.04), (0.10, 0.35, 0.90, 1.0), 0.10, False, "full"),
+    ObjectSpec("lego_toy", 3, (0.064, 0.032, 0.028), (0.95, 0.85, 0.10, 1.0), 0.05, False, "z2"),
+    ObjectSpec("teapot", 4, (0.223, 0.14, 0.13), (0.60, 0.20, 0.75, 1.0), 0.40, True, "none"),
+    ObjectSpec("cup", 5, (0.112, 0.08, 0.10), (0.10, 0.75, 0.25, 1.0), 0.15, True, "none"),
+    ObjectSpec("jug", 6, (0.144, 0.114, 0.18), (0.95, 0.50, 0.10, 1.0), 0.40, True, "none"),
+    ObjectSpec("bowl", 7, (0.15, 0.15, 0.06), (0.10, 0.80, 0.85, 1.0), 0.20, True, "z"),
 )
 CATALOGUE = {s.name: s for s in _SPECS}
+
+# What ``ObjectSpec.symmetry`` means (rotations about the object's own axes,
+# z up through the centre of the bottom face):
+#   none  no symmetry: teapot, jug, and the cup (a body of revolution whose
+#         handle breaks it: its yaw matters to a grasp that avoids or takes it)
+#   z2    a half turn about z: the 2x4 lego brick (studs up, so no flip)
+#   z     any rotation about z: the bowl
+#   cube  the 24 rotations of a cube about its centre
+#   full  every rotation: the sphere
+SYMMETRIES = ("none", "z2", "z", "cube", "full")
 
 
 def spec(name: str) -> ObjectSpec:
