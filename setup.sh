@@ -24,6 +24,7 @@ APT_PACKAGES=(catkin python3-rospy python3-roslaunch python3-rostest python3-ros
   ros-visualization-msgs libvisualization-msgs-dev python3-visualization-msgs
   python3-tf2-ros python3-tf2-geometry-msgs python3-tf2-msgs ros-tf2-msgs
   python3-rosgraph python3-rosgraph-msgs python3-venv python3-dev cmake g++
+  python3-diagnostic-updater python3-diagnostic-msgs ros-diagnostic-msgs   # /diagnostics from every node
   libusb-1.0-0 libgomp1
   liblapack3 libglut3.12 libglu1-mesa libxrandr2 libfreetype6)   # robotic (KOMO, planning benchmark only)
 

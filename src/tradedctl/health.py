@@ -1,0 +1,170 @@
+"""Health of a node's inputs and dependencies: pure logic, no ROS, no clock.
+
+DESIGN.md, "Health is part of the data": every node says on ``/diagnostics``
+whether its inputs arrive, what went wrong last, and whether the nodes and
+services it depends on answer; the supervisor watches the same things to
+name a dead node instead of misreporting it. Both use this one class; the
+ROS side (``tradedctl.ros.health``) only turns its ``report`` into a
+``diagnostic_msgs/DiagnosticStatus``.
+
+Time is always passed in (seconds, any monotonic clock the caller uses), so
+the logic is tested with timed events, like ``control/supervisor.py``.
+
+Levels follow ``diagnostic_msgs/DiagnosticStatus``: ``OK`` (0), ``WARN`` (1),
+``ERROR`` (2), ``STALE`` (3, nothing heard yet from a required input).
+"""
+from __future__ import annotations
+
+import collections
+import math
+from dataclasses import dataclass
+from typing import Deque, Dict, List, Optional, Tuple
+
+OK, WARN, ERROR, STALE = 0, 1, 2, 3
+LEVEL_NAMES = {OK: "OK", WARN: "WARN", ERROR: "ERROR", STALE: "STALE"}
+
+
+@dataclass(frozen=True)
+class Expectation:
+    """What a healthy input looks like: at least ``min_rate`` Hz (None: no
+    rate floor) and never older than ``max_age`` s (None: may be quiet)."""
+    min_rate: Optional[float] = None
+    max_age: Optional[float] = None
+    required: bool = True           # False: reported, never makes the node unhealthy
+
+
+@dataclass(frozen=True)
+class Report:
+    level: int
+    message: str
+    values: Tuple[Tuple[str, str], ...]
+
+    @property
+    def level_name(self) -> str:
+        return LEVEL_NAMES[self.level]
+
+
+class InputMonitor:
+    """Arrival times of named inputs over a sliding window: rate and age."""
+
+    def __init__(self, window: float = 5.0, max_samples: int = 2000):
+        if not window > 0:
+            raise ValueError(f"window must be > 0 s, got {window!r}")
+        self.window = float(window)
+        self._t: Dict[str, Deque[float]] = {}
+        self._max = int(max_samples)
+
+    def tick(self, name: str, t: float) -> None:
+        q = self._t.setdefault(name, collections.deque(maxlen=self._max))
+        if q and t < q[-1]:          # the clock jumped back (sim reset): start over
+            q.clear()
+        q.append(float(t))
+
+    def names(self) -> List[str]:
+        return list(self._t)
+
+    def count(self, name: str) -> int:
+        return len(self._t.get(name, ()))
+
+    def age(self, name: str, now: float) -> float:
+        """Seconds since the last arrival; ``inf`` when never heard."""
+        q = self._t.get(name)
+        return float(now - q[-1]) if q else math.inf
+
+    def rate(self, name: str, now: float) -> float:
+        """Arrivals per second over the last ``window`` seconds (0 when fewer than two)."""
+        q = self._t.get(name)
+        if not q:
+            return 0.0
+        while q and q[0] < now - self.window:
+            q.popleft()
+        if len(q) < 2:
+            return 0.0
+        span = max(now - q[0], q[-1] - q[0])
+        return (len(q) - 1) / span if span > 0 else 0.0
+
+
+class Health:
+    """Inputs with expectations, dependencies that answer or not, the last error.
+
+    ``report(now)`` gives the worst level over all of them and a message
+    naming every input or dependency that is not as expected.
+    """
+
+    def __init__(self, window: float = 5.0, error_hold: float = 10.0):
+        self.inputs = InputMonitor(window)
+        self.expect: Dict[str, Expectation] = {}
+        self.deps: Dict[str, Tuple[bool, str, float]] = {}
+        self.error_hold = float(error_hold)
+        self.last_error: Optional[Tuple[str, float]] = None
+        self.counters: Dict[str, int] = collections.Counter()
+
+    # -- feeding ---------------------------------------------------------------
+    def expect_input(self, name: str, min_rate: Optional[float] = None, max_age: Optional[float] = None,
+                     required: bool = True) -> None:
+        self.expect[name] = Expectation(min_rate, max_age, required)
+
+    def tick(self, name: str, now: float) -> None:
+        self.inputs.tick(name, now)
+
+    def error(self, message: str, now: float) -> None:
+        self.last_error = (str(message), float(now))
+        self.counters["errors"] += 1
+
+    def count(self, key: str, n: int = 1) -> None:
+        """A named counter shown in the report (e.g. frames rejected)."""
+        self.counters[key] += n
+
+    def dependency(self, name: str, ok: bool, now: float, message: str = "") -> None:
+        self.deps[name] = (bool(ok), str(message), float(now))
+
+    # -- judging ---------------------------------------------------------------
+    def unhealthy_inputs(self, now: float) -> List[str]:
+        """Required inputs that are silent past ``max_age`` or below ``min_rate``."""
+        return [n for n, (lvl, _) in self._inputs(now).items() if lvl >= ERROR and self.expect[n].required]
+
+    def down(self) -> List[str]:
+        """Dependencies last reported not answering."""
+        return [n for n, (ok, _, _) in self.deps.items() if not ok]
+
+    def _inputs(self, now: float) -> Dict[str, Tuple[int, str]]:
+        out = {}
+        for name in sorted(set(self.expect) | set(self.inputs.names())):
+            e = self.expect.get(name, Expectation(required=False))
+            age, rate = self.inputs.age(name, now), self.inputs.rate(name, now)
+            level, why = OK, ""
+            if math.isinf(age):
+                level, why = (STALE if e.required else OK), "never received"
+            elif e.max_age is not None and age > e.max_age:
+                level, why = ERROR, f"silent for {age:.1f} s (max {e.max_age:g} s)"
+            elif e.min_rate is not None and rate < e.min_rate:
+                level, why = WARN, f"{rate:.1f} Hz (expected >= {e.min_rate:g} Hz)"
+            if not e.required:
+                level = min(level, WARN)
+            out[name] = (level, why)
+        return out
+
+    def report(self, now: float) -> Report:
+        level, problems, values = OK, [], []
+        for name, (lvl, why) in self._inputs(now).items():
+            age = self.inputs.age(name, now)
+            values.append((f"{name} rate (Hz)", f"{self.inputs.rate(name, now):.2f}"))
+            values.append((f"{name} age (s)", "never" if math.isinf(age) else f"{age:.2f}"))
+            if lvl != OK:
+                level = max(level, lvl)
+                problems.append(f"{name}: {why}")
+        for name, (ok, msg, t) in sorted(self.deps.items()):
+            values.append((f"dependency {name}", ("up" if ok else "DOWN") + (f" ({msg})" if msg else "")))
+            if not ok:
+                level = max(level, ERROR)
+                problems.append(f"{name} not answering" + (f": {msg}" if msg else ""))
+        for key, n in sorted(self.counters.items()):
+            values.append((key, str(n)))
+        if self.last_error is not None:
+            msg, t = self.last_error
+            values.append(("last error", f"{msg} ({now - t:.1f} s ago)"))
+            if now - t <= self.error_hold:
+                level = max(level, WARN)
+                problems.append(f"last error {now - t:.1f} s ago: {msg}")
+        message = "; ".join(problems) if problems else "ok"
+        return Report(level, message, tuple(values))
