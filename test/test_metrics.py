@@ -27,7 +27,6 @@ def test_vocap_right_endpoint_rule():
 
 
 def test_add_s_direction_and_symmetry():
-    rng = np.random.default_rng(0)
     # a ring symmetric about z: ADD-S under a z rotation ~ 0, ADD large
     a = np.linspace(0, 2 * np.pi, 360, endpoint=False)
     pts = np.c_[0.05 * np.cos(a), 0.05 * np.sin(a), np.zeros_like(a)]
@@ -38,11 +37,13 @@ def test_add_s_direction_and_symmetry():
     # translation offset: ADD-S == offset for a single point
     one = np.zeros((1, 3))
     assert M.add_s(one, make_pose(t=[0.03, 0, 0]), np.eye(4)) == pytest.approx(0.03)
-    # direction: gt points query est tree. est = a subset cloud => gt points far
-    gt_pts = rng.normal(size=(50, 3))
-    est_pose = make_pose(t=[0.5, 0, 0])
-    d = M.add_s(gt_pts, est_pose, np.eye(4))
-    assert d <= 0.5 + 1e-9
+    # direction (toolbox adi): each gt-posed point to its nearest est-posed point.
+    # Points 0, 1, 1.1 on x shifted by +1: gt->est gives (1 + 0 + 0.1) / 3, the
+    # other direction (0 + 0.9 + 1.0) / 3.
+    line = np.array([[0.0, 0, 0], [1.0, 0, 0], [1.1, 0, 0]])
+    d = M.add_s(line, make_pose(t=[1.0, 0, 0]), np.eye(4))
+    assert d == pytest.approx(1.1 / 3)
+    assert d != pytest.approx(1.9 / 3)
     assert M.add_s(pts, None, T_gt) == np.inf
 
 

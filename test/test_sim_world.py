@@ -163,7 +163,8 @@ def test_depth_noise_is_kinect_like():
         ok = np.isfinite(clean) & np.isfinite(noisy)
         r = (noisy[ok] - clean[ok]) / w.camera.noise_sigma(clean[ok])
         assert 0.9 < r.std() < 1.1 and abs(r.mean()) < 0.05
-        assert np.array_equal(np.isnan(clean), np.isnan(noisy)) or np.isnan(noisy).sum() >= np.isnan(clean).sum()
+        # the noise never invents a return where the clean render has none
+        assert not np.any(np.isfinite(noisy) & np.isnan(clean))
     finally:
         w.close()
 
