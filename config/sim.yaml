@@ -11,6 +11,8 @@ objects_state_rate: 30.0         # /sim/objects_state, /sim/objects_state_base
 camera_rate: 5.0                 # depth + rgb + camera_info (a 640x480 frame costs ~0.3 s of CPU)
 camera_sync: false               # true: physics waits for every frame (exact camera_rate in sim time)
 async_render: true               # render in a second process so physics keeps real time
+max_trajectory_duration: 60.0    # /sim/execute_trajectory refuses longer trajectories (s)
+allow_head: false                # true: trajectories may move head_pan (it can turn the camera off the table)
 gripper_arm: right               # the arm /sim/set_gripper drives
 publish_segmentation: true       # /sim/segmentation (ground truth for evaluation, never for trackers)
 # placement_x: [0.50, 0.75]      # optional placement region (base frame), default scene/workspace.py

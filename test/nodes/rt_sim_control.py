@@ -4,6 +4,8 @@
 * a short right-arm trajectory is executed and /joint_states follows it;
 * bad trajectories (unknown joint, NaN, limits, mismatched points) and a bad
   /sim/reset answer success false, change nothing, and the node keeps serving;
+* a trajectory over ~max_trajectory_duration and one moving the head are refused
+  at once; with ~allow_head the head turns, and /sim/reset turns it back;
 * the gripper closes on the cube, the hand lifts 10 cm and the cube's
   ground-truth pose rises with the hand.
 The IK for the grasp comes from an in-process World (pybullet's IK), synced to
@@ -167,6 +169,33 @@ class SimControlTest(unittest.TestCase):
         objs = rospy.wait_for_message("/sim/objects_state_base", ObjectsState, 30)
         self.assertEqual(sorted(o.name for o in objs.objects_state), ["jug", "sphere"])
         rospy.sleep(0.5)
+        self.assertLess(np.max(np.abs(self.q() - baxter.named_pose("ready"))), 0.01)
+
+    def test_e_refusals_and_reset_restores_the_head(self):
+        q0 = self.q()
+        long = JointTrajectory(joint_names=ARM)
+        long.points.append(JointTrajectoryPoint(positions=list(q0), time_from_start=rospy.Duration.from_sec(1e5)))
+        t0 = rospy.get_time()
+        r = self.execute(long)                      # answered at once, not after 1e5 s
+        self.assertFalse(r.success)
+        self.assertIn("max_trajectory_duration", r.message)
+        self.assertLess(rospy.get_time() - t0, 5.0)
+        head = trajectory(["head_pan"], self.q(["head_pan"]), np.array([0.8]), 1.0)
+        r = self.execute(head)
+        self.assertFalse(r.success)
+        self.assertIn("allow_head", r.message)
+        self.assertLess(abs(self.q(["head_pan"])[0]), 1e-3)
+        rospy.set_param("/sim/allow_head", True)
+        try:
+            r = self.execute(head)
+            self.assertTrue(r.success, r.message)
+            self.assertGreater(self.q(["head_pan"])[0], 0.7)
+        finally:
+            rospy.set_param("/sim/allow_head", False)
+        r = self.reset()
+        self.assertTrue(r.success, r.message)
+        rospy.sleep(0.5)
+        self.assertLess(abs(self.q(["head_pan"])[0]), 1e-3)
         self.assertLess(np.max(np.abs(self.q() - baxter.named_pose("ready"))), 0.01)
 
 
