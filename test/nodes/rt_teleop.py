@@ -2,13 +2,12 @@
 """rostest: a whole Early episode through teleop.launch lifts the three objects
 in the order the simulated user reached for them. ``watch_episode`` is also
 what ``rt_teleop_bag.py`` follows its episode with."""
-import json
 import unittest
 
 import rospy
 import rostest
 from std_msgs.msg import String
-from tradedctl.msg import ObjectsState
+from tradedctl.msg import ObjectsState, TradedControlStatus
 
 TABLE_TOP_Z = -0.15     # base frame (scene/workspace.py)
 LIFT = 0.10
@@ -18,8 +17,9 @@ def watch_episode(timeout: float) -> dict:
     """Follow a teleop.launch episode until traded_control's status says ``done``
     (or ``timeout`` sim seconds): ``user_order`` (the objects of the start key
     presses), ``lifted`` (objects risen LIFT above the table, in order),
-    ``status`` (the last status) and ``current`` (the last pick in it)."""
-    seen = {"user_order": [], "lifted": [], "status": {}, "current": {}}
+    ``status`` (the last TradedControlStatus, as a dict) and ``phases`` (every
+    phase it went through, in order)."""
+    seen = {"user_order": [], "lifted": [], "status": {}, "phases": []}
 
     def on_key(m):
         p = m.data.split()
@@ -32,14 +32,13 @@ def watch_episode(timeout: float) -> dict:
                 seen["lifted"].append(o.name)
 
     def on_status(m):
-        s = json.loads(m.data)
-        seen["status"].update(s)
-        if s.get("current"):
-            seen["current"].update(s["current"])
+        seen["status"] = {k: getattr(m, k) for k in m.__slots__ if k != "header"}
+        if not seen["phases"] or seen["phases"][-1] != m.phase:
+            seen["phases"].append(m.phase)
 
     rospy.Subscriber("/hand_replay/key", String, on_key)
     rospy.Subscriber("/sim/objects_state_base", ObjectsState, on_scene)
-    rospy.Subscriber("/traded_control/status", String, on_status)
+    rospy.Subscriber("/traded_control/status", TradedControlStatus, on_status)
     deadline = rospy.get_time() + timeout
     while not rospy.is_shutdown() and seen["status"].get("phase") != "done" and rospy.get_time() < deadline:
         rospy.sleep(0.2)
@@ -55,6 +54,8 @@ class TeleopTest(unittest.TestCase):
         self.assertEqual(len(user_order), 3, f"demonstrations: {user_order}")
         self.assertEqual(sorted(user_order), ["bowl", "cube", "cup"])
         self.assertEqual(lifted, user_order, f"lifted {lifted}, user chose {user_order}")
+        self.assertEqual(status.get("picks_total"), 3)
+        self.assertIn("executing", seen["phases"], f"phases: {seen['phases']}")
 
 
 if __name__ == "__main__":

@@ -1,20 +1,27 @@
-"""One traded-control episode in one process: the library objects the nodes
-use, wired as ``teleop.launch`` wires the nodes.
+"""One traded-control episode in one process: the pick machine of
+``control/pick.py`` (the one the ``traded_control`` node drives) on the
+in-process adapters of ``control/adapters.py``.
 
 sim ``World`` (noise on) -> ``ObjectInitializer`` (Mask R-CNN + CPD
 ``mesh_pose``) -> ``MultiObjectTracker`` (particle or Gaussian) -> perceived
 poses; ``SimulatedUser`` hand frames (180 Hz) -> ``IntentPredictor`` ->
-``RemainingGoal`` -> ``Supervisor`` (Early / Late) -> ``GraspPlanner``
-(grasp, then retrieve) -> ``World.execute_trajectory`` / ``set_gripper``.
+``TradedControl`` (``RemainingGoal``, ``Supervisor``: Early / Late) ->
+``GraspPlanner`` (grasp, then retrieve) -> ``World.execute_trajectory`` /
+``set_gripper`` -> find and track the objects left on the table.
 
 The clock is the episode's time: the user's demonstration runs in its own
-time (frame stamps), planning adds its measured wall-clock seconds (as a
-real robot would wait for it) and robot motion adds the sim seconds it took.
-The robot starts moving as soon as its plan is ready; in Early mode that is
-while the user is still demonstrating. A pick is over when both the robot is
-done and the demonstration has ended; the user starts the next demonstration
-then. Ground truth is used only to score (prediction correct? object lifted?),
-never to decide.
+time (frame stamps), planning and finding objects add their measured
+wall-clock seconds (as a real robot would wait for them) and robot motion
+adds the sim seconds it took. The robot starts moving as soon as its plan is
+ready; in Early mode that is while the user is still demonstrating. A pick is
+over when both the robot is done and the demonstration has ended; the user
+starts the next demonstration once the objects are perceived again, after
+``USER_PAUSE`` (as hand_replay's teleop user waits for ``waiting``).
+
+Ground truth is used for the simulated person (who sees the real table, as
+hand_replay's teleop user does) and to score (prediction correct? object
+lifted?), never for the robot's decisions: what is left on the table comes
+from perception (``control/pick.py``).
 """
 from __future__ import annotations
 
@@ -22,9 +29,13 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from tradedctl.control.adapters import LibraryPerception, LibraryPlanner, SimClock, WorldRobot
+from tradedctl.control.adapters import track_request as _track_request  # noqa: F401 (old name)
+from tradedctl.control.pick import TradedControl, on_table
+from tradedctl.control.ports import IntentEstimate
 from tradedctl.control.remaining import RemainingGoal
-from tradedctl.control.supervisor import Mode, PlanCommand, Supervisor
-from tradedctl.scene import baxter, catalogue
+from tradedctl.control.supervisor import Mode, Supervisor
+from tradedctl.scene import catalogue
 from tradedctl.scene.workspace import TABLE_TOP_Z
 
 #: An object counts as lifted when its origin is this far above the table top.
@@ -33,6 +44,9 @@ LIFTED_HEIGHT = 0.08
 #: the robot's right; released there it drops to the floor (teleop.launch sets
 #: the planner node's ``planner/dropoff_position`` to the same point).
 DROPOFF_POSITION = (0.45, -0.95, 0.0)
+#: Seconds the simulated user waits, once the robot is ready, before the next
+#: demonstration (hand_replay's ``~pause``).
+USER_PAUSE = 0.5
 
 
 @dataclass
@@ -62,7 +76,8 @@ class PickOutcome:
     target: str                 # what the user reached for
     direction: str
     decided: tuple = None       # (object, direction) the robot executed
-    lifted: bool = False
+    lifted: bool = False        # ground truth, for scoring: above the table after the retrieve
+    picked: bool = False        # the robot's own verdict (perception + its gripper)
     message: str = ""
 
 
@@ -134,24 +149,15 @@ def _record(timeline, t, frame, r):
         record(timeline, t, speed, r.object_names, r.object_probabilities, r.direction_probabilities)
 
 
-def _perceived(tracker, world) -> dict:
-    """{name: T_base_obj} from the tracker's current estimates."""
-    T_bc = world.camera.T_base_camera
-    return {s.name: T_bc @ s.T_cam_obj for s in tracker.states()}
-
-
-def _track(tracker, world, n: int, seed: int):
-    from tradedctl.perception.tracking import SimFrames
-    frames = SimFrames(world, noise=True, static=True, seed=seed)
-    for _, t, depth in frames.frames(n):
-        tracker.update(depth, world.time + t)
+def _estimate(r):
+    return None if r is None else IntentEstimate(tuple(r.object_names), tuple(r.object_probabilities),
+                                                  tuple(r.directions), tuple(r.direction_probabilities))
 
 
 def run_episode(pipe: Pipeline, mode: str = "early", user: str = "normal", seed: int = 0,
                 objects=None, n_picks: int = 3, world=None) -> EpisodeResult:
     """Run one episode; see the module docstring."""
     from tradedctl.intent.layout import Layout
-    from tradedctl.perception.tracking import MultiObjectTracker
     from tradedctl.sim.world import World
 
     names = sorted(objects) if objects else episode_objects(seed)
@@ -160,36 +166,42 @@ def run_episode(pipe: Pipeline, mode: str = "early", user: str = "normal", seed:
     try:
         world.reset_robot("right")                          # a reused world: robot back to its start
         truth = world.set_scene(names, seed=seed)
-        sv = Supervisor(mode=Mode(mode), n_picks=n_picks)
-        outcomes, timeline = [], new_timeline()
+        clock = SimClock()
+        perception = LibraryPerception(world, pipe.initializer, pipe.tracker_kind, clock, seed,
+                                       pipe.tracker_frames)
+        lifted = {}
 
-        # -- perception: initialise the trackers automatically, then track -----------
-        frame = world.render()
-        init = pipe.initializer.find(frame.rgb, frame.depth, names, camera=world.camera)
-        tracker = MultiObjectTracker(pipe.tracker_kind, camera=world.camera, seed=seed)
-        reqs = [_track_request(f.name, f.T_mesh) for f in init.found]
-        init_msg = "; ".join(f"{n}: {why}" for n, why in init.missing.items())
-        if reqs:
-            tracker.track(reqs)
-            _track(tracker, world, pipe.tracker_frames, seed)
-        last_pos = {n: T[:3, 3].copy() for n, T in _perceived(tracker, world).items()}
+        def score(obj):             # ground truth, for the table only
+            T = world.object_poses().get(obj)
+            lifted[obj] = bool(T is not None and T[2, 3] > TABLE_TOP_Z + LIFTED_HEIGHT)
+
+        tc = TradedControl(Supervisor(mode=Mode(mode), n_picks=n_picks), RemainingGoal(
+            pipe.predictor.rule.t, pipe.predictor.rule.k), perception,
+            LibraryPlanner(pipe.planner, world, perception, clock), WorldRobot(world, clock), clock,
+            score=score)
+        sv, outcomes, timeline = tc.sv, [], new_timeline()
+
+        # -- perception: initialise the tracker automatically, then track -----------
+        found = perception.find(names)
+        init_msg = found.message
+        perception.track(sorted(found.poses))
+        last_pos = {n: T[:3, 3].copy() for n, T in perception.objects().items()}
 
         # -- the user picks the objects one after another ------------------------------
         person = episode_user(user, seed)
         layout = Layout.from_dict({n: T[:3, 3] for n, T in truth.items()})
         order, dirs = user_choices(names, seed, n_picks)
-        goal = RemainingGoal(pipe.predictor.rule.t, pipe.predictor.rule.k)
-        clock = 0.0
+        t_next = 0.0
         for k in range(n_picks):
-            remaining = [n for n in order if n not in goal.picked]
+            real = world.object_poses()            # the person looks at the table
+            remaining = [n for n in order if n in real and on_table(real[n])]
             if not remaining:
                 break
             target, direction = remaining[0], str(dirs[k])
             ep = person.episode(layout, target, direction)
             pipe.predictor.reset()
-            goal.reset()
-            T0 = clock
-            sv.demo_started(T0, target, direction)
+            T0 = t_next
+            tc.demo_started(T0, target, direction)
             t_end = T0 + ep.frames[-1].t
             cmd = None
             positions = dict(last_pos)
@@ -197,95 +209,24 @@ def run_episode(pipe: Pipeline, mode: str = "early", user: str = "normal", seed:
                 t = T0 + fr.t
                 r = pipe.predictor.update(fr, positions) if len(positions) == 3 else None
                 _record(timeline, t, fr, r)
-                if sv.phase.value != "demonstrating":
-                    continue
-                if r is None:
-                    cmd = sv.intent(t, None, None, False, hand_present=False)
-                else:
-                    obj, d, ok = goal.update(r.object_names, r.object_probabilities, r.directions,
-                                             r.direction_probabilities)
-                    cmd = sv.intent(t, obj, d, ok)
+                cmd = tc.intent(t, _estimate(r)) or cmd
             _record(timeline, None, None, None)
-            if cmd is None and sv.phase.value == "demonstrating":
-                cmd = sv.demo_ended(t_end)
+            cmd = cmd or tc.demo_ended(t_end)
             if cmd is None:                     # aborted (hand lost, no prediction)
-                sv.demo_ended(t_end)
-                outcomes.append(PickOutcome(target, direction, None, False, sv.picks[-1].message))
-                clock = t_end
+                tc.demo_ended(t_end)
+                outcomes.append(PickOutcome(target, direction, None, False, False, sv.picks[-1].message))
+                t_next = t_end + USER_PAUSE
                 continue
-            out = _execute_pick(pipe, world, tracker, sv, cmd, sv.picks[-1].goal_time)
-            out.target, out.direction = target, direction
-            outcomes.append(out)
-            if out.decided is not None and out.lifted:
-                goal.picked.add(cmd.object_name)
-            sv.demo_ended(t_end)
-            p = sv.picks[-1]
-            clock = max(t_end, p.end or t_end)
-            if reqs and tracker.names:
-                _track(tracker, world, pipe.tracker_frames, seed + 1000 * (k + 1))
-            last_pos.update({n: T[:3, 3].copy() for n, T in _perceived(tracker, world).items()})
+            clock.t = sv.picks[-1].goal_time
+            rep = tc.run_pick(cmd)
+            outcomes.append(PickOutcome(target, direction, (cmd.object_name, cmd.direction),
+                                        lifted.get(cmd.object_name, False) if rep.executed else False,
+                                        rep.picked, rep.message))
+            lifted.pop(cmd.object_name, None)
+            tc.demo_ended(t_end)
+            t_next = max(t_end, clock.now()) + USER_PAUSE
+            last_pos.update({n: T[:3, 3].copy() for n, T in perception.objects().items()})
         return EpisodeResult(mode, user, seed, names, sv, outcomes, init_msg, timeline)
     finally:
         if own_world:
             world.close()
-
-
-def _execute_pick(pipe, world, tracker, sv: Supervisor, cmd: PlanCommand, t_dec: float) -> PickOutcome:
-    """Plan and run grasp + retrieve for a decided goal; feeds the supervisor."""
-    arm = "right"
-    jn = baxter.arm_joint_names(arm)
-    out = PickOutcome("", "", (cmd.object_name, cmd.direction))
-    poses = _perceived(tracker, world)
-    q = world.joint_positions()
-    plan = pipe.planner.plan(np.array([q[n] for n in jn]), poses, cmd.object_name, cmd.direction, "grasp")
-    t = t_dec + plan.planning_time
-    sv.plan_finished(t, plan.success, plan.message)
-    if not plan.success:
-        out.message = f"grasp plan failed: {plan.message}"
-        # perhaps planned on a bad estimate: find the objects again for the next try
-        _reinitialise(pipe, world, tracker, [s.name for s in tracker.states()])
-        return out
-    w0 = world.time
-    ok, msg = world.execute_trajectory(plan.joint_names, plan.times, plan.positions)
-    if ok:
-        ok, msg = world.set_gripper(arm, closed=True)
-    if ok:
-        q = world.joint_positions()
-        t += world.time - w0
-        ret = pipe.planner.plan(np.array([q[n] for n in jn]), poses, cmd.object_name, cmd.direction, "retrieve")
-        t += ret.planning_time
-        w0 = world.time
-        ok, msg = (ret.success, ret.message)
-        if ok:
-            ok, msg = world.execute_trajectory(ret.joint_names, ret.times, ret.positions)
-        T = world.object_poses().get(cmd.object_name)
-        out.lifted = bool(ok and T is not None and T[2, 3] > TABLE_TOP_Z + LIFTED_HEIGHT)
-        world.set_gripper(arm, closed=False)      # hand over: it drops beside the table
-    t += world.time - w0
-    out.message = msg if not ok else ("" if out.lifted else "object not lifted")
-    sv.execution_finished(t, ok and out.lifted, out.message)
-    # the arm moved over the table (and may have pushed something): find what is left
-    _reinitialise(pipe, world, tracker, [s.name for s in tracker.states()
-                                         if not (out.lifted and s.name == cmd.object_name)])
-    return out
-
-
-def _reinitialise(pipe, world, tracker, names):
-    """After a pick: find the objects left on the table again (the arm has moved
-    over them) and restart the tracker on them; an object not found keeps its
-    current estimate. As ``traded_control`` does with ``find_objects``."""
-    if not names:
-        tracker.stop()
-        return
-    current = {s.name: s for s in tracker.states()}
-    frame = world.render()
-    found = pipe.initializer.find(frame.rgb, frame.depth, names, camera=world.camera).by_name()
-    tracker.track([_track_request(n, found[n].T_mesh if n in found else current[n].T_cam_obj) for n in names])
-
-
-def _track_request(name: str, T_cam_obj):
-    """A tracker request for a catalogue object, its mesh named as ObjectOri."""
-    from tradedctl.perception.tracking import TrackRequest
-    spec = catalogue.spec(name)
-    return TrackRequest(name, spec.mesh_path, T_cam_obj,
-                        (catalogue.MESH_PACKAGE, catalogue.MESH_DIRECTORY, spec.mesh_file))

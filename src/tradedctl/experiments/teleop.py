@@ -129,7 +129,8 @@ def from_json(path: Path, out: Path):
     d = json.loads(Path(path).read_text())
     s, user = d["summary"], d.get("user", "normal")
     print(table(paper_rows(), USERS, MODES, "paper (Oh et al., Table III; 12 episodes)"))
-    rows = {(k, s["mode"], user): (float(s[k]), 0.0) for k, _ in CRITERIA}
+    num = lambda v: float("nan") if v is None else float(v)     # strict JSON: null for NaN
+    rows = {(k, s["mode"], user): (num(s[k]), 0.0) for k, _ in CRITERIA}
     print(table(rows, [user], [s["mode"]], f"this episode (teleop.launch, {s['mode']} mode, {user} user, "
                                            f"seed {d.get('seed', '?')})"))
     ok = sum(bool(x) for x in s.get("picks_ok", []))
@@ -138,7 +139,7 @@ def from_json(path: Path, out: Path):
     png = out / f"timeline_{s['mode']}.png"
     plot_timeline(d["timeline"], d["picks"], f"{s['mode']} mode, {user} user (teleop.launch)", png)
     print(f"plot: {png}")
-    print("RESULT " + " ".join(f"{s['mode']}_{k}={float(s[k]):.3f}" for k in
+    print("RESULT " + " ".join(f"{s['mode']}_{k}={num(s[k]):.3f}" for k in
                                ("duration", "until_execution", "object_accuracy", "direction_accuracy")))
 
 

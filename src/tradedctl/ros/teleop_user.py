@@ -14,14 +14,12 @@ traded_control waits for one, start before the first frame, end after the last.
 """
 from __future__ import annotations
 
-import json
-
 import rospy
 from std_msgs.msg import String
 
 from tradedctl.control.episode import episode_user, user_choices
 from tradedctl.intent.layout import Layout
-from tradedctl.msg import ObjectsState
+from tradedctl.msg import ObjectsState, TradedControlStatus
 from tradedctl.ros.intent import frame_to_hand_msg, objects_state_to_positions
 from tradedctl.scene.workspace import TABLE_TOP_Z
 
@@ -87,8 +85,9 @@ def teleop_bag(key, play):
 
 
 def _status():
-    return _Latest(rospy.get_param("~status_topic", "/traded_control/status"), String,
-                   lambda m: json.loads(m.data))
+    """traded_control's TradedControlStatus, as a dict of its fields."""
+    return _Latest(rospy.get_param("~status_topic", "/traded_control/status"), TradedControlStatus,
+                   lambda m: {k: getattr(m, k) for k in m.__slots__ if k != "header"})
 
 
 def wait_for_turn(status, timeout: float = 300.0) -> bool:
@@ -123,7 +122,10 @@ def demonstrate(key, status, start_key: str, play):
 def end_demonstration(key, status, timeout: float = 10.0):
     """Press end, and again until traded_control's status shows the demonstration
     ended (a key press must not be lost, e.g. when this node exits next)."""
-    ended = lambda s: s.get("phase") in ("waiting", "done") or (s.get("current") or {}).get("demo_end") is not None
+    # Late plans only once the demonstration ended; Early may move before it
+    # ends, so there the end shows in the message (the log lines of that event)
+    ended = lambda s: (s.get("phase") in ("waiting", "done") or "demonstration ended" in s.get("message", "")
+                       or (s.get("mode") == "late" and s.get("phase") != "demonstrating"))
     for _ in range(int(timeout)):
         key.publish(String("end"))
         if status.wait(ended, timeout=1.0) is not None:

@@ -1,0 +1,196 @@
+"""The pick machine (control/pick.py) on fake ports, fed timed events: no
+master, no sim. Each fake port checks that the machine's lock is free when it
+is called and advances the clock by what the step costs."""
+import threading
+
+import numpy as np
+import pytest
+
+from tradedctl.control.adapters import SimClock
+from tradedctl.control.pick import TradedControl, on_table
+from tradedctl.control.ports import Found, Gripper, IntentEstimate, Plan
+from tradedctl.control.remaining import RemainingGoal
+from tradedctl.control.supervisor import Phase, Supervisor
+from tradedctl.geometry import make_pose
+
+ON_TABLE = {"cup": make_pose(t=(0.6, -0.3, -0.14)), "cube": make_pose(t=(0.65, -0.1, -0.13)),
+            "bowl": make_pose(t=(0.6, -0.5, -0.14))}
+
+
+class Ports:
+    """Perception, planner and robot in one fake; ``calls`` is the order of port calls."""
+
+    def __init__(self, lock, clock, plan_ok=True, holding=True, stays_on_table=False):
+        self.lock, self.clock = lock, clock
+        self.poses = dict(ON_TABLE)
+        self.plan_ok, self.holding, self.stays = plan_ok, holding, stays_on_table
+        self.calls, self.phases, self.tracked = [], [], None
+        self.sv = None
+        self.held = None
+
+    def _enter(self, what, cost=0.0):
+        assert self.lock.acquire(blocking=False), f"{what} called with the lock held"
+        self.lock.release()
+        self.calls.append(what)
+        self.phases.append(self.sv.phase if self.sv else None)
+        self.clock.t += cost
+
+    # perception
+    def objects(self):
+        return dict(self.poses)
+
+    def find(self, names):
+        self._enter("find", 1.0)
+        return Found({n: T for n, T in self.poses.items() if n in names}, "")
+
+    def track(self, names):
+        self._enter("track")
+        self.tracked = list(names)
+        self.poses = {n: self.poses[n] for n in names}
+        return ""
+
+    # planner
+    def plan(self, obj, direction, motion):
+        self._enter(f"plan {motion}", 0.25)
+        if not self.plan_ok:
+            return Plan(False, "no collision-free IK solution", 0.25)
+        return Plan(True, "", 0.25, trajectory=motion, duration=3.0)
+
+    # robot
+    def execute(self, plan):
+        self._enter(f"execute {plan.trajectory}", plan.duration)
+        if plan.trajectory == "retrieve" and self.held and not self.stays:
+            self.poses.pop(self.held, None)       # carried away: the next find will not see it
+        return True, "done"
+
+    def gripper(self, closed):
+        self._enter("close" if closed else "open", 0.5)
+        if closed and self.holding:
+            self.held = self.target
+        return Gripper(True, "ok", self.holding if closed else None)
+
+
+def machine(mode="early", **kw):
+    lock, clock = threading.Lock(), SimClock()
+    ports = Ports(lock, clock, **kw)
+    tc = TradedControl(Supervisor(mode=mode, n_picks=2), RemainingGoal(3, 2), ports, ports, ports, clock, lock=lock)
+    ports.sv = tc.sv
+    return tc, ports, clock
+
+
+def est(obj="cup", direction="top"):
+    names = ("cup", "cube", "bowl")
+    return IntentEstimate(names, tuple(0.8 if n == obj else 0.1 for n in names), ("top", "right"),
+                          (0.9, 0.1) if direction == "top" else (0.1, 0.9))
+
+
+def demo(tc, ports, t0, obj="cup", direction="top", frames=10, dt=0.1):
+    """Start, then intents at 1/dt Hz; returns (command, time) of the first decision."""
+    ports.target = obj
+    tc.demo_started(t0, obj, direction)
+    for i in range(frames):
+        cmd = tc.intent(t0 + i * dt, est(obj, direction))
+        if cmd is not None:
+            return cmd, t0 + i * dt
+    return None, None
+
+
+def test_a_pick_runs_the_ports_in_order_and_removes_what_perception_no_longer_sees():
+    tc, ports, clock = machine()
+    cmd, t_dec = demo(tc, ports, 0.0)
+    assert cmd.object_name == "cup" and t_dec == pytest.approx(0.4)   # k = 2 ignored, then t = 3
+    clock.t = t_dec
+    rep = tc.run_pick(cmd)
+    assert ports.calls == ["plan grasp", "open", "execute grasp", "close", "plan retrieve", "execute retrieve",
+                           "open", "find", "track"]
+    assert rep.picked and rep.executed and rep.holding and not rep.refound_on_table
+    assert tc.goal.picked == {"cup"} and ports.tracked == ["bowl", "cube"]
+    p = tc.sv.picks[0]
+    assert p.plan_end == pytest.approx(0.4 + 0.25) and p.exec_start == p.plan_end
+    # grasp 0.5 + 3 + 0.5, retrieve plan 0.25 + 3, release 0.5; the find after the robot is done
+    assert p.exec_end == pytest.approx(0.65 + 7.75)
+    # the supervisor is told the pick's end only once the objects are perceived again
+    assert ports.phases[-2:] == [Phase.EXECUTING, Phase.EXECUTING]
+    assert tc.sv.phase == Phase.EXECUTING            # the demonstration has not ended yet
+    tc.demo_ended(2.0)
+    assert tc.sv.phase == Phase.WAITING and p.success
+    # the next goal is among the objects left: the cup's probability no longer counts
+    cmd, _ = demo(tc, ports, 10.0, obj="cup")
+    assert cmd.object_name != "cup"
+
+
+def test_an_object_found_on_the_table_again_was_not_picked():
+    tc, ports, clock = machine(stays_on_table=True)
+    cmd, t = demo(tc, ports, 0.0)
+    clock.t = t
+    rep = tc.run_pick(cmd)
+    assert rep.executed and rep.refound_on_table and not rep.picked
+    assert "still on the table" in rep.message
+    assert "cup" in ports.tracked and tc.goal.picked == set()
+    tc.demo_ended(2.0)
+    assert tc.sv.picks[0].success is False and tc.sv.summary()["failed"] == 1
+
+
+def test_a_gripper_that_closed_on_nothing_did_not_pick():
+    tc, ports, clock = machine(holding=False)
+    cmd, t = demo(tc, ports, 0.0)
+    clock.t = t
+    rep = tc.run_pick(cmd)
+    assert not rep.picked and rep.holding is False and "nothing grasped" in rep.message
+    assert "cup" in ports.tracked
+
+
+def test_a_failed_plan_moves_nothing_and_reperceives_before_waiting():
+    tc, ports, clock = machine(mode="late", plan_ok=False)
+    cmd, _ = demo(tc, ports, 0.0)
+    assert cmd is None                                # Late: no decision during the demonstration
+    cmd = tc.demo_ended(3.0)
+    clock.t = 3.0
+    rep = tc.run_pick(cmd)
+    assert ports.calls == ["plan grasp", "find", "track"]
+    assert ports.phases == [Phase.PLANNING] * 3       # not 'waiting' while perception restarts
+    assert tc.sv.phase == Phase.WAITING and not rep.planned
+    p = tc.sv.picks[0]
+    assert p.exec_start is None and p.plan_end == pytest.approx(3.25) and "IK" in p.message
+
+
+def test_the_late_plan_starts_at_the_end_of_the_demonstration():
+    tc, ports, clock = machine(mode="late")
+    demo(tc, ports, 0.0)
+    cmd = tc.demo_ended(2.5)
+    assert (cmd.object_name, cmd.direction) == ("cup", "top") and tc.sv.picks[0].plan_start == 2.5
+
+
+def test_hand_absent_aborts_and_a_malformed_estimate_changes_nothing():
+    tc, ports, _ = machine()
+    tc.demo_started(0.0, "cup", "top")
+    with pytest.raises(ValueError):
+        tc.intent(0.1, IntentEstimate(("cup", "cube"), (1.0,), ("top",), (1.0,)))
+    assert tc.sv.phase == Phase.DEMONSTRATING and tc.goal.rule.frames == 0
+    tc.hand_absent(0.1, 1.2)
+    assert tc.sv.phase == Phase.WAITING and "hand lost" in tc.sv.picks[0].message
+
+
+def test_on_table():
+    assert on_table(ON_TABLE["cup"])
+    assert not on_table(make_pose(t=(0.45, -0.95, -0.9)))      # dropped beside the table
+    assert not on_table(make_pose(t=(0.6, -0.3, 0.3)))         # held up in the gripper
+
+
+def test_remaining_goal():
+    g = RemainingGoal(consecutive_frames=2, ignored_frames=1)
+    e = est("cup")
+    assert [g.update(*_lists(e))[2] for _ in range(4)] == [False, False, True, True]
+    g.picked.add("cup")
+    g.reset()
+    obj, d, ok = g.update(*_lists(e))
+    assert obj in ("cube", "bowl") and obj != "cup" and d == "top" and not ok
+    g.picked.update({"cube", "bowl"})
+    with pytest.raises(ValueError, match="already picked"):
+        g.update(*_lists(e))
+    with pytest.raises(ValueError, match="differ in length"):
+        g.update(["cup"], [0.5, 0.5], ["top"], [1.0])
+
+
+def _lists(e):
+    return e.object_names, e.object_probabilities, e.directions, e.direction_probabilities
