@@ -15,3 +15,8 @@ auto_start_tries: 10
 objects:
   package: tradedctl
   directory: meshes
+frame_check:           # the trackers' depth checks (perception/frame_check.py): garbage answers success false
+  near: 0.2
+  far: 8.0
+  max_out_of_range: 0.05
+  min_valid_pixels: 50

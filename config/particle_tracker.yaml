@@ -42,3 +42,26 @@ particle_filter:
     angular_sigma_y: 0.02
     angular_sigma_z: 0.02
     velocity_factor: 0.8
+
+# extension: depth-frame validation before the filter sees a frame
+# (perception/frame_check.py); a rejected frame changes nothing
+frame_check:
+  near: 0.2                 # m: finite values outside [near, far] are no depth
+  far: 8.0
+  max_out_of_range: 0.05    # more than this share of the finite pixels out of range: reject
+  min_valid_pixels: 50      # (downsampled) pixels
+  min_valid_ratio: 0.5      # valid share below this x the recent median: an implausible jump
+  max_median_change: 0.3    # relative change of the median depth: an implausible jump
+  history: 15               # accepted frames in the reference
+  rebaseline_after: 10      # consecutive 'jumps' are a new view: accepted
+
+# extension: /<tracker>/track_status (TrackStatus); see perception/tracking.py
+track_status:
+  support_threshold: 0.3    # confidence below: unsupported
+  lost_after: 0.5           # s unsupported: lost, held at the last supported pose
+  converge_time: 1.5        # s after a (re)start before an unsupported object can be lost
+  resume_threshold: 0.5     # a held object resumes after resume_frames frames above this
+  resume_frames: 3
+  min_observed_share: 0.2   # a block is updated only when this share of its footprint has depth
+  support_tolerance: 0.003  # m; a pixel supports the pose within tol = this + factor z^2
+  support_sigma_factor: 0.003

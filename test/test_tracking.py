@@ -194,7 +194,7 @@ def test_facade_rejects_bad_requests_and_frames(world):
     assert all(np.allclose(a, b.T_cam_obj) for a, b in zip(before, tr.states()))
     with pytest.raises(ValueError, match="x"):
         tr.update(np.ones((10, 10), np.float32), 0.0)     # wrong size
-    with pytest.raises(ValueError, match="no valid pixel"):
+    with pytest.raises(ValueError, match="valid pixels"):
         tr.update(np.zeros((480, 640), np.float32), 0.0)  # zeros are not depth
     with pytest.raises(ValueError):
         MultiObjectTracker("kalman")

@@ -10,6 +10,24 @@ at their new estimate), so each object's predicted depth at a pixel is
 pixels it covers away from it. Pixels seen by the other objects contribute
 the same to every hypothesis of block k, so they are left out of its
 likelihood (they cannot change its weights).
+
+**A frame is all or nothing.** ``update`` first *proposes* every block's new
+state from the frame (no block is written; the blocks updated earlier in the
+frame are represented by their proposed mean), checks that everything came
+out finite, and only then commits all blocks at once. Any numerical failure
+(a ``LinAlgError``, a NaN weight) raises :class:`FilterError` with the filter
+exactly as it was, random generator included.
+
+**No information, no motion.** A block whose expected footprint (the pixels
+its mean pose renders in front of the other objects) has less than
+``min_observed_share`` finite depth is not updated at all that frame (it
+holds its pose; noise alone never moves it). A block can also be *held* by
+the tracker (:meth:`hold`): frozen at a given pose until :meth:`release`.
+
+**Support.** :meth:`support` scores each object's mean pose against the
+frame: the share of its expected footprint where the observed depth lies
+within ``tol(z) = support_tolerance + support_sigma_factor z^2`` of the
+rendered one (the rest is seen behind it, in front of it, or not at all).
 """
 from __future__ import annotations
 
@@ -19,7 +37,11 @@ import numpy as np
 
 from tradedctl.perception.render import DepthRenderer, MeshModel, PixelGrid
 
-__all__ = ["ObjectEstimate", "MultiObjectFilter"]
+__all__ = ["ObjectEstimate", "MultiObjectFilter", "FilterError"]
+
+
+class FilterError(RuntimeError):
+    """A frame the filter could not digest; the filter is unchanged."""
 
 
 @dataclass
@@ -36,8 +58,14 @@ class ObjectEstimate:
 class MultiObjectFilter:
     """Base of the particle and Gaussian filters (one block per object)."""
 
+    #: a block is updated only when this share of its expected footprint has depth
+    min_observed_share = 0.2
+    support_tolerance = 0.003
+    support_sigma_factor = 0.003
+
     def __init__(self, grid: PixelGrid, nthreads: int = 1, seed: int = 0):
         self.grid = grid
+        self.held: list[bool] = []
         self.renderer = DepthRenderer(grid, nthreads)
         self.rng = np.random.default_rng(seed)
         self.names: list[str] = []
@@ -52,7 +80,7 @@ class MultiObjectFilter:
         """Replace every tracked object."""
         if not (len(names) == len(models) == len(T_cam_objs)):
             raise ValueError("names, models and poses differ in length")
-        self.names, self.models, self._mean_depth = [], [], []
+        self.names, self.models, self._mean_depth, self.held = [], [], [], []
         self._reset()
         for n, m, T in zip(names, models, T_cam_objs):
             self.add_object(n, m, T)
@@ -65,32 +93,109 @@ class MultiObjectFilter:
             self.names.append(name)
             self.models.append(model)
             self._mean_depth.append(np.full(self.grid.size, np.inf, dtype=np.float32))
+            self.held.append(False)
             i = len(self.names) - 1
             self._init_block(i, T_cam_center, new=True)
         else:
             self.models[i] = model
+            self.held[i] = False
             self._init_block(i, T_cam_center, new=False)
-        self._refresh_mean_depth(i)
+        self._mean_depth[i] = self._render_mean(i, self.mean_center_pose(i))
+
+    def hold(self, i, T_cam_obj):
+        """Freeze object i at ``T_cam_obj`` (mesh frame): no update until :meth:`release`."""
+        T_cam_center = np.asarray(T_cam_obj, dtype=float) @ self.models[i].T_obj_center()
+        self._init_block(i, T_cam_center, new=False, restart=False)
+        self.held[i] = True
+        self._mean_depth[i] = self._render_mean(i, self.mean_center_pose(i))
+
+    def release(self, i):
+        """Resume updating object i from its held pose (restarted as a new object)."""
+        self._init_block(i, self.mean_center_pose(i), new=False)
+        self.held[i] = False
 
     def remove_all(self):
         self.set_objects([], [], [])
 
     # -- occlusion between objects ------------------------------------------
-    def _refresh_mean_depth(self, i):
-        T = self.mean_center_pose(i)
+    def _render_mean(self, i, T) -> np.ndarray:
         m = self.models[i]
         d = np.full(self.grid.size, np.inf, dtype=np.float32)
         pix = self.grid.roi(T[:3, 3], m.radius)
         if len(pix):
             d[pix] = self.renderer.render(m, T[None, :3, :3], T[None, :3, 3], pix)[0]
-        self._mean_depth[i] = d
+        return d
 
-    def _others_depth(self, i, pixels) -> np.ndarray:
+    def _others_depth(self, i, pixels, mean_depth=None) -> np.ndarray:
         out = np.full(len(pixels), np.inf, dtype=np.float32)
-        for j, d in enumerate(self._mean_depth):
+        for j, d in enumerate(self._mean_depth if mean_depth is None else mean_depth):
             if j != i:
                 np.minimum(out, d[pixels], out=out)
         return out
+
+    def _observed_share(self, i, depth_flat, mean_depth) -> float:
+        """Share of object i's expected footprint (at its mean) with finite depth."""
+        d = mean_depth[i]
+        pix = np.flatnonzero(np.isfinite(d))
+        if len(pix) == 0:
+            return 0.0
+        vis = d[pix] < self._others_depth(i, pix, mean_depth)
+        pix = pix[vis]
+        if len(pix) == 0:
+            return 0.0
+        return float(np.count_nonzero(np.isfinite(depth_flat[pix]))) / len(pix)
+
+    def support(self, depth_flat) -> list[tuple[float, int]]:
+        """Per object (confidence 0..1, expected footprint pixels) of the mean
+        poses against this frame (see the module docstring). An object with no
+        expected footprint (out of view, hidden behind the others) has 0."""
+        depth_flat = np.asarray(depth_flat, dtype=np.float32).reshape(-1)
+        out = []
+        for i in range(len(self.names)):
+            d = self._mean_depth[i]
+            pix = np.flatnonzero(np.isfinite(d))
+            if len(pix):
+                pix = pix[d[pix] < self._others_depth(i, pix)]
+            if len(pix) == 0:
+                out.append((0.0, 0))
+                continue
+            r = d[pix]
+            y = depth_flat[pix]
+            tol = self.support_tolerance + self.support_sigma_factor * r * r
+            ok = np.isfinite(y) & (np.abs(y - r) <= tol)
+            bg = self._background(i, pix, depth_flat)
+            if bg is not None:
+                # the object must stand out of the surface around it: a pose sunk
+                # into the table (or slid along it) matches the table's depth too
+                ok &= y < bg - tol
+            out.append((float(np.count_nonzero(ok)) / len(pix), int(len(pix))))
+        return out
+
+    def _background(self, i, pix, depth_flat, margin: int = 3):
+        """The depth (at ``pix``) of the surface around object i's footprint:
+        a plane fitted (in inverse depth, affine in the image for a plane) to
+        the observed pixels of the footprint's box grown by ``margin`` that the
+        object does not cover; None when too few are seen."""
+        g = self.grid
+        rows, cols = pix // g.width, pix % g.width
+        r0, r1 = max(rows.min() - margin, 0), min(rows.max() + margin + 1, g.height)
+        c0, c1 = max(cols.min() - margin, 0), min(cols.max() + margin + 1, g.width)
+        rr, cc = np.meshgrid(np.arange(r0, r1), np.arange(c0, c1), indexing="ij")
+        box = (rr * g.width + cc).reshape(-1)
+        ring = box[~np.isfinite(self._mean_depth[i][box]) & np.isfinite(depth_flat[box])]
+        if len(ring) < 12:
+            return None
+        A = np.column_stack([g.dirs[ring, 0], g.dirs[ring, 1], np.ones(len(ring))]).astype(np.float64)
+        w = 1.0 / depth_flat[ring].astype(np.float64)
+        keep = np.ones(len(ring), bool)
+        for _ in range(2):          # least squares, then once more without the outliers (neighbours)
+            coef = np.linalg.lstsq(A[keep], w[keep], rcond=None)[0]
+            res = np.abs(A @ coef - w)
+            keep = res <= max(3.0 * np.median(res[keep]), 1e-4)
+            if keep.sum() < 8:
+                return None
+        wb = np.column_stack([g.dirs[pix, 0], g.dirs[pix, 1], np.ones(len(pix))]) @ coef
+        return np.where(wb > 1e-3, 1.0 / np.maximum(wb, 1e-3), np.inf)
 
     # -- the frame -----------------------------------------------------------
     def update(self, depth_flat: np.ndarray, time: float):
@@ -98,9 +203,33 @@ class MultiObjectFilter:
         depth_flat = np.asarray(depth_flat, dtype=np.float32).reshape(-1)
         if depth_flat.size != self.grid.size:
             raise ValueError(f"depth has {depth_flat.size} pixels, the filter's grid {self.grid.size}")
-        for i in range(len(self.names)):
-            self._update_block(i, depth_flat, float(time))
-            self._refresh_mean_depth(i)
+        if not np.all(np.isnan(depth_flat) | np.isfinite(depth_flat)):
+            raise FilterError("depth has infinite values")
+        rng_state = self.rng.bit_generator.state
+        mean_depth = list(self._mean_depth)
+        pending = []
+        try:
+            with np.errstate(all="ignore"):
+                for i in range(len(self.names)):
+                    new = None
+                    if not self.held[i] and self._observed_share(i, depth_flat, mean_depth) >= self.min_observed_share:
+                        new = self._propose_block(i, depth_flat, float(time), mean_depth)
+                    if new is not None:
+                        T = self._proposed_mean(new)
+                        if not np.all(np.isfinite(T)):
+                            raise FilterError(f"{self.names[i]}: the update gave a non-finite pose")
+                        mean_depth[i] = self._render_mean(i, T)
+                    pending.append(new)
+        except FilterError:
+            self.rng.bit_generator.state = rng_state
+            raise
+        except (np.linalg.LinAlgError, FloatingPointError, ValueError, ZeroDivisionError) as e:
+            self.rng.bit_generator.state = rng_state
+            raise FilterError(f"{type(e).__name__}: {e}") from None
+        for i, new in enumerate(pending):
+            if new is not None:
+                self._commit_block(i, new)
+        self._mean_depth = mean_depth
 
     def estimates(self) -> list[ObjectEstimate]:
         out = []
@@ -118,10 +247,19 @@ class MultiObjectFilter:
     def _reset(self):
         raise NotImplementedError
 
-    def _init_block(self, i, T_cam_center, new: bool):
+    def _init_block(self, i, T_cam_center, new: bool, restart: bool = True):
+        """(Re)start block i at T_cam_center; ``restart=False``: a concentrated
+        block at that pose (a held object), no initial spread."""
         raise NotImplementedError
 
-    def _update_block(self, i, depth_flat, time):
+    def _propose_block(self, i, depth_flat, time, mean_depth):
+        """Block i's new state from this frame, without writing it (None: no change)."""
+        raise NotImplementedError
+
+    def _proposed_mean(self, new) -> np.ndarray:
+        raise NotImplementedError
+
+    def _commit_block(self, i, new):
         raise NotImplementedError
 
     def mean_center_pose(self, i) -> np.ndarray:

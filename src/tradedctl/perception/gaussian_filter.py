@@ -27,6 +27,17 @@ DBOT's initial covariance is zero; ``initial_sigma`` (linear m, angular rad),
 an extension, lets the first frames move further when the initial pose is
 several cm off. ``iterations`` > 1 repeats steps 2-4 on the same frame
 (iterated filter), also an extension (DBOT: 1).
+
+Annealing (an extension, off by DBOT's defaults), for initial poses 2-6 cm /
+10-30 deg off: during the first ``anneal_frames`` frames of a (re)started
+object the pixel noise is inflated by ``anneal_noise`` (falling linearly to
+1) and each frame runs ``anneal_iterations`` measurement updates. A wide
+pixel noise flattens the linearised likelihood, so that the first, coarse
+steps follow the whole silhouette instead of the nearest edge; as it
+shrinks the steps become precise (a coarse-to-fine Gauss-Newton). Chosen
+over a separate registration step because the filter's statistical
+linearisation already is one (an iterated, sigma-point Gauss-Newton on the
+rendered depth) and needs no segmentation of the object's points.
 """
 from __future__ import annotations
 
@@ -35,7 +46,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from tradedctl.perception.body_tail_model import BodyTailPixelModel
-from tradedctl.perception.filter_base import MultiObjectFilter
+from tradedctl.perception.filter_base import FilterError, MultiObjectFilter
 from tradedctl.perception.object_transition import ObjectTransition, apply_delta
 from tradedctl.perception.render import PixelGrid
 
@@ -53,6 +64,9 @@ class GaussianFilterParams:
     initial_sigma: tuple = (0.0, 0.0)
     iterations: int = 1
     max_pixels: int = 0                      # per-object pixel budget (0: all); DBOT: all
+    anneal_frames: int = 0                   # 0: no annealing (DBOT)
+    anneal_noise: float = 1.0                # pixel-noise multiplier at the first frame
+    anneal_iterations: int = 1               # measurement updates per frame while annealing
 
     @classmethod
     def from_params(cls, p: dict) -> "GaussianFilterParams":
@@ -63,7 +77,9 @@ class GaussianFilterParams:
                    ObjectTransition.from_params(p.get("object_transition", {}) or {}, d.transition),
                    BodyTailPixelModel.from_params(p.get("observation", {}) or {}),
                    tuple(float(x) for x in p.get("initial_sigma", d.initial_sigma)),
-                   int(p.get("iterations", d.iterations)), int(p.get("max_pixels", d.max_pixels)))
+                   int(p.get("iterations", d.iterations)), int(p.get("max_pixels", d.max_pixels)),
+                   int(p.get("anneal_frames", d.anneal_frames)), float(p.get("anneal_noise", d.anneal_noise)),
+                   int(p.get("anneal_iterations", d.anneal_iterations)))
 
     def weights(self, n=6):
         lam = self.alpha ** 2 * (n + self.kappa) - n
@@ -75,11 +91,12 @@ class GaussianFilterParams:
 
 
 class _Belief:
-    def __init__(self, T, params: GaussianFilterParams):
+    def __init__(self, T, params: GaussianFilterParams, restart: bool = True):
         self.R = np.array(T[:3, :3], dtype=float)
         self.t = np.array(T[:3, 3], dtype=float)
         self.x = np.zeros(12)
-        sl, sa = params.initial_sigma
+        self.age = 0 if restart else max(params.anneal_frames, 0)
+        sl, sa = params.initial_sigma if restart else (0.0, 0.0)
         self.P = np.diag([sl ** 2] * 3 + [sa ** 2] * 3 + [0.0] * 6)
 
     @property
@@ -100,8 +117,8 @@ class GaussianFilter(MultiObjectFilter):
     def _reset(self):
         self.beliefs = []
 
-    def _init_block(self, i, T_cam_center, new):
-        b = _Belief(T_cam_center, self.params)
+    def _init_block(self, i, T_cam_center, new, restart=True):
+        b = _Belief(T_cam_center, self.params, restart)
         if new:
             self.beliefs.append(b)
         else:
@@ -114,20 +131,34 @@ class GaussianFilter(MultiObjectFilter):
         v = self.beliefs[i].x[6:]
         return v[:3], v[3:]
 
-    def _update_block(self, i, depth, time):
+    def _propose_block(self, i, depth, time, mean_depth):
         b, m, prm = self.beliefs[i], self.models[i], self.params
         # 1. predict (the delta's mean is zero after the last re-centring)
         x = self.A @ b.x
         P = self.A @ b.P @ self.A.T + self.Q
-        for _ in range(max(1, prm.iterations)):
-            x, P = self._measure(i, b, m, x, P, depth)
+        iters, noise = max(1, prm.iterations), 1.0
+        if b.age < prm.anneal_frames:
+            iters = max(iters, prm.anneal_iterations)
+            noise = prm.anneal_noise + (1.0 - prm.anneal_noise) * b.age / prm.anneal_frames
+        for _ in range(iters):
+            x, P = self._measure(i, b, m, x, P, depth, mean_depth, noise)
+        if not (np.all(np.isfinite(x)) and np.all(np.isfinite(P))):
+            raise FilterError(f"{self.names[i]}: non-finite Gaussian update")
         # 5. re-centre
         R2, t2 = apply_delta(b.R[None], b.t[None], x[None, :6])
-        b.R, b.t = R2[0], t2[0]
-        b.x = np.concatenate([np.zeros(6), x[6:]])
-        b.P = 0.5 * (P + P.T)
+        return {"R": R2[0], "t": t2[0], "x": np.concatenate([np.zeros(6), x[6:]]), "P": 0.5 * (P + P.T),
+                "age": b.age + 1}
 
-    def _measure(self, i, b, m, x, P, depth):
+    def _proposed_mean(self, new):
+        T = np.eye(4)
+        T[:3, :3], T[:3, 3] = new["R"], new["t"]
+        return T
+
+    def _commit_block(self, i, new):
+        b = self.beliefs[i]
+        b.R, b.t, b.x, b.P, b.age = new["R"], new["t"], new["x"], new["P"], new["age"]
+
+    def _measure(self, i, b, m, x, P, depth, mean_depth=None, noise=1.0):
         prm, pm = self.params, self.params.pixel_model
         M = P[:6, :6] + 1e-12 * np.eye(6)
         wm, wc, scale = prm.weights(6)
@@ -143,7 +174,7 @@ class GaussianFilter(MultiObjectFilter):
         if len(pix) == 0:
             return x, P
         h = self.renderer.render(m, R, t, pix).astype(np.float64)        # (13, P)
-        others = self._others_depth(i, pix).astype(np.float64)
+        others = self._others_depth(i, pix, mean_depth).astype(np.float64)
         h = np.minimum(h, others[None, :])
         bg = float(t[0][2]) + m.radius + pm.bg_offset
         h[~np.isfinite(h)] = bg
@@ -162,7 +193,7 @@ class GaussianFilter(MultiObjectFilter):
         dd = deltas - d0
         C = (dd * wc[:, None]).T @ dh                                    # (6, P)
         H = np.linalg.solve(M, C)                                        # (6, P)
-        r2 = pm.fg_noise_std ** 2
+        r2 = (pm.fg_noise_std * noise) ** 2
         omega = np.maximum(S - np.sum(H * C, axis=0), 0.0) + r2
         bw = pm.body_weight(ye, yh, S + r2)
         wi = bw / omega

@@ -20,9 +20,26 @@ The estimate is the weighted mean (position; rotation by the weighted
 quaternion mean). Unlike DBOT, the particles keep absolute poses instead of
 deltas around a nominal pose (the same distribution, a different bookkeeping).
 
-An extension, off by DBOT's defaults: ``initial_spread`` (linear m, angular
-rad) scatters the initial particles around the initial pose instead of
-starting them all on it, which helps when the initial pose is several cm off.
+Extensions, off by DBOT's defaults, for initial poses 2-6 cm / 10-30 deg
+off (a hand-placed marker, a detector, a re-detection after a grasp):
+
+* ``initial_spread`` (linear m, angular rad) scatters the initial particles
+  around the initial pose instead of starting them all on it;
+* ``initial_sample_count`` particles (more than ``sample_count``) during the
+  first ``anneal_frames`` frames of a (re)started object, resampled down to
+  ``sample_count`` after them;
+* an *annealed* likelihood over those frames: the log-likelihood is scaled
+  by ``beta`` rising linearly from ``anneal_start`` to 1 (a tempered
+  posterior, as in annealed particle filtering, Deutscher et al. 2000), so
+  that the first frames keep many coarse hypotheses alive instead of
+  collapsing on the best of a sparse set, and the search narrows as beta
+  grows.
+
+Why this rather than a registration step: the particle filter already
+scores whole hypotheses against the depth with occlusion; widening and
+tempering its search costs a few slower frames at the start and needs no
+segmentation of the object's points (which a registration step from 6 cm
+off would need, with neighbours touching it).
 """
 from __future__ import annotations
 
@@ -30,7 +47,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from tradedctl.perception.filter_base import MultiObjectFilter
+from tradedctl.perception.filter_base import FilterError, MultiObjectFilter
 from tradedctl.perception.kinect_model import KinectPixelModel, OcclusionProcess
 from tradedctl.perception.object_transition import ObjectTransition, exp_so3
 from tradedctl.perception.render import PixelGrid
@@ -47,6 +64,9 @@ class ParticleFilterParams:
     occlusion: OcclusionProcess = field(default_factory=OcclusionProcess)
     initial_spread: tuple = (0.0, 0.0)       # (linear m, angular rad); DBOT: 0
     max_pixels: int = 0                      # per-object pixel budget (0: all); DBOT: all
+    initial_sample_count: int = 0            # particles in the first anneal_frames (0: sample_count)
+    anneal_frames: int = 0                   # 0: no annealing (DBOT)
+    anneal_start: float = 1.0                # likelihood exponent at the first frame
 
     @classmethod
     def from_params(cls, p: dict) -> "ParticleFilterParams":
@@ -60,7 +80,10 @@ class ParticleFilterParams:
                    KinectPixelModel.from_params(obs.get("kinect", {}) or {}),
                    OcclusionProcess.from_params(obs.get("occlusion", {}) or {}),
                    tuple(float(x) for x in p.get("initial_spread", d.initial_spread)),
-                   int(p.get("max_pixels", d.max_pixels)))
+                   int(p.get("max_pixels", d.max_pixels)),
+                   int(p.get("initial_sample_count", d.initial_sample_count)),
+                   int(p.get("anneal_frames", d.anneal_frames)),
+                   float(p.get("anneal_start", d.anneal_start)))
 
 
 def kl_from_uniform(w: np.ndarray) -> float:
@@ -80,8 +103,8 @@ def chordal_mean(R: np.ndarray, w: np.ndarray) -> np.ndarray:
     return U @ D @ Vt
 
 
-def systematic_resample(w: np.ndarray, rng: np.random.Generator) -> np.ndarray:
-    n = len(w)
+def systematic_resample(w: np.ndarray, rng: np.random.Generator, n: int | None = None) -> np.ndarray:
+    n = len(w) if n is None else int(n)
     c = np.cumsum(w)
     c[-1] = 1.0
     return np.searchsorted(c, (rng.random() + np.arange(n)) / n)
@@ -90,10 +113,14 @@ def systematic_resample(w: np.ndarray, rng: np.random.Generator) -> np.ndarray:
 class _Block:
     """The particles of one object."""
 
-    def __init__(self, n, T, params: ParticleFilterParams, size, rng):
+    def __init__(self, T, params: ParticleFilterParams, size, rng, restart: bool = True):
+        anneal = restart and params.anneal_frames > 0
+        n = max(params.sample_count, params.initial_sample_count) if anneal else params.sample_count
         self.R = np.repeat(T[None, :3, :3], n, axis=0)
         self.t = np.repeat(T[None, :3, 3], n, axis=0)
-        sl, sa = params.initial_spread
+        sl, sa = params.initial_spread if restart else (0.0, 0.0)
+        #: frames since (re)start; annealing runs while age < anneal_frames
+        self.age = 0 if anneal else max(params.anneal_frames, 0)
         if sl > 0 or sa > 0:
             self.t = self.t + rng.standard_normal((n, 3)) * sl
             self.R = self.R @ exp_so3(rng.standard_normal((n, 3)) * sa)
@@ -117,8 +144,8 @@ class ParticleFilter(MultiObjectFilter):
     def _reset(self):
         self.blocks = []
 
-    def _init_block(self, i, T_cam_center, new):
-        b = _Block(self.params.sample_count, T_cam_center, self.params, self.grid.size, self.rng)
+    def _init_block(self, i, T_cam_center, new, restart=True):
+        b = _Block(T_cam_center, self.params, self.grid.size, self.rng, restart)
         if new:
             self.blocks.append(b)
         else:
@@ -134,20 +161,25 @@ class ParticleFilter(MultiObjectFilter):
         v = w @ b.v
         return v[:3], v[3:]
 
-    def _update_block(self, i, depth, time):
+    def _propose_block(self, i, depth, time, mean_depth):
         b, m, P = self.blocks[i], self.models[i], self.params
+        new = {"occ_rows": None, "idx": None}
         # 1. propagate
-        b.R, b.t, b.v = P.transition.sample(b.R, b.t, b.v, self.rng)
+        R, t, v = P.transition.sample(b.R, b.t, b.v, self.rng)
+        logw = b.logw.copy()
         # region of interest: the particles' spread around the mean
-        spread = float(np.max(np.linalg.norm(b.t - b.mean[:3, 3], axis=1)))
+        spread = float(np.max(np.linalg.norm(t - b.mean[:3, 3], axis=1)))
         pix = self.grid.roi(b.mean[:3, 3], m.radius + spread + 0.01, P.max_pixels, m.radius)
         y = depth[pix]
         ok = np.isfinite(y)
         pix, y = pix[ok], y[ok]
+        beta = 1.0
+        if b.age < P.anneal_frames:
+            beta = P.anneal_start + (1.0 - P.anneal_start) * b.age / P.anneal_frames
         if len(pix):
             # 2. render, others in front
-            d = self.renderer.render(m, b.R, b.t, pix)
-            front = np.isfinite(d) & (d < self._others_depth(i, pix)[None, :])
+            d = self.renderer.render(m, R, t, pix)
+            front = np.isfinite(d) & (d < self._others_depth(i, pix, mean_depth)[None, :])
             cols = np.flatnonzero(front.any(axis=0))
             if len(cols):
                 pc = pix[cols]
@@ -159,24 +191,51 @@ class ParticleFilter(MultiObjectFilter):
                 lr, post = P.pixel_model.log_ratio_and_posterior(y[cols], dd, occ)
                 fr = front[:, cols]
                 ll = np.where(fr, lr, 0.0).sum(axis=1)
-                b.occ[pc] = np.where(fr, post, occ).T
-                b.occ_time[pc] = time
+                if not np.all(np.isfinite(ll)):
+                    raise FilterError(f"{self.names[i]}: non-finite likelihood")
+                new["occ_rows"] = (pc, np.where(fr, post, occ).T)
                 # 3. weights
-                b.logw = b.logw + ll
-        b.logw -= b.logw.max()
-        w = np.exp(b.logw)
+                logw = logw + beta * ll
+        logw -= logw.max()
+        w = np.exp(logw)
         w /= w.sum()
-        # 4. resample when the weights are far from uniform
-        if kl_from_uniform(w) > P.max_kl_divergence:
-            idx = systematic_resample(w, self.rng)
-            b.R, b.t, b.v = b.R[idx], b.t[idx], b.v[idx]
+        age = b.age + 1
+        # 4. resample when the weights are far from uniform, and down to
+        # sample_count when the annealing ends
+        n_out = len(w)
+        if b.age < P.anneal_frames and age >= P.anneal_frames:
+            n_out = P.sample_count
+        if kl_from_uniform(w) > P.max_kl_divergence or n_out != len(w):
+            idx = systematic_resample(w, self.rng, n_out)
+            R, t, v = R[idx], t[idx], v[idx]
+            new["idx"] = idx
+            logw = np.zeros(len(idx))
+            w = np.full(len(idx), 1.0 / len(idx))
+        mean = np.eye(4)
+        mean[:3, 3] = w @ t
+        mean[:3, :3] = chordal_mean(R, w)
+        new.update(R=R, t=t, v=v, logw=logw, mean=mean, age=age, time=time)
+        return new
+
+    def _proposed_mean(self, new):
+        return new["mean"]
+
+    def _commit_block(self, i, new):
+        b = self.blocks[i]
+        if new["occ_rows"] is not None:
+            pc, rows = new["occ_rows"]
+            b.occ[pc] = rows
+            b.occ_time[pc] = new["time"]
+        idx = new["idx"]
+        if idx is not None:
             # only pixels that were ever scored carry particle-specific occlusion
             touched = np.flatnonzero(np.isfinite(b.occ_time))
-            b.occ[touched] = b.occ[touched][:, idx]
-            b.logw = np.zeros(len(idx))
-            w = np.full(len(idx), 1.0 / len(idx))
+            if len(idx) == b.occ.shape[1]:
+                b.occ[touched] = b.occ[touched][:, idx]
+            else:
+                occ = np.full((b.occ.shape[0], len(idx)), self.params.occlusion.initial_occlusion_prob,
+                              dtype=np.float32)
+                occ[touched] = b.occ[touched][:, idx]
+                b.occ = occ
             b.resampled += 1
-        mean = np.eye(4)
-        mean[:3, 3] = w @ b.t
-        mean[:3, :3] = chordal_mean(b.R, w)
-        b.mean = mean
+        b.R, b.t, b.v, b.logw, b.mean, b.age = new["R"], new["t"], new["v"], new["logw"], new["mean"], new["age"]

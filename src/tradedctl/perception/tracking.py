@@ -7,6 +7,23 @@ objects, stopping, the camera (``downsampling_factor`` applied here), depth
 frames checked and downsampled, and output velocities per second (DBOT's are
 per filter step). Poses are ``T_cam_obj`` in the depth image's optical frame.
 
+Every frame is validated first (:mod:`frame_check`: range, valid pixels,
+implausible jumps); a rejected frame raises :class:`FrameRejected` and
+changes no filter state (nor does a frame the filter itself cannot digest:
+the filters commit a frame all at once). Initial poses outside the camera's
+view or range are refused.
+
+**Health.** After each frame every object gets a confidence (the share of
+its expected footprint that the depth supports, ``MultiObjectFilter.support``),
+the seconds it has been unsupported (confidence below
+``track_status/support_threshold``) and ``lost``: unsupported for more than
+``lost_after`` s (and past the ``converge_time`` grace of a (re)started
+object). A lost object is *held* at its last supported pose (its initial
+pose if it never was supported): the filter stops updating it, so it never
+runs off with the noise, and it is published there, flagged, until
+``resume_frames`` frames in a row support the held pose again
+(``resume_threshold``; it is then restarted there) or it is replaced.
+
 Frames come from a small provider, as dbot_ros feeds one tracker from a live
 camera or a recorded set: the ROS node (``ros/tracker_node.py``) hands it
 ``sensor_msgs/Image`` frames, the experiments a :class:`SimFrames` source.
@@ -21,13 +38,15 @@ from pathlib import Path
 import numpy as np
 
 from tradedctl.geometry import invert
+from tradedctl.perception.filter_base import FilterError
+from tradedctl.perception.frame_check import FrameCheckParams, FrameRejected, FrameValidator, pose_in_view
 from tradedctl.perception.gaussian_filter import GaussianFilter, GaussianFilterParams
 from tradedctl.perception.particle_filter import ParticleFilter, ParticleFilterParams
 from tradedctl.perception.render import MeshModel, PixelGrid, downsample_depth
 from tradedctl.scene.camera import CameraModel
 
 __all__ = ["TRACKER_KINDS", "TrackRequest", "TrackedState", "MultiObjectTracker", "load_model",
-           "validate_pose", "SimFrames", "default_params"]
+           "validate_pose", "SimFrames", "default_params", "FrameRejected", "StatusParams"]
 
 TRACKER_KINDS = ("particle", "gaussian")
 #: Nominal frame period (DBOT's models are discretised for 30 fps).
@@ -79,6 +98,39 @@ class TrackedState:
     linear: np.ndarray            # m/s, camera frame (velocity of the mesh origin)
     angular: np.ndarray           # rad/s, camera frame
     ori: tuple = ("", "", "")
+    confidence: float = 1.0       # 0..1: share of the expected footprint the depth supports
+    lost: bool = False            # held at its last supported pose
+    seconds_unsupported: float = 0.0
+
+
+@dataclass
+class StatusParams:
+    """``track_status/*``: when an object counts as unsupported and lost."""
+    support_threshold: float = 0.3
+    lost_after: float = 0.5
+    converge_time: float = 1.5
+    resume_threshold: float = 0.5
+    resume_frames: int = 3
+
+    @classmethod
+    def from_params(cls, p: dict | None) -> "StatusParams":
+        p = p or {}
+        d = cls()
+        return cls(**{k: type(getattr(d, k))(p.get(k, getattr(d, k))) for k in d.__dataclass_fields__})
+
+
+@dataclass
+class _Health:
+    T_supported: np.ndarray       # last supported pose (mesh frame, camera)
+    start: float | None = None    # time of the first frame after the (re)start
+    last_supported: float | None = None
+    lost: bool = False
+    resume: int = 0
+    confidence: float = 0.0
+    seconds_unsupported: float = 0.0
+
+    def unsupported_for(self, time):
+        return 0.0 if self.last_supported is None else max(0.0, time - self.last_supported)
 
 
 def default_params(kind: str) -> dict:
@@ -114,6 +166,11 @@ class MultiObjectTracker:
         self.requests: list[TrackRequest] = []
         self.last_time: float | None = None
         self.frames = 0
+        self.rejected = 0
+        self.frame_check = FrameCheckParams.from_params(cfg.get("frame_check"))
+        self.validator = FrameValidator(self.frame_check)
+        self.status_params = StatusParams.from_params(cfg.get("track_status"))
+        self.health: dict[str, _Health] = {}
         if camera is not None:
             self.set_camera(camera)
 
@@ -132,6 +189,11 @@ class MultiObjectTracker:
             grid = PixelGrid(camera, self.factor)
             cls = ParticleFilter if self.kind == "particle" else GaussianFilter
             self.filter = cls(grid, self.fparams, nthreads=self.nthreads, seed=self.seed)
+            sp = self.cfg.get("track_status", {}) or {}
+            for k in ("min_observed_share", "support_tolerance", "support_sigma_factor"):
+                if k in sp:
+                    setattr(self.filter, k, float(sp[k]))
+            self.validator.reset()
             if current:
                 self._start(current)
 
@@ -154,7 +216,12 @@ class MultiObjectTracker:
             T = validate_pose(r.T_cam_obj)
             if T[2, 3] <= 0:
                 raise ValueError(f"{r.name}: initial pose is behind the camera (z = {T[2, 3]:.3f})")
-            out.append((TrackRequest(r.name, Path(r.mesh_path), T, r.ori), load_model(r.mesh_path, self.max_triangles)))
+            m = load_model(r.mesh_path, self.max_triangles)
+            if self.camera is not None:
+                why = pose_in_view(self.camera, T, m.radius, self.frame_check.near, self.frame_check.far, m.offset)
+                if why:
+                    raise ValueError(f"{r.name}: initial {why}")
+            out.append((TrackRequest(r.name, Path(r.mesh_path), T, r.ori), m))
         return out
 
     def _current_requests(self) -> list[TrackRequest]:
@@ -180,6 +247,7 @@ class MultiObjectTracker:
                 self.filter.set_objects([r.name for r, _ in checked], [m for _, m in checked],
                                         [r.T_cam_obj for r, _ in checked])
             self.requests = [r for r, _ in checked]
+            self.health = {r.name: _Health(np.array(r.T_cam_obj)) for r, _ in checked}
             self.last_time = None
 
     def add(self, request: TrackRequest):
@@ -189,12 +257,14 @@ class MultiObjectTracker:
             if self.filter is not None:
                 self.filter.add_object(r.name, m, r.T_cam_obj)
             self.requests = [q for q in self.requests if q.name != r.name] + [r]
+            self.health[r.name] = _Health(np.array(r.T_cam_obj))
 
     def stop(self):
         with self.lock:
             if self.filter is not None:
                 self.filter.remove_all()
             self.requests = []
+            self.health = {}
             self.last_time = None
 
     @property
@@ -203,43 +273,111 @@ class MultiObjectTracker:
 
     # -- frames ------------------------------------------------------------
     def check_depth(self, depth) -> np.ndarray:
-        """The downsampled depth (flat) of a full-size frame, or ValueError."""
-        d = np.asarray(depth, dtype=np.float32)
+        """The validated, downsampled depth (flat) of a full-size frame, or
+        FrameRejected (a ValueError); changes nothing (see :meth:`update`)."""
+        return self._peek(depth)[0]
+
+    def _peek(self, depth):
         if self.camera is None:
-            raise ValueError("no camera_info yet")
+            raise FrameRejected("no camera_info yet")
+        d = np.asarray(depth)
         if d.shape != (self.camera.height, self.camera.width):
-            raise ValueError(f"depth image is {d.shape[1]}x{d.shape[0]}, camera_info says "
-                             f"{self.camera.width}x{self.camera.height}")
+            raise FrameRejected(f"depth image is {d.shape[1] if d.ndim > 1 else d.size}x{d.shape[0]}, "
+                                f"camera_info says {self.camera.width}x{self.camera.height}")
         ds = downsample_depth(d, self.factor)
-        if not np.any(np.isfinite(ds)):
-            raise ValueError("depth image has no valid pixel")
-        return ds.reshape(-1)
+        ds, st = self.validator.peek(ds)
+        return ds.reshape(-1), st
 
     def update(self, depth, time: float) -> list[TrackedState]:
         """One frame (full-size depth, metres, NaN/0 = no return) at ``time``
-        seconds; returns every object's state. ValueError for a bad frame
-        (nothing changes then)."""
+        seconds; returns every object's state. FrameRejected (a ValueError)
+        for a bad frame: no filter state changes then (:meth:`rejected_states`
+        gives the status to report for it)."""
         with self.lock:
-            ds = self.check_depth(depth)
-            if not self.requests:
-                return []
+            try:
+                ds, st = self._peek(depth)
+                if not self.requests:
+                    self.validator.commit(st)
+                    return []
+                self.filter.update(ds, time)
+            except FilterError as e:
+                e = FrameRejected(f"the filter could not use the frame: {e}")
+                self.validator.note_rejection(e)
+                self.rejected += 1
+                raise e from None
+            except FrameRejected as e:
+                self.validator.note_rejection(e)
+                self.rejected += 1
+                raise
+            self.validator.commit(st)
             dt = FRAME_PERIOD
             if self.last_time is not None and 0.0 < time - self.last_time < 1.0:
                 dt = time - self.last_time
-            self.filter.update(ds, time)
             self.last_time = time
             self.frames += 1
-            ori = {r.name: r.ori for r in self.requests}
-            return [TrackedState(e.name, e.T_cam_obj, e.linear / dt, e.angular / dt, ori.get(e.name, ("", "", "")))
-                    for e in self.filter.estimates()]
+            self._judge(ds, time)
+            return self._states(dt)
+
+    def _judge(self, ds, time):
+        """Confidence, unsupported time and lost/hold for every object after a frame."""
+        sp = self.status_params
+        support = self.filter.support(ds)
+        est = self.filter.estimates()
+        for i, name in enumerate(self.filter.names):
+            h = self.health.setdefault(name, _Health(est[i].T_cam_obj.copy()))
+            conf = support[i][0]
+            h.confidence = conf
+            if h.start is None:
+                h.start = h.last_supported = time
+            if h.lost:
+                h.resume = h.resume + 1 if conf >= sp.resume_threshold else 0
+                if h.resume >= sp.resume_frames:
+                    self.filter.release(i)
+                    h.lost, h.resume, h.start, h.last_supported = False, 0, time, time
+                    h.T_supported = self.filter.estimates()[i].T_cam_obj.copy()
+            elif conf >= sp.support_threshold:
+                h.last_supported = time
+                h.T_supported = est[i].T_cam_obj.copy()
+            elif time - h.last_supported > sp.lost_after and time - h.start > sp.converge_time:
+                h.lost, h.resume = True, 0
+                self.filter.hold(i, h.T_supported)
+            h.seconds_unsupported = 0.0 if conf >= sp.support_threshold else h.unsupported_for(time)
+
+    def _states(self, dt=None) -> list[TrackedState]:
+        ori = {r.name: r.ori for r in self.requests}
+        out = []
+        for e in self.filter.estimates():
+            h = self.health.get(e.name)
+            lin, ang = (e.linear / dt, e.angular / dt) if dt else (np.zeros(3), np.zeros(3))
+            if h is not None and h.lost:
+                lin, ang = np.zeros(3), np.zeros(3)
+            out.append(TrackedState(e.name, e.T_cam_obj, lin, ang, ori.get(e.name, ("", "", "")),
+                                    h.confidence if h else 0.0, bool(h.lost) if h else False,
+                                    h.seconds_unsupported if h else 0.0))
+        return out
+
+    def rejected_states(self, time: float) -> list[TrackedState]:
+        """The status to report for a rejected frame at ``time``: the poses as
+        they are, confidence 0 (that frame supports nothing), the unsupported
+        time counted on, lost as the rule would say. Changes nothing."""
+        with self.lock:
+            if self.filter is None:
+                return []
+            sp = self.status_params
+            out = []
+            for s in self._states():
+                h = self.health.get(s.name)
+                secs = h.unsupported_for(time) if h else 0.0
+                lost = bool(h and (h.lost or (h.start is not None and secs > sp.lost_after
+                                              and time - h.start > sp.converge_time)))
+                out.append(TrackedState(s.name, s.T_cam_obj, s.linear, s.angular, s.ori, 0.0, lost, secs))
+            return out
 
     def states(self) -> list[TrackedState]:
         with self.lock:
             if self.filter is None:
                 return [TrackedState(r.name, r.T_cam_obj, np.zeros(3), np.zeros(3), r.ori) for r in self.requests]
-            ori = {r.name: r.ori for r in self.requests}
-            return [TrackedState(e.name, e.T_cam_obj, np.zeros(3), np.zeros(3), ori.get(e.name, ("", "", "")))
-                    for e in self.filter.estimates()]
+            return self._states()
 
 
 @dataclass

@@ -4,6 +4,12 @@ requests and answers, and the ``track_objects`` call that starts trackers.
 The node (``scripts/object_initializer``) only wires topics and services to
 :class:`InitializerCore`; everything that can fail on bad input answers
 ``success: false`` with a message here and never raises into rospy.
+
+The depth frame goes through the trackers' checks first
+(``perception.frame_check``: fields against data and byte order, range):
+garbage answers ``success: false``. A found pose that the camera cannot
+see (outside the image or ``[near, far]``) is not returned but reported
+missing, with the reason.
 """
 from __future__ import annotations
 
@@ -12,8 +18,9 @@ import threading
 import numpy as np
 from geometry_msgs.msg import TwistStamped
 
+from tradedctl.perception.frame_check import FrameCheckParams, check_depth, pose_in_view
 from tradedctl.perception.initializer import ObjectInitializer, check_names
-from tradedctl.ros.convert import (camera_from_info, depth_image_to_array, pose_stamped,
+from tradedctl.ros.convert import (camera_from_info, pose_stamped,
                                    rgb_image_to_array)
 from tradedctl.scene.camera import CameraModel
 from tradedctl.scene.catalogue import MESH_DIRECTORY, MESH_PACKAGE, spec
@@ -38,8 +45,10 @@ class InitializerCore:
     """Keeps the latest rgb / depth / camera_info and answers FindObjects."""
 
     def __init__(self, initializer: ObjectInitializer, max_pair_dt: float = 0.5,
-                 package: str = MESH_PACKAGE, directory: str = MESH_DIRECTORY, T_base_camera=None):
+                 package: str = MESH_PACKAGE, directory: str = MESH_DIRECTORY, T_base_camera=None,
+                 frame_check: FrameCheckParams | None = None):
         self.init = initializer
+        self.frame_check = frame_check or FrameCheckParams()
         self.max_pair_dt = float(max_pair_dt)
         self.package, self.directory = package, directory
         self.T_base_camera = (np.asarray(T_base_camera, float) if T_base_camera is not None
@@ -76,7 +85,8 @@ class InitializerCore:
         dt = abs((rgb_m.header.stamp - depth_m.header.stamp).to_sec())
         if dt > self.max_pair_dt:
             raise ValueError(f"latest rgb and depth images are {dt:.3f} s apart (> {self.max_pair_dt} s)")
-        depth = depth_image_to_array(depth_m)
+        from tradedctl.ros.tracker import depth_from_msg
+        depth = check_depth(depth_from_msg(depth_m, self.frame_check), self.frame_check)
         rgb = rgb_image_to_array(rgb_m)
         cam = camera_from_info(info_m, self.T_base_camera)
         if depth.shape != (cam.height, cam.width):
@@ -101,6 +111,14 @@ class InitializerCore:
             resp.success = False
             resp.message = str(e)
             return resp, None
+        found = []
+        for f in res.found:
+            why = pose_in_view(cam, f.T_mesh, 0.0, self.frame_check.near, self.frame_check.far)
+            if why:
+                res.missing[f.name] = f"found, but its {why}"
+            else:
+                found.append(f)
+        res.found = found
         for f in res.found:
             resp.found_objects.append(object_state(f.name, f.T_mesh, frame_id, stamp,
                                                    self.package, self.directory))

@@ -3,7 +3,15 @@
 Wiring only: params from the private namespace (``config/<kind>_tracker.yaml``),
 ``~depth_image_topic`` and ``~camera_info_topic`` in, ``~object_state`` (one
 ObjectState per object per frame, as DBOT) and ``~objects_state`` out,
-services ``~track_objects``, ``~run_object_tracker`` and ``~stop``.
+services ``~track_objects``, ``~run_object_tracker`` and ``~stop``, and
+``~track_status`` (TrackStatus) with every ``objects_state``.
+
+Every depth frame is validated (``perception.frame_check``, ``~frame_check/*``:
+the image's fields against its data and byte order, the range, implausible
+jumps) before the filter sees it. A rejected frame changes nothing and
+publishes no ``objects_state``; it does publish a ``track_status`` with its
+stamp (confidence 0 for every object: that frame supports nothing, the
+unsupported time counting on), so the skips are visible.
 
 Frames go through a one-slot buffer: a frame that arrives while one is being
 processed replaces the waiting one (latest wins) and the skip is logged, as
@@ -20,10 +28,10 @@ import rospy
 from sensor_msgs.msg import CameraInfo, Image
 from std_srvs.srv import Trigger, TriggerResponse
 
-from tradedctl.msg import ObjectState, ObjectsState
+from tradedctl.msg import ObjectState, ObjectsState, TrackStatus
 from tradedctl.perception.tracking import MultiObjectTracker
-from tradedctl.ros.convert import camera_from_info, depth_image_to_array
-from tradedctl.ros.tracker import request_from_msg, state_to_msg, states_to_msg
+from tradedctl.ros.convert import camera_from_info
+from tradedctl.ros.tracker import depth_from_msg, request_from_msg, state_to_msg, states_to_msg, track_status_msg
 from tradedctl.srv import (RunMultiObjectTracker, RunMultiObjectTrackerResponse, RunObjectTracker,
                            RunObjectTrackerResponse)
 
@@ -41,6 +49,8 @@ class TrackerNode:
         self.info_timeout = float(cfg.get("camera_info_timeout", 60.0))
         self.pub_one = rospy.Publisher("~object_state", ObjectState, queue_size=100)
         self.pub_all = rospy.Publisher("~objects_state", ObjectsState, queue_size=10)
+        self.pub_status = rospy.Publisher("~track_status", TrackStatus, queue_size=10)
+        self.rejected = 0
         self._slot = None
         self._cv = threading.Condition()
         self.skipped = 0
@@ -89,11 +99,16 @@ class TrackerNode:
             if rospy.get_time() - self._started > self.info_timeout:
                 rospy.logwarn_throttle(10.0, f"{self.kind}_tracker: no camera_info yet; depth frames skipped")
             return
+        frame = msg.header.frame_id or self.camera_frame or ""
         try:
-            depth = depth_image_to_array(msg)
+            depth = depth_from_msg(msg, self.tracker.frame_check)
             states = self.tracker.update(depth, msg.header.stamp.to_sec())
-        except ValueError as e:
-            rospy.logwarn_throttle(5.0, f"{self.kind}_tracker: depth frame skipped: {e}")
+        except ValueError as e:       # FrameRejected included: nothing changed
+            self.rejected += 1
+            rospy.logwarn_throttle(5.0, f"{self.kind}_tracker: depth frame rejected ({self.rejected} so far): {e}")
+            skipped = self.tracker.rejected_states(msg.header.stamp.to_sec())
+            if skipped:
+                self.pub_status.publish(track_status_msg(skipped, frame, msg.header.stamp))
             return
         except Exception as e:  # never let one frame kill the node
             rospy.logerr_throttle(5.0, f"{self.kind}_tracker: frame failed: {type(e).__name__}: {e}")
@@ -101,10 +116,10 @@ class TrackerNode:
         self.processed += 1
         if not states:
             return
-        frame = msg.header.frame_id or self.camera_frame or ""
         for s in states:
             self.pub_one.publish(state_to_msg(s, frame, msg.header.stamp))
         self.pub_all.publish(states_to_msg(states, frame, msg.header.stamp))
+        self.pub_status.publish(track_status_msg(states, frame, msg.header.stamp))
 
     # -- services ----------------------------------------------------------
     def _requests(self, objects):
