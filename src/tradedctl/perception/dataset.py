@@ -15,9 +15,36 @@ uint8, rendered by the head camera at 1/``--scale`` resolution (2: 320x240,
 the detector's working resolution, which also halves the render cost), plus
 ``meta.json``. Generation is resumable: existing complete shards are kept.
 
+Domain randomisation (``--appearance`` / ``--camera``; the detector must know
+the objects by their shape, not their paint, issue 17). Per render and seeded:
+
+* ``train`` appearance: every object painted a random colour (HSV: any hue
+  except the held-out band :data:`HELDOUT_HUE`, saturation from grey to
+  full, value 0.2-1; 15 % keep the catalogue colour), random table, leg and
+  floor colours, random light direction; noise textures are added at
+  training time (``perception.augment``), where the instance masks are known.
+* ``heldout``: objects painted only in hues of :data:`HELDOUT_HUE` (never
+  rendered in training), table / floor / light as the catalogue scene;
+  ``swap``: each object painted another object's catalogue colour;
+  ``catalogue``: the catalogue's colours (the sim's default look).
+* ``random`` camera: pitch 10-60 deg, distance 0.55-1.5 m (clamped so the eye
+  stays in front of Baxter's torso), a look-at point anywhere in the
+  placement region, azimuth +-35 deg about the head camera's; ``head``: the
+  head camera; ``pitch<deg>``: the head camera's look-at point and azimuth at
+  that pitch (``pitch30`` at 0.72 m, ``pitch60`` at 1.0 m; test conditions).
+* occlusion: random arm poses in ``--p-arms`` of the samples, and object gaps
+  of 0.5-4 cm so that neighbours hide each other (with ``train`` appearance).
+
+Shards also hold ``depth`` (K, h, w) uint16 millimetres (0 = no return),
+``T_base_camera`` (K, 4, 4) and ``poses`` (K, 7, 4, 4) ``T_base_obj`` per
+class (NaN when absent), so that benchmarks can measure each object's
+visible share and the detector can be given depth.
+
 CLI::
 
     python -m tradedctl.perception.dataset --out datasets/train --n 3000 --seed 1
+    python -m tradedctl.perception.dataset --out datasets/det_dr --n 2400 --seed 21 \
+        --appearance train --camera random
 """
 from __future__ import annotations
 
@@ -29,9 +56,17 @@ import numpy as np
 import torch
 from tqdm import tqdm
 
-from tradedctl.scene.catalogue import OBJECT_NAMES
+from tradedctl.scene.catalogue import CATALOGUE, OBJECT_NAMES
 
 SHARD = 100
+#: Hue band (HSV hue in [0, 1)) never painted on an object in training: yellow-green/chartreuse,
+#: which no catalogue colour is near. The ``heldout`` test colours are drawn from its inner part
+#: (:data:`HELDOUT_TEST_HUE`) so that training-time colour jitter cannot reach them either.
+HELDOUT_HUE = (0.21, 0.33)
+HELDOUT_TEST_HUE = (0.235, 0.305)
+APPEARANCES = ("catalogue", "train", "heldout", "swap")
+#: Test camera conditions: name -> (pitch deg, distance m) with the head camera's look-at point.
+CAMERA_CONDITIONS = {"pitch30": (30.0, 0.72), "pitch60": (60.0, 1.0)}
 
 
 def random_arm_pose(rng: np.random.Generator) -> dict:
@@ -62,33 +97,119 @@ def downscale(rgb: np.ndarray, seg: np.ndarray, scale: int):
     return r, s
 
 
-def render_sample(world, rng: np.random.Generator, p_arms: float, seed: int, home: dict | None):
-    """One random scene -> (rgb, seg, names) at full resolution."""
+def _hsv_rgba(h, s, v):
+    import colorsys
+    return (*colorsys.hsv_to_rgb(float(h) % 1.0, float(s), float(v)), 1.0)
+
+
+def _train_hue(rng) -> float:
+    """A hue outside :data:`HELDOUT_HUE`, uniform over the rest of the circle."""
+    lo, hi = HELDOUT_HUE
+    h = rng.uniform(0.0, 1.0 - (hi - lo))
+    return h if h < lo else h + (hi - lo)
+
+
+def random_appearance(rng: np.random.Generator, mode: str, names=OBJECT_NAMES) -> dict:
+    """Keyword arguments of ``World.set_appearance`` for one render (see module doc)."""
+    if mode == "catalogue":
+        return {}
+    if mode == "swap":
+        perm = list(OBJECT_NAMES)
+        while any(a == b for a, b in zip(perm, OBJECT_NAMES)):
+            perm = list(rng.permutation(OBJECT_NAMES))
+        return {"object_rgba": {n: CATALOGUE[m].rgba for n, m in zip(OBJECT_NAMES, perm)}}
+    if mode == "heldout":
+        return {"object_rgba": {n: _hsv_rgba(rng.uniform(*HELDOUT_TEST_HUE), rng.uniform(0.4, 1.0),
+                                             rng.uniform(0.35, 1.0)) for n in names}}
+    if mode != "train":
+        raise ValueError(f"unknown appearance {mode!r}; known: {APPEARANCES}")
+    cols = {}
+    for n in names:
+        r = rng.random()
+        if r < 0.15:
+            cols[n] = CATALOGUE[n].rgba
+        elif r < 0.3:   # greys, white, black
+            cols[n] = _hsv_rgba(0.0, rng.uniform(0.0, 0.12), rng.uniform(0.1, 1.0))
+        else:
+            cols[n] = _hsv_rgba(_train_hue(rng), rng.uniform(0.25, 1.0), rng.uniform(0.2, 1.0))
+    az, el = rng.uniform(-np.pi, np.pi), np.radians(rng.uniform(20.0, 90.0))
+    return {"object_rgba": cols,
+            "table_rgba": _hsv_rgba(rng.random(), rng.uniform(0.0, 0.7), rng.uniform(0.25, 0.95)),
+            "leg_rgba": _hsv_rgba(rng.random(), rng.uniform(0.0, 0.7), rng.uniform(0.15, 0.8)),
+            "floor_rgba": _hsv_rgba(rng.random(), rng.uniform(0.0, 0.5), rng.uniform(0.15, 0.95)),
+            "light_direction": [np.cos(el) * np.cos(az), np.cos(el) * np.sin(az), np.sin(el)]}
+
+
+def random_camera_pose(rng: np.random.Generator, mode: str):
+    """``T_base_camera`` for one render (``head``: None = the camera model's own pose)."""
+    from tradedctl.scene import workspace
+    from tradedctl.scene.camera import HEAD_CAMERA_TARGET, camera_pose
+    if mode == "head":
+        return None
+    if mode in CAMERA_CONDITIONS:
+        pitch, dist = CAMERA_CONDITIONS[mode]
+        return camera_pose(pitch, dist)
+    if mode.startswith("pitch"):
+        pitch = float(mode[5:])
+        return camera_pose(pitch, 1.0 if pitch >= 45 else 0.72)
+    if mode != "random":
+        raise ValueError(f"unknown camera {mode!r}; known: head, random, pitch<deg>")
+    d0 = np.asarray(HEAD_CAMERA_TARGET) - np.asarray((0.1884, 0.0, 0.7497))
+    az0 = np.degrees(np.arctan2(-d0[1], -d0[0]))
+    tgt = np.array([rng.uniform(*workspace.PLACEMENT_X), rng.uniform(*workspace.PLACEMENT_Y),
+                    workspace.TABLE_TOP_Z])
+    pitch = rng.uniform(10.0, 60.0)
+    az = az0 + rng.uniform(-35.0, 35.0)
+    dist = rng.uniform(0.55, 1.5)
+    horiz = np.cos(np.radians(pitch)) * abs(np.cos(np.radians(az)))
+    dist = float(np.clip(min(dist, (tgt[0] - 0.12) / max(horiz, 1e-3)), 0.55, 1.5))
+    return camera_pose(pitch, dist, target=tgt, azimuth_deg=az)
+
+
+def render_sample(world, rng: np.random.Generator, p_arms: float, seed: int, home: dict | None,
+                  appearance: str = "catalogue", camera: str = "head", base_camera=None):
+    """One random scene -> (rgb, seg, names, depth, T_base_camera, poses) at the world camera's
+    resolution (``base_camera``: the camera model whose pose ``camera`` changes)."""
     names = random_objects(rng)
+    app_rng = np.random.default_rng([seed, 17])   # appearance/camera: own stream, same scenes
     if home is not None:
         world.set_joint_positions(home)
+    gap = {} if appearance != "train" else {"gap": float(app_rng.uniform(0.005, 0.04))}
     for _ in range(5):
         try:
-            world.set_scene(names, seed=seed, settle=0.02)
+            poses = world.set_scene(names, seed=seed, settle=0.02, **gap)
             break
         except ValueError:
             names = names[:-1] or [names[0]]
             seed += 7919
-    if rng.random() < p_arms:
+    arms = rng.random() < p_arms
+    if arms:
         world.set_joint_positions(random_arm_pose(rng))
+    world.set_appearance(**random_appearance(app_rng, appearance, names))
+    if base_camera is not None:
+        T = random_camera_pose(app_rng, camera)
+        world.camera = base_camera if T is None else base_camera.with_pose(T)
     f = world.render()
-    return f.rgb, np.asarray(f.seg), names
+    if arms and camera == "random" and home is not None:
+        # an arm right in front of a randomly placed camera hides the whole scene: render
+        # again with the arms home when fewer than half of the objects are seen
+        seen = sum(np.count_nonzero(f.seg == CATALOGUE[n].class_id) >= 20 for n in names)
+        if 2 * seen < len(names):
+            world.set_joint_positions(home)
+            f = world.render()
+    return f.rgb, np.asarray(f.seg), names, f.depth, world.camera.T_base_camera, world.object_poses()
 
 
 def generate(out, n: int, seed: int, p_arms: float = 0.5, scale: int = 2, noise: bool = False,
-             progress: bool = True):
+             progress: bool = True, appearance: str = "catalogue", camera: str = "head"):
     """Render ``n`` samples into shards under ``out`` (resumable)."""
     from tradedctl.scene.camera import CameraModel
     from tradedctl.sim.world import World
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     # render straight at the working resolution (the same camera, 1/scale)
-    world = World(seed=seed, noise=noise, gui=False, camera=CameraModel().scaled(scale))
+    base_camera = CameraModel().scaled(scale)
+    world = World(seed=seed, noise=noise, gui=False, camera=base_camera)
     home = world.joint_positions()
     n_shards = (n + SHARD - 1) // SHARD
     bar = tqdm(total=n, desc=f"render {out.name}", disable=not progress)
@@ -98,46 +219,74 @@ def generate(out, n: int, seed: int, p_arms: float = 0.5, scale: int = 2, noise:
         if path.is_file():
             bar.update(k)
             continue
-        rgbs, segs = [], []
+        rgbs, segs, depths, cams, poses = [], [], [], [], []
         for j in range(k):
             i = s * SHARD + j
             rng = np.random.default_rng([seed, i])
-            rgb, seg, _ = render_sample(world, rng, p_arms, seed * 1_000_003 + i, home)
+            rgb, seg, _, depth, T_cam, obj = render_sample(world, rng, p_arms, seed * 1_000_003 + i, home,
+                                                            appearance, camera, base_camera)
             rgbs.append(rgb)
             segs.append(seg.astype(np.uint8))
+            depths.append(np.where(np.isfinite(depth), np.round(depth * 1000.0), 0).astype(np.uint16))
+            cams.append(np.asarray(T_cam, np.float32))
+            P = np.full((len(OBJECT_NAMES), 4, 4), np.nan, np.float32)
+            for name, T in obj.items():
+                P[OBJECT_NAMES.index(name)] = T
+            poses.append(P)
             bar.update(1)
         tmp = out / f"shard_{s:05d}.tmp.npz"
-        np.savez_compressed(tmp, rgb=np.stack(rgbs), seg=np.stack(segs))
+        np.savez_compressed(tmp, rgb=np.stack(rgbs), seg=np.stack(segs), depth=np.stack(depths),
+                            T_base_camera=np.stack(cams), poses=np.stack(poses))
         tmp.replace(path)
     bar.close()
     (out / "meta.json").write_text(json.dumps(
         {"n": n, "seed": seed, "p_arms": p_arms, "scale": scale, "noise": noise,
+         "appearance": appearance, "camera": camera, "heldout_hue": list(HELDOUT_HUE),
          "classes": list(OBJECT_NAMES)}, indent=2) + "\n")
     return out
 
 
-def load_shards(root) -> tuple:
-    """All samples of a data set: (rgb (N,h,w,3) uint8, seg (N,h,w) uint8)."""
+def load_shards(root, keys=("rgb", "seg")):
+    """All samples of a data set: by default (rgb (N,h,w,3) uint8, seg (N,h,w) uint8); with
+    ``keys`` the arrays of those keys (``depth`` comes back as float32 metres, NaN = no return).
+    KeyError when a shard lacks a key (older data sets have no depth)."""
     files = sorted(Path(root).glob("shard_[0-9]*.npz"))
     files = [f for f in files if ".tmp" not in f.name]
     if not files:
         raise FileNotFoundError(f"no shards in {root}")
-    rgb, seg = [], []
+    out = {k: [] for k in keys}
     for f in files:
         with np.load(f) as z:
-            rgb.append(z["rgb"])
-            seg.append(z["seg"])
-    return np.concatenate(rgb), np.concatenate(seg)
+            for k in keys:
+                out[k].append(z[k])
+    res = []
+    for k in keys:
+        a = np.concatenate(out[k])
+        if k == "depth":
+            a = depth_from_mm(a)
+        res.append(a)
+    return tuple(res)
+
+
+def depth_from_mm(d) -> np.ndarray:
+    d = np.asarray(d)
+    return np.where(d > 0, d.astype(np.float32) / 1000.0, np.nan).astype(np.float32)
 
 
 class DetectionDataset(torch.utils.data.Dataset):
-    """Torch data set over arrays (rgb, seg); augmented when ``augment``."""
+    """Torch data set over arrays (rgb, seg[, depth metres]); augmented when ``augment``
+    (``aug_params``: overrides of ``augment.DEFAULT``). With ``depth`` the images get the
+    detector's three depth-feature channels; when augmenting, Kinect noise is added to the
+    depth first in ``p_depth_noise`` of the samples."""
 
-    def __init__(self, rgb, seg, augment: bool = False, seed: int = 0, min_pixels: int = 6):
-        self.rgb, self.seg = rgb, seg
+    def __init__(self, rgb, seg, augment: bool = False, seed: int = 0, min_pixels: int = 6, depth=None,
+                 aug_params: dict | None = None, p_depth_noise: float = 0.5):
+        self.rgb, self.seg, self.depth = rgb, seg, depth
         self.augment = augment
         self.seed = seed
         self.min_pixels = min_pixels
+        self.aug_params = dict(aug_params or {})
+        self.p_depth_noise = p_depth_noise
         self.epoch = 0
 
     def __len__(self):
@@ -145,12 +294,18 @@ class DetectionDataset(torch.utils.data.Dataset):
 
     def __getitem__(self, i):
         from tradedctl.perception.augment import augment as aug, masks_to_target
-        from tradedctl.perception.detector import targets_from_seg
+        from tradedctl.perception.detector import depth_features, targets_from_seg
         img = torch.from_numpy(self.rgb[i]).permute(2, 0, 1).float() / 255.0
         t = targets_from_seg(self.seg[i], min_pixels=1)
+        rng = np.random.default_rng([self.seed, self.epoch, i])
+        if self.depth is not None:
+            d = self.depth[i]
+            if self.augment and rng.random() < self.p_depth_noise:
+                from tradedctl.scene.camera import CameraModel
+                d = CameraModel.add_noise(CameraModel(), d, rng)
+            img = torch.cat([img, torch.from_numpy(depth_features(d))])
         if self.augment:
-            rng = np.random.default_rng([self.seed, self.epoch, i])
-            img, t = aug(img, t["masks"], t["labels"], rng, {"min_pixels": self.min_pixels})
+            img, t = aug(img, t["masks"], t["labels"], rng, dict(self.aug_params, min_pixels=self.min_pixels))
         else:
             t = masks_to_target(t["masks"], t["labels"], self.min_pixels)
         return img, t
@@ -168,8 +323,10 @@ def main(argv=None):
     ap.add_argument("--p-arms", type=float, default=0.5)
     ap.add_argument("--scale", type=int, default=2)
     ap.add_argument("--noise", action="store_true")
+    ap.add_argument("--appearance", default="catalogue", choices=APPEARANCES)
+    ap.add_argument("--camera", default="head", help="head, random, pitch30, pitch60 (see module doc)")
     a = ap.parse_args(argv)
-    generate(a.out, a.n, a.seed, a.p_arms, a.scale, a.noise)
+    generate(a.out, a.n, a.seed, a.p_arms, a.scale, a.noise, appearance=a.appearance, camera=a.camera)
 
 
 if __name__ == "__main__":

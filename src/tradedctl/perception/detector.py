@@ -22,6 +22,16 @@ resolution is 320x240 (``min_size=240``): images of any size are resized by
 MaskRCNN's transform and the masks come back at the input size.
 
 Labels are the catalogue class ids 1..7 (0 = background).
+
+RGB-D input (``config["in_channels"] == 6``, issue 17: know the objects by
+their shape, not their paint): the image gets three channels computed from
+the depth image by :func:`depth_features` — the local relief (depth minus
+its Gaussian-smoothed surroundings, +-5 cm -> +-1) and the x / y components
+of the surface normal in the camera frame (from the gradient of the
+smoothed depth). They are defined at a fixed angular scale (kernels scale
+with the image width), so full- and half-resolution frames give the same
+features; pixels without depth are 0. A 3-channel model (the first
+weights) still loads and runs on RGB alone.
 """
 from __future__ import annotations
 
@@ -53,7 +63,47 @@ DEFAULT_CONFIG = {
     "min_size": 240,
     "max_size": 320,
     "anchor_sizes": [8, 16, 32, 64, 128],
+    "in_channels": 3,
 }
+#: Normalisation of the input channels (ImageNet's for RGB, as torchvision's default; the depth
+#: features are already in [-1, 1]).
+IMAGE_MEAN = [0.485, 0.456, 0.406, 0.0, 0.0, 0.0]
+IMAGE_STD = [0.229, 0.224, 0.225, 0.5, 0.5, 0.5]
+#: depth_features scales, in pixels of a 320-wide image
+RELIEF_SIGMA = 8.0
+NORMAL_SIGMA = 1.5
+RELIEF_RANGE = 0.05
+FX_PER_WIDTH = 525.0 / 640.0
+
+
+def depth_features(depth) -> np.ndarray:
+    """(3, H, W) float32 shape channels of a depth image (metres, NaN = none): relief, nx, ny
+    (see the module doc)."""
+    from scipy.ndimage import gaussian_filter
+    d = np.asarray(depth, dtype=np.float32)
+    h, w = d.shape
+    k = w / 320.0
+    ok = np.isfinite(d) & (d > 0)
+    if not ok.any():
+        return np.zeros((3, h, w), np.float32)
+    d0 = np.where(ok, d, 0.0).astype(np.float32)
+    wt = ok.astype(np.float32)
+
+    def smooth(sigma):   # normalised convolution: holes do not drag the surface toward 0
+        num = gaussian_filter(d0, sigma * k, mode="nearest")
+        den = gaussian_filter(wt, sigma * k, mode="nearest")
+        return num / np.maximum(den, 1e-6)
+    ds = smooth(NORMAL_SIGMA)
+    relief = np.clip((d0 - smooth(RELIEF_SIGMA)) / RELIEF_RANGE, -1.0, 1.0)
+    fx = FX_PER_WIDTH * w
+    gy, gx = np.gradient(ds)
+    z = np.maximum(ds, 1e-3)
+    dzdx = gx * fx / z      # metric slope: one pixel is z / fx metres
+    dzdy = gy * fx / z
+    nrm = np.sqrt(dzdx ** 2 + dzdy ** 2 + 1.0)
+    out = np.stack([relief, -dzdx / nrm, -dzdy / nrm]).astype(np.float32)
+    out[:, ~ok] = 0.0
+    return out
 
 
 def _stage(cin, cout, blocks=2):
@@ -66,10 +116,10 @@ def _stage(cin, cout, blocks=2):
 class TinyBackbone(nn.Module):
     """Five stride-2 conv stages; ``s1``..``s4`` are strides 4..32."""
 
-    def __init__(self, channels=(16, 32, 48, 64, 96)):
+    def __init__(self, channels=(16, 32, 48, 64, 96), in_channels: int = 3):
         super().__init__()
         c = list(channels)
-        self.stem = _stage(3, c[0], 1)
+        self.stem = _stage(in_channels, c[0], 1)
         self.s1 = _stage(c[0], c[1])
         self.s2 = _stage(c[1], c[2])
         self.s3 = _stage(c[2], c[3])
@@ -88,7 +138,10 @@ def build_model(config: dict | None = None) -> MaskRCNN:
     cfg = dict(DEFAULT_CONFIG, **(config or {}))
     ch = cfg["channels"]
     fpn = cfg["fpn_channels"]
-    body = TinyBackbone(ch)
+    cin = int(cfg.get("in_channels", 3))
+    if cin not in (3, 6):
+        raise ValueError(f"in_channels must be 3 (RGB) or 6 (RGB + depth features), got {cin}")
+    body = TinyBackbone(ch, cin)
     backbone = BackboneWithFPN(body, {"s1": "0", "s2": "1", "s3": "2", "s4": "3"},
                                in_channels_list=ch[1:], out_channels=fpn)
     anchors = AnchorGenerator(tuple((s,) for s in cfg["anchor_sizes"]),
@@ -97,6 +150,7 @@ def build_model(config: dict | None = None) -> MaskRCNN:
     model = MaskRCNN(
         backbone, num_classes=None,
         min_size=cfg["min_size"], max_size=cfg["max_size"],
+        image_mean=IMAGE_MEAN[:cin], image_std=IMAGE_STD[:cin],
         rpn_anchor_generator=anchors, rpn_head=RPNHead(fpn, 3),
         rpn_pre_nms_top_n_train=600, rpn_post_nms_top_n_train=200,
         rpn_pre_nms_top_n_test=300, rpn_post_nms_top_n_test=100,
@@ -110,6 +164,19 @@ def build_model(config: dict | None = None) -> MaskRCNN:
         mask_predictor=MaskRCNNPredictor(64, 64, NUM_CLASSES),
     )
     return model
+
+
+def expand_input(state_dict: dict, in_channels: int) -> dict:
+    """A state dict of a 3-channel model made fit for ``in_channels`` inputs: the stem's new
+    input channels start at zero weight (fine-tuning an RGB model into an RGB-D one starts from
+    exactly the RGB model's outputs)."""
+    sd = dict(state_dict)
+    k = "backbone.body.stem.0.weight"
+    w = sd[k]
+    if w.shape[1] < in_channels:
+        pad = torch.zeros(w.shape[0], in_channels - w.shape[1], *w.shape[2:], dtype=w.dtype)
+        sd[k] = torch.cat([w, pad], dim=1)
+    return sd
 
 
 def save_checkpoint(path, model, config=None, optimizer=None, extra=None):
@@ -149,6 +216,7 @@ class Detector:
 
     def __init__(self, model: MaskRCNN, score_threshold: float = 0.5, mask_threshold: float = 0.5):
         self.model = model.eval()
+        self.in_channels = int(model.backbone.body.stem[0].in_channels)
         self.score_threshold = float(score_threshold)
         self.mask_threshold = float(mask_threshold)
 
@@ -164,15 +232,27 @@ class Detector:
         model.load_state_dict(sd)
         return cls(model, **kw)
 
+    @property
+    def uses_depth(self) -> bool:
+        return self.in_channels > 3
+
     @torch.no_grad()
-    def detect(self, rgb, one_per_class: bool = True) -> list:
+    def detect(self, rgb, depth=None, one_per_class: bool = True) -> list:
         """Detections above the score threshold, best first. With
         ``one_per_class`` (every catalogue object exists once) only the best
-        detection of each class is kept."""
+        detection of each class is kept. ``depth`` (H, W) metres, registered
+        to ``rgb``: required by an RGB-D model, ignored by an RGB one."""
         rgb = np.asarray(rgb)
         if rgb.ndim != 3 or rgb.shape[2] != 3:
             raise ValueError(f"expected an (H, W, 3) RGB image, got shape {rgb.shape}")
         x = torch.from_numpy(np.ascontiguousarray(rgb)).permute(2, 0, 1).float() / 255.0
+        if self.uses_depth:
+            if depth is None:
+                raise ValueError("this detector is an RGB-D model: give it the depth image too")
+            depth = np.asarray(depth)
+            if depth.shape != rgb.shape[:2]:
+                raise ValueError(f"depth {depth.shape} and rgb {rgb.shape[:2]} differ in size")
+            x = torch.cat([x, torch.from_numpy(depth_features(depth))])
         out = self.model([x])[0]
         dets, seen = [], set()
         for i in torch.argsort(out["scores"], descending=True).tolist():

@@ -71,7 +71,7 @@ class GroundTruthDetector:
     def __init__(self):
         self.seg = None
 
-    def detect(self, rgb):
+    def detect(self, rgb, depth=None):
         from tradedctl.perception.detector import Detection
         out = []
         for c in np.unique(self.seg):
@@ -117,7 +117,7 @@ class ObjectInitializer:
                              "differ in size")
         t0 = time.perf_counter()
         c0 = time.process_time()
-        dets = self.detector.detect(rgb)
+        dets = self.detector.detect(rgb, depth)
         t1 = time.perf_counter()
         up = self.up_cam(cam)
         found, missing = [], {}

@@ -14,6 +14,12 @@ one thread by default (the machine is shared). Example::
     python -m tradedctl.perception.dataset --out datasets/det_train --n 2500 --seed 1
     python -m tradedctl.perception.train_detector --data datasets/det_train \\
         --out datasets/det_run --epochs 8 --export models/maskrcnn_tiny.pt
+
+Fine-tuning into the RGB-D, colour-randomised detector (issue 17): ``--init-from``
+an exported model (its stem gets zero weights for the new depth channels,
+``detector.expand_input``), ``--depth`` (6 input channels; the data set must
+have depth), ``--dr`` (the colour-randomisation augmentations of
+``augment.DR``), ``--warmup`` steps (short: the model is trained already).
 """
 from __future__ import annotations
 
@@ -29,7 +35,7 @@ from tqdm import tqdm
 
 from tradedctl.perception.dataset import DetectionDataset, collate, load_shards
 from tradedctl.perception.detector import (DEFAULT_CONFIG, Detector, build_model, detection_rates,
-                                           match_detections, save_checkpoint, save_weights)
+                                           expand_input, match_detections, save_checkpoint, save_weights)
 
 
 def seed_all(seed: int):
@@ -38,12 +44,13 @@ def seed_all(seed: int):
     torch.manual_seed(seed)
 
 
-def validate(model, rgb, seg, min_pixels=20) -> dict:
+def validate(model, rgb, seg, min_pixels=20, depth=None) -> dict:
     det = Detector(model)
     counts = []
     with torch.no_grad():
-        for r, s in zip(rgb, seg):
-            counts.append(match_detections(det.detect(r), s, min_pixels=min_pixels))
+        for i, (r, s) in enumerate(zip(rgb, seg)):
+            d = depth[i] if depth is not None else None
+            counts.append(match_detections(det.detect(r, d), s, min_pixels=min_pixels))
     model.train()
     return detection_rates(counts)
 
@@ -51,31 +58,49 @@ def validate(model, rgb, seg, min_pixels=20) -> dict:
 def train(data, out, epochs=8, batch=4, lr=2e-3, seed=0, n_val=100, ckpt_minutes=4.0,
           resume=False, export=None, max_minutes=None, threads=1, augment=True, limit=None,
           progress=True, config=None, grow=False, expected_n=None, val_minutes=None,
-          reset_best=False):
+          reset_best=False, init_from=None, depth=False, dr=False, warmup=None):
     torch.set_num_threads(threads)
     seed_all(seed)
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     def load():
-        rgb, seg = load_shards(data)
+        if depth:
+            rgb, seg, dep = load_shards(data, ("rgb", "seg", "depth"))
+        else:
+            (rgb, seg), dep = load_shards(data), None
         if limit:
             rgb, seg = rgb[:limit], seg[:limit]
-        return rgb, seg
+            dep = dep[:limit] if dep is not None else None
+        return rgb, seg, dep
 
-    rgb, seg = load()
+    rgb, seg, dep = load()
     # the validation slice is the *first* n_val images, so that the
     # training set can grow (``grow``: shards still being rendered are
     # picked up at every epoch start)
     n_val = min(n_val, max(1, len(rgb) // 10))
     va_rgb, va_seg = rgb[:n_val].copy(), seg[:n_val].copy()
-    ds = DetectionDataset(rgb[n_val:], seg[n_val:], augment=augment, seed=seed)
+    va_dep = dep[:n_val].copy() if dep is not None else None
+    from tradedctl.perception.augment import DR
+    aug_params = dict(DR) if dr else {}
+    ds = DetectionDataset(rgb[n_val:], seg[n_val:], augment=augment, seed=seed,
+                          depth=dep[n_val:] if dep is not None else None, aug_params=aug_params)
     cfg = dict(DEFAULT_CONFIG, **(config or {}))
+    init_info = None
+    if init_from:
+        st = torch.load(init_from, map_location="cpu", weights_only=False)
+        cfg = dict(DEFAULT_CONFIG, **st.get("config", {}))
+    if depth:
+        cfg["in_channels"] = 6
     model = build_model(cfg)
+    if init_from:
+        sd = {k: v.float() if v.is_floating_point() else v for k, v in st["model"].items()}
+        model.load_state_dict(expand_input(sd, cfg["in_channels"]))
+        init_info = str(init_from)
     params = [p for p in model.parameters() if p.requires_grad]
     opt = torch.optim.AdamW(params, lr=lr, weight_decay=1e-4)
     plan_n = max(len(ds), (expected_n or 0) - n_val)
     total = epochs * math.ceil(plan_n / batch)
-    warm = min(200, total // 10 + 1)
+    warm = min(200, total // 10 + 1) if warmup is None else int(warmup)
 
     def lr_at(step):
         # cosine over the planned steps, or over the wall-time budget when
@@ -104,14 +129,15 @@ def train(data, out, epochs=8, batch=4, lr=2e-3, seed=0, n_val=100, ckpt_minutes
         return (time.time() - t_start) / 60
     t_ckpt = t_val = time.time()
     info = {"data": str(data), "seed": seed, "epochs": epochs, "batch": batch, "lr": lr,
-            "train_images": len(ds), "val_images": n_val, "grow": grow, "augment": augment, "config": cfg}
+            "train_images": len(ds), "val_images": n_val, "grow": grow, "augment": augment, "config": cfg,
+            "init_from": init_info, "depth": bool(depth), "dr": bool(dr), "aug_params": aug_params}
 
     def checkpoint():
         state["minutes"] = minutes()
         save_checkpoint(last, model, cfg, opt, extra=state)
 
     def evaluate_and_export(run):
-        val = validate(model, va_rgb, va_seg)
+        val = validate(model, va_rgb, va_seg, depth=va_dep)
         state["history"].append({"epoch": state["epoch"], "step": state["step"], "loss": run,
                                  "detection_rate": val["detection_rate"], "error_rate": val["error_rate"],
                                  "false_pos": val["false_pos"], "minutes": minutes()})
@@ -133,8 +159,9 @@ def train(data, out, epochs=8, batch=4, lr=2e-3, seed=0, n_val=100, ckpt_minutes
     while state["epoch"] < epochs and not stop:
         ep = state["epoch"]
         if grow and ep > 0 and state["step"] == state["epoch_start"]:
-            rgb, seg = load()
+            rgb, seg, dep = load()
             ds.rgb, ds.seg = rgb[n_val:], seg[n_val:]
+            ds.depth = dep[n_val:] if dep is not None else None
         steps_per_epoch = math.ceil(len(ds) / batch)
         ds.epoch = ep
         g = torch.Generator().manual_seed(seed * 1000 + ep)
@@ -202,10 +229,15 @@ def main(argv=None):
     ap.add_argument("--grow", action="store_true", help="re-read the shards at every epoch (data still rendering)")
     ap.add_argument("--expected-n", type=int, default=None, help="images the schedule is planned for (with --grow)")
     ap.add_argument("--export", default=None, help="write compact weights here (e.g. models/maskrcnn_tiny.pt)")
+    ap.add_argument("--init-from", default=None, help="start from these exported weights (fine-tuning)")
+    ap.add_argument("--depth", action="store_true", help="RGB-D model: 3 depth-feature channels after RGB")
+    ap.add_argument("--dr", action="store_true", help="colour-randomisation augmentations (augment.DR)")
+    ap.add_argument("--warmup", type=int, default=None, help="warm-up steps (default min(200, total/10))")
     a = ap.parse_args(argv)
     train(a.data, a.out, a.epochs, a.batch, a.lr, a.seed, a.n_val, a.ckpt_minutes, a.resume, a.export,
           a.max_minutes, a.threads, not a.no_augment, a.limit, grow=a.grow, expected_n=a.expected_n,
-          val_minutes=a.val_minutes, reset_best=a.reset_best)
+          val_minutes=a.val_minutes, reset_best=a.reset_best, init_from=a.init_from, depth=a.depth, dr=a.dr,
+          warmup=a.warmup)
 
 
 if __name__ == "__main__":

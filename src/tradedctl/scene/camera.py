@@ -25,6 +25,29 @@ HEAD_CAMERA_EYE = (0.1884, 0.0, 0.7497)
 HEAD_CAMERA_TARGET = (0.65, -0.30, -0.15)
 
 
+def camera_pose(pitch_deg: float, distance: float, target=HEAD_CAMERA_TARGET, azimuth_deg=None) -> np.ndarray:
+    """``T_base_camera`` of an optical frame looking at ``target`` (base frame) from ``distance`` m,
+    pitched ``pitch_deg`` below the horizontal. ``azimuth_deg``: the direction from the target to the
+    eye about base z (default: that of the head camera, so pitch 58.5 deg at 1.06 m is the head
+    camera's pose). Used for other camera poses (training data, benchmarks); the camera model and its
+    intrinsics stay one."""
+    tgt = np.asarray(target, dtype=float)
+    if azimuth_deg is None:
+        d = np.asarray(HEAD_CAMERA_EYE) - np.asarray(HEAD_CAMERA_TARGET)
+        az = np.arctan2(d[1], d[0])
+    else:
+        az = np.radians(azimuth_deg)
+    p = np.radians(pitch_deg)
+    eye = tgt + distance * np.array([np.cos(p) * np.cos(az), np.cos(p) * np.sin(az), np.sin(p)])
+    return look_at(eye, tgt)
+
+
+def camera_pitch_deg(T_base_camera) -> float:
+    """Pitch of the optical axis below the base's horizontal plane (degrees)."""
+    z = np.asarray(T_base_camera, dtype=float)[:3, 2]
+    return float(np.degrees(np.arcsin(np.clip(-z[2], -1.0, 1.0))))
+
+
 @dataclass
 class CameraModel:
     width: int = 640
@@ -50,6 +73,11 @@ class CameraModel:
         return CameraModel(self.width // factor, self.height // factor, self.fx / f, self.fy / f,
                            (self.cx + 0.5) / f - 0.5, (self.cy + 0.5) / f - 0.5,
                            self.near, self.far, self.T_base_camera.copy(), self.frame_id)
+
+    def with_pose(self, T_base_camera) -> "CameraModel":
+        """The same camera (intrinsics) at another pose in the base frame."""
+        return CameraModel(self.width, self.height, self.fx, self.fy, self.cx, self.cy, self.near, self.far,
+                           np.asarray(T_base_camera, dtype=float).copy(), self.frame_id)
 
     def project(self, points_cam) -> np.ndarray:
         """Pixel coordinates (N, 2) = (u, v) of points (N, 3) in the optical frame."""

@@ -75,6 +75,11 @@ TINY_DV = float(os.environ.get("TRADEDCTL_TINY_DV", 0.5))
 #: on this CPU) when it loads, else TinyRenderer. Env TRADEDCTL_RENDERER overrides.
 RENDERER = os.environ.get("TRADEDCTL_RENDERER", "auto")
 _EGL_CLIENTS = set()   # pybullet clients of this process that render with EGL
+#: Default light direction of the renders, and the static bodies' colours (see set_appearance).
+LIGHT_DIRECTION = (0.4, -0.3, 1.0)
+FLOOR_RGBA = (0.55, 0.55, 0.55, 1)
+TABLE_RGBA = (0.62, 0.47, 0.32, 1)
+LEG_RGBA = (0.45, 0.33, 0.22, 1)
 
 
 def start_joint_positions() -> dict:
@@ -146,6 +151,8 @@ class World:
         self._traj = None          # the active trajectory (see start_trajectory)
         self._traj_duration = 0.0
         self._gripper_cmd = {a: (False, 0.0) for a in baxter.ARMS}  # arm -> (closed, busy until)
+        self.light_direction = list(LIGHT_DIRECTION)
+        self.object_rgba = {}      # name -> rgba override (set_appearance); else the catalogue's
         self._build_static()
         self._build_robot()
 
@@ -187,21 +194,21 @@ class World:
     def _build_static(self):
         # the floor: a 10 m x 10 m slab (a GEOM_PLANE without a visual crashes the EGL renderer)
         floor = p.createCollisionShape(p.GEOM_BOX, halfExtents=[5, 5, 0.05], **self._p)
-        floor_vis = p.createVisualShape(p.GEOM_BOX, halfExtents=[5, 5, 0.05], rgbaColor=(0.55, 0.55, 0.55, 1),
+        floor_vis = p.createVisualShape(p.GEOM_BOX, halfExtents=[5, 5, 0.05], rgbaColor=FLOOR_RGBA,
                                         **self._p)
         self.floor = p.createMultiBody(0, floor, floor_vis, basePosition=[0, 0, -0.05], **self._p)
         c = workspace.TABLE_CENTER
         s = workspace.TABLE_SIZE
         top_w = self.T_world_base @ np.r_[c, 1.0]
         col = p.createCollisionShape(p.GEOM_BOX, halfExtents=list(s / 2), **self._p)
-        vis = p.createVisualShape(p.GEOM_BOX, halfExtents=list(s / 2), rgbaColor=(0.62, 0.47, 0.32, 1),
+        vis = p.createVisualShape(p.GEOM_BOX, halfExtents=list(s / 2), rgbaColor=TABLE_RGBA,
                                   **self._p)
         self.table = p.createMultiBody(0, col, vis, basePosition=list(top_w[:3]), **self._p)
         p.changeDynamics(self.table, -1, lateralFriction=0.8, **self._p)
         leg_h = top_w[2] - s[2] / 2
         leg_col = p.createCollisionShape(p.GEOM_BOX, halfExtents=[0.025, 0.025, leg_h / 2], **self._p)
         leg_vis = p.createVisualShape(p.GEOM_BOX, halfExtents=[0.025, 0.025, leg_h / 2],
-                                      rgbaColor=(0.45, 0.33, 0.22, 1), **self._p)
+                                      rgbaColor=LEG_RGBA, **self._p)
         self.legs = []
         for dx in (-1, 1):
             for dy in (-1, 1):
@@ -289,6 +296,8 @@ class World:
                              activationState=p.ACTIVATION_STATE_ENABLE_SLEEPING, **self._p)
             self.bodies[n] = b
             self._class_of_body[b] = spec(n).class_id
+            if self.object_rgba:   # visual shapes are shared: colour every body of a painted world
+                p.changeVisualShape(b, -1, rgbaColor=list(self.object_rgba.get(n, spec(n).rgba)), **self._p)
         if settle > 0:
             self.step(settle)
             for n, (v, w) in self.object_velocities().items():
@@ -329,6 +338,22 @@ class World:
             p.resetJointState(self.robot, self.joint_index[n], float(q), 0.0, **self._p)
         self.time = float(state["time"])
 
+    def set_appearance(self, object_rgba: dict | None = None, table_rgba=None, floor_rgba=None,
+                       leg_rgba=None, light_direction=None):
+        """Per-render appearance (domain randomisation of the detector's training and test renders):
+        object colours ``{name: rgba}`` (objects not named, and all with ``None``, get the
+        catalogue's colour back; kept for later scenes until changed), the table / floor / leg
+        colours and the light direction (``None``: the defaults). Geometry and physics are
+        unchanged."""
+        self.object_rgba = {n: tuple(map(float, c)) for n, c in (object_rgba or {}).items()}
+        for n, b in self.bodies.items():
+            p.changeVisualShape(b, -1, rgbaColor=list(self.object_rgba.get(n, spec(n).rgba)), **self._p)
+        p.changeVisualShape(self.table, -1, rgbaColor=list(table_rgba or TABLE_RGBA), **self._p)
+        p.changeVisualShape(self.floor, -1, rgbaColor=list(floor_rgba or FLOOR_RGBA), **self._p)
+        for leg in self.legs:
+            p.changeVisualShape(leg, -1, rgbaColor=list(leg_rgba or LEG_RGBA), **self._p)
+        self.light_direction = list(light_direction if light_direction is not None else LIGHT_DIRECTION)
+
     # ------------------------------------------------------------------ camera
     def T_world_camera(self) -> np.ndarray:
         return self.T_world_base @ self.camera.T_base_camera
@@ -341,7 +366,7 @@ class World:
                                  du=TINY_DU if self.renderer == "tiny" else 0.0)
         _, _, rgba, zbuf, segbuf = p.getCameraImage(
             cam.width, cam.height, _gl(view), _gl(proj), renderer=p.ER_TINY_RENDERER, shadow=0,
-            lightDirection=[0.4, -0.3, 1.0], flags=p.ER_NO_SEGMENTATION_MASK * 0, **self._p)
+            lightDirection=[float(v) for v in self.light_direction], flags=p.ER_NO_SEGMENTATION_MASK * 0, **self._p)
         rgba = np.asarray(rgba, dtype=np.uint8).reshape(cam.height, cam.width, 4)
         zbuf = np.asarray(zbuf, dtype=np.float64).reshape(cam.height, cam.width)
         segbuf = np.asarray(segbuf, dtype=np.int64).reshape(cam.height, cam.width)
