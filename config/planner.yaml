@@ -3,6 +3,7 @@ objects_topic: /sim/objects_state        # or /particle_tracker/objects_state, /
 joint_states_topic: /joint_states
 execute_service: /sim/execute_trajectory
 gripper_service: /sim/set_gripper
+service_timeout: 30.0                    # s per service call (a trajectory: its duration + this)
 max_pose_age: 0.0                        # s; 0 = any age (wall clock)
 max_joint_age: 0.0
 planner:

@@ -78,13 +78,16 @@ def run_komo(komo, planner, checker, q0, poses, target, direction):
     from tradedctl.planning import grasps as grasp_lib
     from tradedctl.planning.collision import object_obstacle, robot_fixed_obstacles, table_obstacle
     from tradedctl.planning.timing import time_path
+    from tradedctl.planning.margins import obstacle_index
+    from tradedctl.planning.ranking import rank_candidates
     out = dict(komo_planned=False, komo_success=False, komo_contact_free=False, komo_time=float("nan"))
     planner.model.clear_held()
     obst = [table_obstacle()] + [object_obstacle(n, T) for n, T in poses.items()] + \
         robot_fixed_obstacles(planner.cfg.arm)
     planner.model.set_obstacles(obst)
-    ranked = planner._rank_candidates(q0, grasp_lib.grasp_candidates(target, poses[target], direction),
-                                      [o.name for o in obst].index(target))
+    ranked = rank_candidates(planner.kin, planner.model, planner.cfg, planner.opt.opt.dist_tol, planner.rest, q0,
+                             grasp_lib.grasp_candidates(target, poses[target], direction),
+                             obstacle_index(planner.model, target))
     if not ranked:
         out["komo_message"] = "no collision-free IK for its start"
         return out

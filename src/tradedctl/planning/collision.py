@@ -18,7 +18,6 @@
 """
 from __future__ import annotations
 
-import xml.etree.ElementTree as ET
 from dataclasses import dataclass, field
 
 import fcl
@@ -82,38 +81,29 @@ def fcl_convex(vertices, faces) -> fcl.Convex:
     return fcl.Convex(np.asarray(vertices, dtype=float), len(faces), flat)
 
 
-def _geom_from_urdf(g):
-    if g.tag == "cylinder":
-        r, L = float(g.get("radius")), float(g.get("length"))
+def _geom(c: baxter.CollisionInfo):
+    """(fcl geometry, bounding radius) of a URDF collision primitive."""
+    if c.shape == "cylinder":
+        L, r = c.sizes
         return fcl.Cylinder(r, L), float(np.hypot(r, L / 2))
-    if g.tag == "box":
-        s = [float(v) for v in g.get("size").split()]
-        return fcl.Box(*s), 0.5 * float(np.linalg.norm(s))
-    if g.tag == "sphere":
-        r = float(g.get("radius"))
+    if c.shape == "box":
+        return fcl.Box(*c.sizes), 0.5 * float(np.linalg.norm(c.sizes))
+    if c.shape == "sphere":
+        r = c.sizes[0]
         return fcl.Sphere(r), r
-    raise ValueError(f"unsupported collision geometry {g.tag}")
+    raise ValueError(f"unsupported collision geometry {c.shape}")
 
 
 def robot_bodies(arm: str = "right"):
-    """Bodies of the arm from the URDF's collision elements."""
-    root = ET.parse(baxter.urdf_path()).getroot()
+    """Bodies of the arm from the URDF's collision elements (``baxter.collisions``)."""
     links = {f"{arm}_{s}" for s in ARM_LINK_SUFFIXES} | set(FINGER_LINKS[arm])
     out = []
-    for link in root.findall("link"):
-        name = link.get("name")
-        if name not in links:
+    for c in baxter.collisions():
+        if c.link not in links:
             continue
-        for k, c in enumerate(link.findall("collision")):
-            o = c.find("origin")
-            xyz = [float(v) for v in (o.get("xyz", "0 0 0") if o is not None else "0 0 0").split()]
-            rpy = [float(v) for v in (o.get("rpy", "0 0 0") if o is not None else "0 0 0").split()]
-            g = c.find("geometry")[0]
-            geom, rad = _geom_from_urdf(g)
-            sizes = ([float(g.get("length")), float(g.get("radius"))] if g.tag == "cylinder" else
-                     [float(v) for v in g.get("size").split()] if g.tag == "box" else [float(g.get("radius"))])
-            out.append(Body(f"{name}#{k}", name, make_pose(rpy_matrix(*rpy), xyz), geom, rad,
-                            is_finger=name in FINGER_LINKS[arm], shape=(g.tag, sizes)))
+        geom, rad = _geom(c)
+        out.append(Body(f"{c.link}#{c.index}", c.link, make_pose(rpy_matrix(*c.rpy), c.xyz), geom, rad,
+                        is_finger=c.link in FINGER_LINKS[arm], shape=(c.shape, list(c.sizes))))
     return out
 
 

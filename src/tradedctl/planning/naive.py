@@ -20,9 +20,9 @@ from tradedctl.planning.timing import time_path
 
 def plan_naive(planner: GraspPlanner, q_start, object_poses_base, target, direction) -> PlanResult:
     t0 = time.perf_counter()
-    err = planner._validate(q_start, object_poses_base, target, direction, "grasp")
+    err = planner.validate(q_start, object_poses_base, target, direction, "grasp")
     if err:
-        return planner._fail(err, t0)
+        return planner.fail(err, t0)
     q0 = np.asarray(q_start, dtype=float)
     cands = grasp_lib.grasp_candidates(target, object_poses_base[target], direction)
     kin = planner.kin
@@ -31,7 +31,7 @@ def plan_naive(planner: GraspPlanner, q_start, object_poses_base, target, direct
     q_g, ok_g, _ = solve_ik_batch(kin, np.array([c.T_grasp for c in cands]), q_pre, iters=40)
     ok &= ok_g & (np.abs(q_g - q_pre).max(axis=1) < 0.5)
     if not ok.any():
-        return planner._fail("goal unreachable: no IK solution", t0)
+        return planner.fail("goal unreachable: no IK solution", t0)
     i = int(np.argmin(np.where(ok, np.sum((q_pre - q0) ** 2, axis=1), np.inf)))
     n1 = planner.cfg.steps - planner.cfg.approach_steps
     s = np.linspace(0, 1, n1 + 1)[:, None]
@@ -40,7 +40,7 @@ def plan_naive(planner: GraspPlanner, q_start, object_poses_base, target, direct
     try:
         traj = time_path(path, planner.cfg.arm)
     except ValueError as e:
-        return planner._fail(f"timing failed: {e}", t0)
+        return planner.fail(f"timing failed: {e}", t0)
     return PlanResult(True, f"naive {cands[i].label}", traj.times, traj.positions,
                       list(planner.joint_names), time.perf_counter() - t0, float("nan"), path,
                       traj.velocities, traj.duration, cands[i].label, cands[i].T_grasp, n1)

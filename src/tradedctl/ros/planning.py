@@ -23,6 +23,13 @@ from tradedctl.scene.camera import CameraModel
 from tradedctl.scene.catalogue import OBJECT_NAMES, object_name_from_mesh
 
 
+#: The planner node's parameters and defaults (the planner's own under ``planner``);
+#: any other is an error at start-up.
+NODE_PARAMS = {"planner": {}, "objects_topic": "/sim/objects_state", "joint_states_topic": "/joint_states",
+               "execute_service": "/sim/execute_trajectory", "gripper_service": "/sim/set_gripper",
+               "service_timeout": 30.0, "max_pose_age": 0.0, "max_joint_age": 0.0}
+
+
 def frame_transforms(camera: CameraModel | None = None) -> dict:
     """{frame_id: T_base_frame} of the frames object poses may come in."""
     cam = camera or CameraModel()

@@ -100,14 +100,24 @@ class JointInfo:
 
 
 @lru_cache(maxsize=None)
+def _urdf_root():
+    return ET.parse(urdf_path()).getroot()
+
+
+def _origin(e) -> tuple:
+    """(xyz, rpy) of a URDF element's ``<origin>`` (zeros where absent)."""
+    o = e.find("origin")
+    xyz = tuple(float(v) for v in (o.get("xyz", "0 0 0") if o is not None else "0 0 0").split())
+    rpy = tuple(float(v) for v in (o.get("rpy", "0 0 0") if o is not None else "0 0 0").split())
+    return xyz, rpy
+
+
+@lru_cache(maxsize=None)
 def joints() -> dict:
     """Every joint of the URDF by name (origins, axes, limits)."""
-    root = ET.parse(urdf_path()).getroot()
     out = {}
-    for j in root.findall("joint"):
-        o = j.find("origin")
-        xyz = tuple(float(v) for v in (o.get("xyz", "0 0 0") if o is not None else "0 0 0").split())
-        rpy = tuple(float(v) for v in (o.get("rpy", "0 0 0") if o is not None else "0 0 0").split())
+    for j in _urdf_root().findall("joint"):
+        xyz, rpy = _origin(j)
         a = j.find("axis")
         axis = tuple(float(v) for v in (a.get("xyz") if a is not None else "1 0 0").split())
         lim = j.find("limit")
@@ -117,6 +127,33 @@ def joints() -> dict:
                                        g("lower", 0.0), g("upper", 0.0), g("velocity", 0.0),
                                        g("effort", 0.0))
     return out
+
+
+@dataclass(frozen=True)
+class CollisionInfo:
+    """One ``<collision>`` primitive of a link: its origin and geometry.
+    ``sizes``: (length, radius) of a cylinder, the 3 sides of a box, (radius,) of a sphere."""
+    link: str
+    index: int            # the k-th collision element of the link
+    xyz: tuple
+    rpy: tuple
+    shape: str            # cylinder | box | sphere | mesh
+    sizes: tuple
+
+
+@lru_cache(maxsize=None)
+def collisions() -> tuple:
+    """Every link's collision primitives, in URDF order (the one reader of them)."""
+    out = []
+    for link in _urdf_root().findall("link"):
+        for k, c in enumerate(link.findall("collision")):
+            xyz, rpy = _origin(c)
+            g = c.find("geometry")[0]
+            sizes = ((float(g.get("length")), float(g.get("radius"))) if g.tag == "cylinder" else
+                     tuple(float(v) for v in g.get("size").split()) if g.tag == "box" else
+                     (float(g.get("radius")),) if g.tag == "sphere" else ())
+            out.append(CollisionInfo(link.get("name"), k, xyz, rpy, g.tag, sizes))
+    return tuple(out)
 
 
 def joint_limits(arm: str = "right"):

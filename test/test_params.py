@@ -1,0 +1,39 @@
+"""Strict parameters: an unknown key is an error naming it; the shipped configs
+hold only keys that something reads. Strict JSON: no NaN in a result file."""
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+import yaml
+
+from tradedctl.params import check_params, strict_json
+from tradedctl.planning.config import PlannerConfig
+
+CONFIG = Path(__file__).resolve().parents[1] / "config"
+
+
+def test_unknown_keys_are_named():
+    with pytest.raises(ValueError, match="unknown parameter.*lift_heigth"):
+        PlannerConfig.from_dict({"lift_heigth": 0.2, "margin": 0.03})
+    assert PlannerConfig.from_dict({"margin": 0.03}).margin == 0.03
+    with pytest.raises(ValueError, match="node: unknown parameter.*bar, foo"):
+        check_params({"foo": 1, "bar": 2, "a": 3}, {"a": 0}, "node")
+    assert check_params({"a": 3}, {"a": 0, "b": 1}, "node") == {"a": 3, "b": 1}
+
+
+def test_shipped_configs_are_strict():
+    from tradedctl.ros.planning import NODE_PARAMS
+    from tradedctl.ros.traded_control import PARAMS
+    planner = yaml.safe_load((CONFIG / "planner.yaml").read_text())
+    check_params(planner, NODE_PARAMS, "planner.yaml")
+    PlannerConfig.from_dict(planner["planner"])
+    check_params(yaml.safe_load((CONFIG / "traded_control.yaml").read_text()), PARAMS, "traded_control.yaml")
+
+
+def test_strict_json():
+    x = {"a": float("nan"), "b": [np.float32(1.5), np.inf, None], "c": np.int64(3), "d": np.bool_(True),
+         "e": np.array([np.nan, 2.0]), "f": "s"}
+    y = strict_json(x)
+    assert json.loads(json.dumps(y, allow_nan=False)) == {"a": None, "b": [1.5, None, None], "c": 3, "d": True,
+                                                          "e": [None, 2.0], "f": "s"}
