@@ -30,7 +30,6 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from tradedctl.control.adapters import LibraryPerception, LibraryPlanner, SimClock, WorldRobot
-from tradedctl.control.adapters import track_request as _track_request  # noqa: F401 (old name)
 from tradedctl.control.pick import TradedControl, on_table
 from tradedctl.control.ports import IntentEstimate
 from tradedctl.control.remaining import RemainingGoal
