@@ -37,3 +37,18 @@ def test_strict_json():
     y = strict_json(x)
     assert json.loads(json.dumps(y, allow_nan=False)) == {"a": None, "b": [1.5, None, None], "c": 3, "d": True,
                                                           "e": [None, 2.0], "f": "s"}
+
+
+def test_traded_control_refuses_an_unknown_parameter_and_reports_a_typed_status():
+    from tradedctl.control.supervisor import Supervisor
+    from tradedctl.ros.traded_control import TradedControlNode, status_msg
+    with pytest.raises(ValueError, match="traded_control: unknown parameter.*consecutive_frame\\b"):
+        TradedControlNode({"mode": "late", "consecutive_frame": 80})
+    sv = Supervisor(mode="late", n_picks=3)
+    sv.demo_started(0.0, "cup", "top")
+    sv.intent(0.5, "cube", "right", False)
+    sv.demo_ended(1.0)
+    m = status_msg(sv, sv.phase.value, "pick 0: demonstration ended", {"/planner/plan"})
+    assert (m.mode, m.phase, m.pick, m.picks_total, m.object_name, m.direction) == \
+        ("late", "planning", 0, 3, "cube", "right")
+    assert list(m.unavailable) == ["/planner/plan"]
