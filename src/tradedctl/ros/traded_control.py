@@ -161,7 +161,8 @@ class TradedControlNode:
         self.speed = None
         self.in_demo = False
         self.last_intent = None
-        self.finished = False
+        self.finished = False      # the result is being (or has been) written
+        self.written = False       # ... and is written: only now the status says 'done'
         self._logged = 0
         self._message = ""
 
@@ -246,6 +247,8 @@ class TradedControlNode:
                 self.finished = True
         if done:
             self.finish()
+            with self.lock:
+                self.written = True
         self.publish_status()
         if done and self.P["exit_when_done"]:
             rospy.signal_shutdown("episode done")
@@ -259,7 +262,7 @@ class TradedControlNode:
             if new:
                 self._message = "; ".join(new)
             phase = self.sv.phase.value
-            if self.sv.phase == Phase.DONE and not self.finished:
+            if self.sv.phase == Phase.DONE and not self.written:
                 phase = Phase.EXECUTING.value      # 'done' only once the result is written
             if phase == Phase.WAITING.value and not self.perception.ready():
                 phase = "initialising"             # no perceived objects yet: not ready for the user
