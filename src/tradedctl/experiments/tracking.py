@@ -2,6 +2,7 @@
 
     python -m tradedctl.experiments.tracking --seed 0            # full run
     python -m tradedctl.experiments.tracking --seed 0 --quick    # a small run
+    python -m tradedctl.experiments.tracking --robustness [--quick] [--tune]   # see tracking_robustness
 
 **Static (the paper's protocol).** Seeded scenes of all seven objects on the
 table (``World.set_scene(OBJECT_NAMES, seed)``, scene seeds ``seed ..
@@ -231,6 +232,10 @@ def main(argv=None):
     ap.add_argument("--no-moving", action="store_true")
     ap.add_argument("--config", action="append", default=[], metavar="KIND=YAML",
                     help="use this yaml instead of config/<kind>_tracker.yaml")
+    ap.add_argument("--robustness", action="store_true",
+                    help="only the robustness benchmark (experiments/tracking_robustness.py)")
+    ap.add_argument("--robust-scenes", type=int, default=30)
+    ap.add_argument("--tune", action="store_true", help="robustness on the tuning scenes instead")
     a = ap.parse_args(argv)
     import yaml
     for c in a.config:
@@ -241,6 +246,11 @@ def main(argv=None):
     # was loaded with another World alive; TinyRenderer is slower but safe
     os.environ.setdefault("TRADEDCTL_RENDERER", "tiny")
     from tradedctl.sim.world import World
+    if a.robustness:
+        from tradedctl.experiments.tracking_robustness import robustness
+        res = robustness(a, CONFIGS)
+        print("RESULT " + " ".join(f"{k}={v:.2f}" for k, v in res.items()))
+        return
     out = Path(a.out)
     out.mkdir(parents=True, exist_ok=True)
     kinds = [k for k in a.trackers.split(",") if k in TRACKER_KINDS]

@@ -1,0 +1,232 @@
+"""The trackers' robustness benchmark (``python -m tradedctl.experiments.tracking --robustness``).
+
+Scenes it does not share with the tuning of the trackers: scene seeds
+``REPORT_SEEDS`` (20000 + i) by default, the tuning scenes are
+``TUNE_SEEDS`` (10000 + i, ``--tune``); nothing else of these scenes is
+shared with ``experiments.tracking`` (scene seeds 0..7) or the detector's
+data. Per scene, drawn from its seed:
+
+* a camera that is not Baxter's head camera: pitch 10-60 deg down, 0.8-1.6 m
+  from the objects, from the far side of the table (azimuth +-45 deg), so
+  that the robot is in the background;
+* 1-7 objects; in 30 % of the scenes touching (placement gap 0);
+* in 40 % of the scenes Baxter's right arm held between the camera and one
+  object (partial occlusion by the arm; pybullet IK, kept only when it
+  reaches within 3 cm);
+* two noise models on the same scenes: ``kinect`` (the camera's axial model,
+  Nguyen et al. 2012) and ``other``: depth-proportional Gaussian noise
+  (sigma = 0.5 % of z), edge drop-outs (pixels at depth discontinuities
+  > 2 cm lost with p = 0.5), 4-10 random holes (discs of 3-15 px) and 0.5 %
+  spurious returns;
+* start errors 2 cm / 10 deg, 4 cm / 20 deg, 6 cm / 30 deg (ground truth
+  moved in the table plane, +-5 mm up, turned about a random axis:
+  ``experiments.tracking.perturb``).
+
+Each tracker runs 3 s (90 frames at 30 Hz) on a static scene. Scores at
+3 s: ADD-S AUC and < 2 cm (YCB-Video rule, ``perception.metrics``), the
+median rotation error modulo symmetry (``metrics.rotation_error``), the
+share of objects that ended farther from the truth than they started while
+not flagged lost, and how often ``lost`` is right (lost and > 2 cm off, or
+not lost and within 2 cm). The do-nothing row scores the initial poses.
+"""
+from __future__ import annotations
+
+import csv
+import json
+import time
+from pathlib import Path
+
+import numpy as np
+from tqdm import tqdm
+
+from tradedctl.geometry import invert, look_at, make_pose, rot_x
+from tradedctl.perception import metrics
+from tradedctl.perception.tracking import MultiObjectTracker, TrackRequest
+from tradedctl.scene.camera import CameraModel
+from tradedctl.scene.catalogue import OBJECT_NAMES, spec
+
+TUNE_SEEDS = 10000
+REPORT_SEEDS = 20000
+START_ERRORS = [(0.02, 10.0), (0.04, 20.0), (0.06, 30.0)]
+NOISES = ("kinect", "other")
+FRAMES = 90
+
+
+def scene_setup(seed):
+    """(names, camera, touching, arm) drawn from the scene seed."""
+    rng = np.random.default_rng(seed)
+    n = int(rng.integers(1, 8))
+    names = list(rng.choice(OBJECT_NAMES, n, replace=False))
+    touching = bool(rng.random() < 0.3)
+    arm = bool(rng.random() < 0.4)
+    pitch = np.deg2rad(rng.uniform(10, 60))
+    dist = rng.uniform(0.8, 1.6)
+    az = np.deg2rad(rng.uniform(-45, 45))
+    return names, pitch, dist, az, touching, arm, rng
+
+
+def camera_for(target, pitch, dist, az):
+    eye = np.asarray(target, float) + dist * np.array([np.cos(pitch) * np.cos(az), np.cos(pitch) * np.sin(az),
+                                                         np.sin(pitch)])
+    return CameraModel(T_base_camera=look_at(eye, target))
+
+
+def other_noise(depth, rng):
+    """Depth-proportional noise, edge drop-outs, holes and spurious returns."""
+    d = np.array(depth, dtype=np.float32)
+    H, W = d.shape
+    d = d + rng.standard_normal(d.shape).astype(np.float32) * 0.005 * d
+    gy = np.abs(np.diff(depth, axis=0, prepend=depth[:1]))
+    gx = np.abs(np.diff(depth, axis=1, prepend=depth[:, :1]))
+    edge = (np.nan_to_num(gx, nan=1.0) > 0.02) | (np.nan_to_num(gy, nan=1.0) > 0.02)
+    d[edge & (rng.random(d.shape) < 0.5)] = np.nan
+    vv, uu = np.mgrid[0:H, 0:W]
+    for _ in range(int(rng.integers(4, 11))):
+        cu, cv, r = rng.uniform(0, W), rng.uniform(0, H), rng.uniform(3, 15)
+        d[(uu - cu) ** 2 + (vv - cv) ** 2 < r * r] = np.nan
+    spur = rng.random(d.shape) < 0.005
+    d[spur] = rng.uniform(0.4, 4.0, int(spur.sum())).astype(np.float32)
+    return d
+
+
+def place_arm(w, target_base, eye_base):
+    """Right arm between the camera and one object; True when IK got there."""
+    p = np.asarray(target_base, float) + 0.3 * (np.asarray(eye_base) - target_base)
+    p[2] = max(p[2], target_base[2] + 0.08)
+    T = make_pose(rot_x(np.pi), p)
+    q = w.inverse_kinematics("right", T)
+    w.set_joint_positions(q)
+    if np.linalg.norm(w.tcp_pose("right")[:3, 3] - p) > 0.03:
+        w.reset_robot("right")
+        return False
+    return True
+
+
+def build_scene(seed):
+    from tradedctl.sim.world import World
+    names, pitch, dist, az, touching, arm, rng = scene_setup(seed)
+    w = World(seed=seed, noise=False, camera=CameraModel())
+    try:
+        poses = w.set_scene(names, seed=seed, **({"gap": 0.0} if touching else {}))
+    except ValueError:
+        poses = w.set_scene(names, seed=seed)
+        touching = False
+    target = np.mean([T[:3, 3] for T in poses.values()], axis=0)
+    w.camera = camera_for(target, pitch, dist, az)
+    arm_ok = False
+    if arm:
+        obj = poses[names[int(rng.integers(len(names)))]][:3, 3]
+        arm_ok = place_arm(w, obj, w.camera.T_base_camera[:3, 3])
+        w.step(0.05)
+    f = w.render(noise=False)
+    T_cb = invert(w.camera.T_base_camera)
+    gt = {n: T_cb @ T for n, T in w.object_poses().items()}
+    # objects the camera sees at all (an object hidden behind the arm or another is left out)
+    vis = {n: int(np.count_nonzero(f.seg == spec(n).class_id)) for n in names}
+    info = dict(seed=seed, names=names, pitch=float(np.rad2deg(pitch)), dist=float(dist), touching=touching,
+                arm=arm_ok, visible=vis)
+    cam = w.camera
+    w.close()
+    return cam, f.depth, gt, info
+
+
+def run_one(kind, cam, clean, gt, names, init, noise, seed, params=None):
+    rng = np.random.default_rng(seed)
+    tr = MultiObjectTracker(kind, params=params, camera=cam, seed=seed)
+    tr.track([TrackRequest(n, spec(n).mesh_path, init[n]) for n in names])
+    wall = []
+    for k in range(FRAMES):
+        if noise == "kinect":
+            d = cam.add_noise(clean, rng)
+            d[~((d >= cam.near) & (d <= cam.far))] = np.nan
+        else:
+            d = other_noise(clean, rng)
+        t0 = time.perf_counter()
+        try:
+            states = tr.update(d, k / 30.0)
+        except ValueError:
+            continue
+        wall.append(time.perf_counter() - t0)
+    return {s.name: s for s in states}, wall
+
+
+def score(name, T, T_gt):
+    from tradedctl.experiments.tracking import _points
+    return metrics.add_s(_points(name), T, T_gt), metrics.rotation_error(name, T, T_gt)
+
+
+def robustness(a, configs):
+    from tradedctl.experiments.tracking import perturb
+    out = Path(a.out)
+    out.mkdir(parents=True, exist_ok=True)
+    kinds = [k for k in a.trackers.split(",") if k]
+    base = TUNE_SEEDS if a.tune else REPORT_SEEDS
+    n_scenes = 3 if a.quick else a.robust_scenes
+    seeds = list(range(base + a.seed, base + a.seed + n_scenes))
+    rows = []
+    bar = tqdm(total=n_scenes * len(NOISES) * len(START_ERRORS) * len(kinds), desc="robustness")
+    for s in seeds:
+        cam, clean, gt, info = build_scene(s)
+        names = [n for n in info["names"] if info["visible"][n] >= 20]
+        if not names:
+            bar.update(len(NOISES) * len(START_ERRORS) * len(kinds))
+            continue
+        for noise in NOISES:
+            for ei, (dist, ang) in enumerate(START_ERRORS):
+                prng = np.random.default_rng(s * 10 + ei)
+                init = {n: perturb(gt[n], prng, cam.T_base_camera, dist, ang) for n in names}
+                for n in names:
+                    e0, r0 = score(n, init[n], gt[n])
+                    rows.append(dict(scene=s, noise=noise, start=ei, tracker="none", name=n, adds=e0, rot=r0,
+                                     adds0=e0, lost=False, **{k: info[k] for k in ("pitch", "dist", "touching", "arm")}))
+                for kind in kinds:
+                    st, wall = run_one(kind, cam, clean, gt, names, init, noise, s, configs.get(kind))
+                    for n in names:
+                        e, r = score(n, st[n].T_cam_obj, gt[n])
+                        rows.append(dict(scene=s, noise=noise, start=ei, tracker=kind, name=n, adds=e, rot=r,
+                                         adds0=score(n, init[n], gt[n])[0], lost=bool(st[n].lost),
+                                         conf=float(st[n].confidence),
+                                         **{k: info[k] for k in ("pitch", "dist", "touching", "arm")}))
+                    bar.update(1)
+    bar.close()
+    with open(out / "robustness.csv", "w", newline="") as f:
+        keys = sorted({k for r in rows for k in r})
+        wcsv = csv.DictWriter(f, fieldnames=keys)
+        wcsv.writeheader()
+        wcsv.writerows(rows)
+    table = summarize(rows, kinds)
+    print(f"\nRobustness ({'tuning' if a.tune else 'reported'} scenes, seeds {seeds[0]}..{seeds[-1]}, "
+          f"{len({r['scene'] for r in rows})} scenes, {sum(1 for r in rows if r['tracker'] == 'none') // 1} "
+          f"object starts; ADD-S at 3 s)")
+    print(f"{'start':>10s} {'noise':>7s} {'tracker':>9s} {'AUC':>6s} {'<2cm':>6s} {'rot med':>8s} "
+          f"{'farther!':>8s} {'lost':>6s} {'lost ok':>7s}")
+    res = {}
+    for (ei, noise, kind), v in table.items():
+        d, g = START_ERRORS[ei]
+        print(f"{f'{d * 100:.0f}cm/{g:.0f}deg':>10s} {noise:>7s} {kind:>9s} {v['auc']:6.1f} {v['lt2cm']:6.1f} "
+              f"{v['rot_med']:8.1f} {v['farther']:8.1f} {v['lost']:6.1f} {v['lost_ok']:7.1f}")
+        key = f"{kind}_{int(d * 100)}cm_{noise}"
+        res[f"{key}_auc"], res[f"{key}_lt2cm"], res[f"{key}_farther"] = v["auc"], v["lt2cm"], v["farther"]
+    (out / "robustness.json").write_text(json.dumps({f"{k[0]}_{k[1]}_{k[2]}": v for k, v in table.items()},
+                                                    indent=1))
+    return res
+
+
+def summarize(rows, kinds):
+    table = {}
+    for ei in range(len(START_ERRORS)):
+        for noise in NOISES:
+            for kind in ["none"] + kinds:
+                sel = [r for r in rows if r["start"] == ei and r["noise"] == noise and r["tracker"] == kind]
+                if not sel:
+                    continue
+                e = [r["adds"] for r in sel]
+                far = [r["adds"] > r["adds0"] and not r["lost"] for r in sel]
+                lost = [r["lost"] for r in sel]
+                lost_ok = [(r["lost"] and r["adds"] > 0.02) or (not r["lost"] and r["adds"] <= 0.02) for r in sel]
+                table[(ei, noise, kind)] = dict(auc=metrics.auc(e), lt2cm=metrics.lt2cm(e),
+                                                rot_med=float(np.median([r["rot"] for r in sel])),
+                                                farther=100.0 * float(np.mean(far)) if kind != "none" else 0.0,
+                                                lost=100.0 * float(np.mean(lost)),
+                                                lost_ok=100.0 * float(np.mean(lost_ok)), n=len(sel))
+    return table
