@@ -12,6 +12,9 @@ names: []              # objects to find on auto_start (empty = every object det
 trackers: [particle_tracker, gaussian_tracker]
 tracker_wait: 20.0     # s to wait for each tracker's track_objects service
 auto_start_tries: 10
+reinit_lost: false     # find lost objects again (tracking.launch: true); see scripts/object_initializer
+reinit_period: 1.0     # s between tries for one object, doubling after each miss ...
+reinit_max_period: 8.0 # ... up to this
 objects:
   package: tradedctl
   directory: meshes

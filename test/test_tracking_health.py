@@ -231,3 +231,34 @@ def test_initializer_refuses_garbage_frames(world):
     core.on_depth(array_to_depth_image(f.depth, "head_camera", stamp))
     r, _ = core.find([])
     assert r.success and sorted(s.name for s in r.found_objects) == sorted(SCENE)
+
+
+def test_reinit_policy_bounded_rate():
+    pytest.importorskip("rospy")
+    from tradedctl.ros.initializer import ReinitPolicy
+    p = ReinitPolicy(1.0, 4.0)
+    k = ("particle_tracker", "cup")
+    assert p.due(k, 0.0)
+    tries, t = [], 0.0
+    while t < 20.0:
+        if p.due(k, t):
+            tries.append(t)
+            p.tried(k, t, found=False)
+        t += 0.1
+    gaps = np.diff(tries)
+    assert gaps[0] == pytest.approx(1.0, abs=0.11) and gaps.max() <= 4.0 + 0.11 and len(tries) <= 8
+    p.recovered(k)
+    assert p.due(k, t)
+
+
+def test_world_move_object(world):
+    poses = world.object_poses()
+    T = poses["cube"].copy()
+    T[:3, 3] += (0.0, 0.05, 0.0)
+    for bad, why in [("unicorn", "no object"), ("cube", "finite")]:
+        with pytest.raises(ValueError, match=why):
+            world.move_object(bad, np.full((4, 4), np.nan) if bad == "cube" else T)
+    assert np.allclose(world.object_poses()["cube"], poses["cube"])
+    got = world.move_object("cube", T)
+    assert np.allclose(got[:3, 3], T[:3, 3], atol=1e-4)
+    world.move_object("cube", poses["cube"])

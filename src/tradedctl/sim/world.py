@@ -296,6 +296,27 @@ class World:
                     p.changeDynamics(self.bodies[n], -1, activationState=p.ACTIVATION_STATE_SLEEP, **self._p)
         return self.object_poses()
 
+    def move_object(self, name: str, T_base_obj) -> np.ndarray:
+        """Teleport one object of the scene to ``T_base_obj`` (at rest; for tests
+        of loss and recovery: a kidnap, hiding it, taking it out of view).
+        ValueError (world unchanged) for an unknown or held object or a bad pose."""
+        if name not in self.bodies:
+            raise ValueError(f"no object {name!r} in the scene; there are: {', '.join(self.bodies) or 'none'}")
+        T = np.asarray(T_base_obj, dtype=float)
+        if T.shape != (4, 4) or not np.all(np.isfinite(T)):
+            raise ValueError("pose is not a finite 4x4 matrix")
+        if np.abs(T[:3, :3].T @ T[:3, :3] - np.eye(3)).max() > 1e-3 or np.linalg.det(T[:3, :3]) < 0:
+            raise ValueError("pose rotation is not a rotation")
+        held = [a for a, g in self._grasps.items() if g and g[0] == name]
+        if held:
+            raise ValueError(f"{name} is held by the {held[0]} gripper")
+        b = self.bodies[name]
+        pos, quat = pq_from_pose(self.T_world_base @ T)
+        p.resetBasePositionAndOrientation(b, list(pos), list(quat), **self._p)
+        p.resetBaseVelocity(b, [0, 0, 0], [0, 0, 0], **self._p)
+        p.changeDynamics(b, -1, activationState=p.ACTIVATION_STATE_WAKE_UP, **self._p)
+        return self.object_poses()[name]
+
     def object_poses(self) -> dict:
         """Ground truth ``{name: T_base_obj}``."""
         out = {}
