@@ -7,6 +7,9 @@
   <arg name="camera_rate" default="5.0"/>
   <arg name="camera_sync" default="false"/>
   <arg name="real_time_factor" default="1.0"/>
+  <arg name="depth_source" default="raycast"/>
+  <arg name="depth_rate" default="30.0"/>
+  <arg name="rgb_rate" default="2.0"/>
   <param name="/use_sim_time" value="true"/>
   <node pkg="tradedctl" type="sim" name="sim" output="screen" required="true">
     <rosparam command="load" file="$(find tradedctl)/config/sim.yaml"/>
@@ -16,5 +19,8 @@
     <param name="camera_rate" value="$(arg camera_rate)"/>
     <param name="camera_sync" value="$(arg camera_sync)"/>
     <param name="real_time_factor" value="$(arg real_time_factor)"/>
+    <param name="depth_source" value="$(arg depth_source)"/>
+    <param name="depth_rate" value="$(arg depth_rate)"/>
+    <param name="rgb_rate" value="$(arg rgb_rate)"/>
   </node>
 </launch>

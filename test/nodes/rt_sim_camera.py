@@ -84,6 +84,35 @@ class SimCameraTest(unittest.TestCase):
         rospy.loginfo("checked objects: %s", checked)
         self.assertGreaterEqual(len(checked), 5, checked)
 
+    def test_depth_rate_and_rgb_request(self):
+        """Depth comes at ~depth_rate (30 Hz sim time, ray cast), far faster than RGB (2 Hz), and
+        /camera/rgb/request answers once an RGB frame of the request's time is out."""
+        stamps = []
+        sub = rospy.Subscriber("/camera/depth/image", Image, lambda m: stamps.append(m.header.stamp.to_sec()),
+                               queue_size=50)
+        rospy.wait_for_message("/camera/depth/image", Image, timeout=90)
+        t0 = rospy.get_rostime()
+        while rospy.get_rostime() - t0 < rospy.Duration(2.0):
+            rospy.sleep(0.05)
+        sub.unregister()
+        s = np.unique(stamps)
+        s = s[s >= t0.to_sec()]
+        rate = len(s) / 2.0
+        rospy.loginfo("depth: %d frames in 2 s of sim time (%.1f Hz)", len(s), rate)
+        self.assertGreater(rate, 10.0)   # 30 Hz asked; a loaded CI machine drops frames, never to RGB's 2 Hz
+        rospy.wait_for_service("/camera/rgb/request", timeout=30)
+        got = []
+        sub = rospy.Subscriber("/camera/rgb/image_raw", Image, lambda m: got.append(m.header.stamp), queue_size=5)
+        t_req = rospy.get_rostime()
+        from std_srvs.srv import Trigger
+        r = rospy.ServiceProxy("/camera/rgb/request", Trigger)()
+        self.assertTrue(r.success, r.message)
+        end = rospy.get_rostime() + rospy.Duration(5.0)
+        while not any(st >= t_req - rospy.Duration(0.01) for st in got) and rospy.get_rostime() < end:
+            rospy.sleep(0.02)
+        sub.unregister()
+        self.assertTrue(any(st >= t_req - rospy.Duration(0.01) for st in got), (r.message, got))
+
 
 if __name__ == "__main__":
     rospy.init_node("rt_sim_camera")

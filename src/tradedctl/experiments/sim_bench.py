@@ -17,6 +17,14 @@ With the seven objects on the table and both arms at the start pose:
   node runs by default: its RTF shows whether real time holds, its camera
   rate what the node delivers then.
 
+* ray-cast depth (``sim.raycast``, the sim node's default depth source):
+  the node's loop without ROS, physics plus a 640x480 depth frame (Kinect
+  noise on) every 1/depth_rate sim seconds cast inline, paced at real time,
+  with the arms at rest and with the right arm moving through the camera's
+  view; the depth rate reached (frames per sim second), the real-time factor,
+  and the CPU time per depth frame (``time.process_time``). ``--raycast-only``
+  runs just this part.
+
 The paper ran a real Baxter, so it has no figures for this (its first table
 row says so). Figures depend on how busy the shared CPU is.
 """
@@ -46,8 +54,12 @@ def main(argv=None):
     ap.add_argument("--out", type=Path, default=Path("results/sim_bench"))
     ap.add_argument("--quick", action="store_true")
     ap.add_argument("--camera-rate", type=float, default=5.0, help="sim Hz of the node-loop runs")
+    ap.add_argument("--depth-rate", type=float, default=30.0, help="sim Hz of the ray-cast depth")
+    ap.add_argument("--raycast-only", action="store_true", help="only the ray-cast depth benchmark")
     a = ap.parse_args(argv)
     a.out.mkdir(parents=True, exist_ok=True)
+    if a.raycast_only:
+        return raycast_bench(a)
     n_frames = 3 if a.quick else 20
     sim_s = 1.0 if a.quick else 5.0
 
@@ -154,6 +166,72 @@ def main(argv=None):
           f"rtf_physics={rtf_idle:.2f} "
           f"rtf_moving={rtf_moving:.2f} rtf_inline={rtf_inline:.3f} camera_hz_inline={cam_inline:.2f} "
           f"rtf_async={rtf_async:.3f} camera_hz_async={cam_async:.2f}")
+
+
+def raycast_bench(a):
+    """Physics + ray-cast depth at ``a.depth_rate`` inline, paced at real time (see the docstring)."""
+    import os
+    from tradedctl import geometry as G
+    from tradedctl.sim.raycast import RaycastCamera
+    sim_s = 3.0 if a.quick else 10.0
+    w = World(seed=a.seed, noise=True, renderer="tiny")
+    w.set_scene(list(OBJECT_NAMES), seed=a.seed)
+    rc = RaycastCamera(w)
+    rc.render_world(w)
+    # the right arm from its start pose to a grasp-like pose over the table and back
+    names = baxter.arm_joint_names("right")
+    q = w.joint_positions()
+    q_start = np.array([q[n] for n in names])
+    T = np.eye(4)
+    T[:3, :3] = G.rpy_matrix(np.pi, 0, 0)
+    T[:3, 3] = [0.65, -0.35, 0.15]
+    ik = w.inverse_kinematics("right", T)
+    q_goal = np.array([ik[n] for n in names])
+    rows = []
+    for label in ("arms at rest", "right arm moving in view"):
+        if label != "arms at rest":
+            ts = np.linspace(0.1, sim_s, 60)
+            ph = np.sin(np.pi * ts / sim_s)[:, None]          # out and back
+            w.start_trajectory(names, ts, q_start + (q_goal - q_start) * ph)
+        period = 1.0 / a.depth_rate
+        t0, s0, nxt, frames = time.perf_counter(), w.time, w.time, 0
+        cpu_depth, rays = [], []
+        c0 = time.process_time()
+        th0 = os.times()
+        while w.time - s0 < sim_s:
+            w.step(w.time_step)
+            if w.time + 1e-9 >= nxt:
+                nxt += period
+                c = time.process_time()
+                rc.render_world(w)
+                cpu_depth.append(time.process_time() - c)
+                rays.append(rc.last_rays)
+                frames += 1
+            ahead = (w.time - s0) - (time.perf_counter() - t0)
+            if ahead > 0:
+                time.sleep(ahead)
+        wall = time.perf_counter() - t0
+        cpu = time.process_time() - c0
+        th1 = os.times()
+        rows.append(dict(case=label, depth_hz=frames / (w.time - s0), rtf=(w.time - s0) / wall,
+                         cpu_ms_per_frame=1000 * float(np.median(cpu_depth)),
+                         cpu_ms_per_frame_p95=1000 * float(np.percentile(cpu_depth, 95)),
+                         rays_per_frame=float(np.mean(rays)), cpu_share=cpu / wall,
+                         load=os.getloadavg()[0]))
+    w.close()
+    head = list(rows[0])
+    print("  ".join(head))
+    for r in rows:
+        print("  ".join(f"{r[k]:.3f}" if isinstance(r[k], float) else str(r[k]) for k in head))
+    with open(a.out / "sim_bench_raycast.csv", "w") as f:
+        f.write(",".join(head) + "\n")
+        for r in rows:
+            f.write(",".join(str(r[k]) for k in head) + "\n")
+    for r in rows:
+        print(f"RESULT raycast case='{r['case']}' depth_hz={r['depth_hz']:.2f} rtf={r['rtf']:.3f} "
+              f"cpu_ms_per_frame={r['cpu_ms_per_frame']:.1f} (p95 {r['cpu_ms_per_frame_p95']:.1f}) "
+              f"process_cpu_share={r['cpu_share']:.2f} loadavg={r['load']:.1f}")
+    return rows
 
 
 if __name__ == "__main__":
