@@ -10,7 +10,8 @@ motion included), object and direction prediction accuracy at the moment
 the goal was decided; mean +- std and the MEAN column, the paper's table
 first. Episodes run in one process through ``control.episode`` (the library
 objects the nodes use); ``--ros`` runs them through ``teleop.launch``
-instead. Saves ``teleop.csv`` and ``timeline_<mode>.png`` (one episode per
+instead. Saves ``teleop.csv`` (per episode), ``picks.csv`` (per pick: goal, end of
+the demonstration, plan and motion times from the demonstration's start) and ``timeline_<mode>.png`` (one episode per
 mode: hand speed, predicted probabilities, goal identified, planning, robot
 motion).
 """
@@ -173,7 +174,7 @@ def main(argv=None):
         pipe = Pipeline.load(a.tracker, a.intent_model)
         runner = partial(run_episode, world=World(seed=a.seed, noise=True))   # one world, reset per episode
     per, budgets = {}, {}
-    records = []
+    records, pick_rows = [], []
     jobs = [(u, m, a.seed + i) for u in a.users for i in range(a.episodes) for m in a.modes]
     for u, m, s in tqdm(jobs, desc="episodes"):
         res = runner(pipe, mode=m, user=u, seed=s) if pipe is not None else runner(mode=m, user=u, seed=s,
@@ -184,6 +185,13 @@ def main(argv=None):
         records.append(dict(user=u, mode=m, seed=s, objects=" ".join(res.objects), **summ,
                             messages=" | ".join(_field(p, "message") for p in res.supervisor.picks
                                                 if _field(p, "message"))))
+        for p in res.supervisor.picks:     # per pick, times from its demonstration's start
+            t0 = _field(p, "demo_start")
+            rel = lambda k: None if _field(p, k) is None else round(_field(p, k) - t0, 3)
+            pick_rows.append(dict(user=u, mode=m, seed=s, pick=_field(p, "index"), object=_field(p, "object_name"),
+                                  true_object=_field(p, "true_object"), success=_field(p, "success"),
+                                  **{k: rel(k) for k in ("goal_time", "demo_end", "plan_end", "exec_start",
+                                                         "exec_end")}, start=round(t0, 3)))
         if u == a.users[0] and s == a.seed:
             plot_timeline(res.timeline, res.supervisor.picks, f"{m} mode, {u} user, seed {s}: objects "
                           f"{', '.join(res.objects)}", a.out / f"timeline_{m}.png")
@@ -196,6 +204,10 @@ def main(argv=None):
         w = csv.DictWriter(f, fieldnames=list(records[0]))
         w.writeheader()
         w.writerows(records)
+    with open(a.out / "picks.csv", "w", newline="") as f:
+        w = csv.DictWriter(f, fieldnames=list(pick_rows[0]))
+        w.writeheader()
+        w.writerows(pick_rows)
     print(table(rows, a.users, a.modes, f"ours ({a.episodes} episodes per cell, seeds {a.seed}.."
                                         f"{a.seed + a.episodes - 1}, tracker {a.tracker}, intent {a.intent_model}"))
     picks = sum(r["picks"] for r in records)
