@@ -23,8 +23,17 @@ particle_filter:
   # extension: per-object pixel budget; an object that would cover more
   # pixels uses every s-th row/column (0 = all, DBOT)
   max_pixels: 100
-  # extension: scatter the initial particles (linear m, angular rad); DBOT: 0
-  initial_spread: [0.0, 0.0]
+  # extensions for initial poses 2-6 cm / 10-30 deg off (particle_filter.py's docstring):
+  # scatter the initial particles (linear m, angular rad; DBOT: 0), use
+  # initial_sample_count of them during the first anneal_frames frames of a
+  # (re)started object, with the log-likelihood scaled by a factor rising
+  # from anneal_start to 1 (annealing; DBOT: off). Chosen on the robustness
+  # benchmark's tuning scenes (--tune, seeds 10000..10002): from 4 cm / 20 deg
+  # ADD-S AUC 79.6 (do nothing) -> 96.7, from 6 cm / 30 deg 71.6 -> 94.8.
+  initial_spread: [0.02, 0.15]
+  initial_sample_count: 300
+  anneal_frames: 15
+  anneal_start: 0.1
   observation:
     occlusion:
       initial_occlusion_prob: 0.1

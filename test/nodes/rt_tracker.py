@@ -101,6 +101,12 @@ class TrackerReplayTest(unittest.TestCase):
                 continue
             pub_img.publish(msg)
             t_last_bag = msg.header.stamp.to_sec()
+            # one frame at a time, whatever the machine's load (the node keeps only the latest
+            # waiting frame; the first frames of an annealed start are slower)
+            end = rospy.get_time() + 3.0
+            while rospy.get_time() < end and not any(
+                    abs(m.objects_state[0].pose.header.stamp.to_sec() - t_last_bag) < 1e-6 for m in got_all[-3:]):
+                rospy.sleep(0.005)
             if i == 20:          # a wrong-size frame and an all-zero frame: skipped, tracking goes on
                 wrong = Image(height=10, width=10, encoding="32FC1", step=40, data=bytes(400))
                 wrong.header = msg.header

@@ -236,6 +236,8 @@ def main(argv=None):
                     help="only the robustness benchmark (experiments/tracking_robustness.py)")
     ap.add_argument("--robust-scenes", type=int, default=30)
     ap.add_argument("--tune", action="store_true", help="robustness on the tuning scenes instead")
+    ap.add_argument("--recovery", action="store_true", help="only the kidnap / occlusion trials")
+    ap.add_argument("--trials", type=int, default=40)
     a = ap.parse_args(argv)
     import yaml
     for c in a.config:
@@ -246,6 +248,11 @@ def main(argv=None):
     # was loaded with another World alive; TinyRenderer is slower but safe
     os.environ.setdefault("TRADEDCTL_RENDERER", "tiny")
     from tradedctl.sim.world import World
+    if a.recovery:
+        from tradedctl.experiments.tracking_robustness import recovery_trials
+        res = recovery_trials(a, CONFIGS)
+        print("RESULT " + " ".join(f"{k}={v:.2f}" for k, v in res.items()))
+        return
     if a.robustness:
         from tradedctl.experiments.tracking_robustness import robustness
         res = robustness(a, CONFIGS)

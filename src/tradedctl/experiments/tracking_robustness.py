@@ -207,6 +207,17 @@ def robustness(a, configs):
               f"{v['rot_med']:8.1f} {v['farther']:8.1f} {v['lost']:6.1f} {v['lost_ok']:7.1f}")
         key = f"{kind}_{int(d * 100)}cm_{noise}"
         res[f"{key}_auc"], res[f"{key}_lt2cm"], res[f"{key}_farther"] = v["auc"], v["lt2cm"], v["farther"]
+    asym = ("teapot", "jug", "cup", "lego_toy")
+    print("\nRotation error of the asymmetric objects (teapot, jug, cup, lego_toy), degrees, both noise models")
+    print(f"{'start':>10s} {'tracker':>9s} {'median':>7s} {'p95':>7s} {'n':>4s}")
+    for ei, (d, g) in enumerate(START_ERRORS):
+        for kind in ["none"] + kinds:
+            r = [x["rot"] for x in rows if x["start"] == ei and x["tracker"] == kind and x["name"] in asym]
+            if r:
+                print(f"{f'{d * 100:.0f}cm/{g:.0f}deg':>10s} {kind:>9s} {np.median(r):7.1f} "
+                      f"{np.percentile(r, 95):7.1f} {len(r):4d}")
+                res[f"{kind}_{int(d * 100)}cm_rot_asym_median"] = float(np.median(r))
+                res[f"{kind}_{int(d * 100)}cm_rot_asym_p95"] = float(np.percentile(r, 95))
     (out / "robustness.json").write_text(json.dumps({f"{k[0]}_{k[1]}_{k[2]}": v for k, v in table.items()},
                                                     indent=1))
     return res
@@ -230,3 +241,107 @@ def summarize(rows, kinds):
                                                 lost=100.0 * float(np.mean(lost)),
                                                 lost_ok=100.0 * float(np.mean(lost_ok)), n=len(sel))
     return table
+
+
+# ---------------------------------------------------------------- kidnap and occlusion
+def recovery_trials(a, configs):
+    """Kidnap (moved 10-20 cm while tracked) and full occlusion (2 s) trials, in process.
+
+    Scenes of 3 objects on the head camera (scene seeds 30000 + i, none used in
+    tuning), Kinect noise, 30 Hz. Each trial tracks 1 s from ground truth, then
+    either moves one object 10-20 cm across the table (``World.move_object``)
+    or hides it fully for 2 s behind a flat occluder 15 cm in front of it
+    (its image region, dilated, replaced by the occluder's depth). While an
+    object is flagged lost, the initialiser's re-finding is emulated as
+    ``object_initializer`` does it with ``~reinit_lost``: ``mesh_pose`` (CPD)
+    on the object's mask (the sim's segmentation: the detector is not
+    measured here), at most once a second, through ``MultiObjectTracker.add``.
+    Reported: lost within 1 s of the event, and back within 2 cm (ADD-S, and
+    not lost) within 3 s of the object being visible again."""
+    from scipy.ndimage import binary_dilation
+    from tradedctl.experiments.tracking import initial_poses
+    from tradedctl.sim.world import World
+    kinds = [k for k in a.trackers.split(",") if k]
+    n = 6 if a.quick else a.trials
+    res, rows = {}, []
+    bar = tqdm(total=2 * n * len(kinds), desc="kidnap/occlusion")
+    for mode in ("kidnap", "occlusion"):
+        for kind in kinds:
+            ok_lost, ok_back = [], []
+            for i in range(n):
+                seed = 30000 + a.seed + i
+                rng = np.random.default_rng(seed)
+                w = World(seed=seed, noise=False)
+                names = list(rng.choice(OBJECT_NAMES, 3, replace=False))
+                w.set_scene(names, seed=seed)
+                cam = w.camera
+                T_cb = invert(cam.T_base_camera)
+                target = names[int(rng.integers(3))]
+                f0 = w.render(noise=False)
+                gt0 = {m: T_cb @ T for m, T in w.object_poses().items()}
+                tr = MultiObjectTracker(kind, params=configs.get(kind), camera=cam, seed=seed)
+                tr.track([TrackRequest(m, spec(m).mesh_path, gt0[m]) for m in names])
+                clean, gt = f0.depth, gt0
+                k_event = 30
+                visible_again = None
+                if mode == "kidnap":
+                    visible_again = k_event
+                else:
+                    visible_again = k_event + 60
+                lost_at, back_at, last_try = None, None, -1e9
+                for k in range(k_event + 60 + 90 + (0 if mode == "kidnap" else 0)):
+                    t = k / 30.0
+                    if k == k_event and mode == "kidnap":
+                        poses = w.object_poses()
+                        d = rng.standard_normal(2)
+                        d *= rng.uniform(0.10, 0.20) / np.linalg.norm(d)
+                        T = poses[target].copy()
+                        T[:2, 3] += d
+                        w.move_object(target, T)
+                        w.step(0.3)
+                        f = w.render(noise=False)
+                        clean, gt = f.depth, {m: T_cb @ T for m, T in w.object_poses().items()}
+                        f0 = f
+                    d = clean
+                    if mode == "occlusion" and k_event <= k < visible_again:
+                        mask = binary_dilation(f0.seg == spec(target).class_id, iterations=6)
+                        d = clean.copy()
+                        d[mask] = np.nanmin(np.where(mask, clean, np.nan)) - 0.15
+                    d = cam.add_noise(d, rng)
+                    d[~((d >= cam.near) & (d <= cam.far))] = np.nan
+                    st = {s.name: s for s in tr.update(d, t)}
+                    s = st[target]
+                    if k >= k_event and s.lost and lost_at is None:
+                        lost_at = t - k_event / 30.0
+                    if s.lost and k >= visible_again and t - last_try >= 1.0:
+                        last_try = t
+                        try:
+                            T_new = initial_poses(w, [target], "mesh", rng)[target]
+                            tr.add(TrackRequest(target, spec(target).mesh_path, T_new))
+                        except ValueError:
+                            pass
+                    e = metrics.add_s(_pts(target), s.T_cam_obj, gt[target])
+                    if k >= visible_again and back_at is None and lost_at is not None and not s.lost and e < 0.02:
+                        back_at = t - visible_again / 30.0
+                w.close()
+                ok_lost.append(lost_at is not None and lost_at <= 1.0)
+                ok_back.append(back_at is not None and back_at <= 3.0)
+                rows.append(dict(mode=mode, tracker=kind, seed=seed, target=target, lost_at=lost_at, back_at=back_at))
+                bar.update(1)
+            res[f"{kind}_{mode}_lost_1s"] = 100.0 * np.mean(ok_lost)
+            res[f"{kind}_{mode}_back_3s"] = 100.0 * np.mean(ok_back)
+    bar.close()
+    out = Path(a.out)
+    out.mkdir(parents=True, exist_ok=True)
+    (out / "recovery.json").write_text(json.dumps(rows, indent=1))
+    print(f"\nKidnap (10-20 cm) and full occlusion (2 s), {n} trials each (scene seeds {30000 + a.seed}..)")
+    print(f"{'':22s} {'lost <= 1 s':>12s} {'back <= 3 s':>12s}")
+    for mode in ("kidnap", "occlusion"):
+        for kind in kinds:
+            print(f"{kind + ' ' + mode:22s} {res[f'{kind}_{mode}_lost_1s']:11.1f}% {res[f'{kind}_{mode}_back_3s']:11.1f}%")
+    return res
+
+
+def _pts(name):
+    from tradedctl.experiments.tracking import _points
+    return _points(name)

@@ -28,6 +28,22 @@ the tracker (:meth:`hold`): frozen at a given pose until :meth:`release`.
 frame: the share of its expected footprint where the observed depth lies
 within ``tol(z) = support_tolerance + support_sigma_factor z^2`` of the
 rendered one (the rest is seen behind it, in front of it, or not at all).
+
+**Initial search** (``search_rounds`` > 0; a registration step before the
+filter). On the first frame after an object is (re)started, its pose is
+searched around the given one by a cross-entropy search over 6-D deltas
+(``search_samples`` hypotheses a round, the elite's mean and spread seed
+the next round), all rendered in one call per round. The score is robust
+and discriminative: +1 per footprint pixel whose depth matches the render
+*and* stands out of the surface around the object (a robust plane fitted to
+the region, as in :meth:`support`), -2 per pixel seen behind the render
+(free space the hypothesis would fill). Pixels the other objects cover are
+left out. The filter then starts from the best hypothesis (never worse
+than the given pose, which is one of the candidates). Why: from 4-6 cm and
+20-30 deg off, a small object (a 4 cm cube) does not overlap its own image
+at all, so neither filter's local update (particles diffusing 2.5 mm a
+frame; a linearisation around the mean) can find it; a short global search
+over the whole start-error region can, in ~10 ms per object, once.
 """
 from __future__ import annotations
 
@@ -62,10 +78,16 @@ class MultiObjectFilter:
     min_observed_share = 0.2
     support_tolerance = 0.003
     support_sigma_factor = 0.003
+    search_rounds = 0
+    search_samples = 150
+    search_linear = 0.03
+    search_angular = 0.25
+    search_pixels = 400
 
     def __init__(self, grid: PixelGrid, nthreads: int = 1, seed: int = 0):
         self.grid = grid
         self.held: list[bool] = []
+        self.searching: list[bool] = []
         self.renderer = DepthRenderer(grid, nthreads)
         self.rng = np.random.default_rng(seed)
         self.names: list[str] = []
@@ -80,7 +102,7 @@ class MultiObjectFilter:
         """Replace every tracked object."""
         if not (len(names) == len(models) == len(T_cam_objs)):
             raise ValueError("names, models and poses differ in length")
-        self.names, self.models, self._mean_depth, self.held = [], [], [], []
+        self.names, self.models, self._mean_depth, self.held, self.searching = [], [], [], [], []
         self._reset()
         for n, m, T in zip(names, models, T_cam_objs):
             self.add_object(n, m, T)
@@ -94,11 +116,13 @@ class MultiObjectFilter:
             self.models.append(model)
             self._mean_depth.append(np.full(self.grid.size, np.inf, dtype=np.float32))
             self.held.append(False)
+            self.searching.append(True)
             i = len(self.names) - 1
             self._init_block(i, T_cam_center, new=True)
         else:
             self.models[i] = model
             self.held[i] = False
+            self.searching[i] = True
             self._init_block(i, T_cam_center, new=False)
         self._mean_depth[i] = self._render_mean(i, self.mean_center_pose(i))
 
@@ -113,6 +137,7 @@ class MultiObjectFilter:
         """Resume updating object i from its held pose (restarted as a new object)."""
         self._init_block(i, self.mean_center_pose(i), new=False)
         self.held[i] = False
+        self.searching[i] = True
 
     def remove_all(self):
         self.set_objects([], [], [])
@@ -171,6 +196,62 @@ class MultiObjectFilter:
             out.append((float(np.count_nonzero(ok)) / len(pix), int(len(pix))))
         return out
 
+    def _search(self, i, depth_flat, mean_depth) -> np.ndarray:
+        """The best T_cam_center of a cross-entropy search around block i's mean."""
+        from tradedctl.perception.object_transition import apply_delta
+        m = self.models[i]
+        T0 = self.mean_center_pose(i)
+        reach = m.radius + np.sqrt(3) * 2 * self.search_linear + 0.01
+        pix = self.grid.roi(T0[:3, 3], reach, self.search_pixels, reach)
+        pix = pix[np.isfinite(depth_flat[pix])]
+        if len(pix) < 10:
+            return T0
+        y = depth_flat[pix]
+        bg = self._plane(pix, depth_flat, pix)
+        others = self._others_depth(i, pix, mean_depth)
+        tol = self.support_tolerance + self.support_sigma_factor * y * y
+        stand = (y < bg - tol) if bg is not None else np.ones(len(pix), bool)
+        mu = np.zeros(6)
+        sd = np.array([self.search_linear] * 3 + [self.search_angular] * 3)
+        best_s, best_T = -np.inf, T0
+        n = int(self.search_samples)
+        for r in range(int(self.search_rounds)):
+            D = mu + self.rng.standard_normal((n, 6)) * sd
+            D[0] = mu if r else 0.0
+            R, t = apply_delta(np.repeat(T0[None, :3, :3], n, 0), np.repeat(T0[None, :3, 3], n, 0), D)
+            d = self.renderer.render(m, R, t, pix)
+            front = np.isfinite(d) & (d < others[None, :])
+            match = front & (np.abs(y[None] - d) <= tol[None]) & stand[None]
+            behind = front & (y[None] > d + tol[None])
+            score = match.sum(axis=1) - 2.0 * behind.sum(axis=1)
+            k = int(np.argmax(score))
+            if score[k] > best_s:
+                best_s = float(score[k])
+                best_T = np.eye(4)
+                best_T[:3, :3], best_T[:3, 3] = R[k], t[k]
+            elite = np.argsort(-score)[:max(5, n // 10)]
+            mu = D[elite].mean(axis=0)
+            sd = np.maximum(D[elite].std(axis=0), [0.002] * 3 + [0.02] * 3)
+        return best_T
+
+    def _plane(self, ring, depth_flat, pix):
+        """Depth at ``pix`` of a robust plane fitted (inverse depth, affine in
+        the image) to the observed ``ring`` pixels; None when too few."""
+        g = self.grid
+        if len(ring) < 12:
+            return None
+        A = np.column_stack([g.dirs[ring, 0], g.dirs[ring, 1], np.ones(len(ring))]).astype(np.float64)
+        w = 1.0 / depth_flat[ring].astype(np.float64)
+        keep = np.ones(len(ring), bool)
+        for _ in range(3):
+            coef = np.linalg.lstsq(A[keep], w[keep], rcond=None)[0]
+            res = np.abs(A @ coef - w)
+            keep = res <= max(2.0 * np.median(res[keep]), 1e-4)
+            if keep.sum() < 8:
+                return None
+        wb = np.column_stack([g.dirs[pix, 0], g.dirs[pix, 1], np.ones(len(pix))]) @ coef
+        return np.where(wb > 1e-3, 1.0 / np.maximum(wb, 1e-3), np.inf)
+
     def _background(self, i, pix, depth_flat, margin: int = 3):
         """The depth (at ``pix``) of the surface around object i's footprint:
         a plane fitted (in inverse depth, affine in the image for a plane) to
@@ -212,6 +293,11 @@ class MultiObjectFilter:
             with np.errstate(all="ignore"):
                 for i in range(len(self.names)):
                     new = None
+                    if self.searching[i] and not self.held[i] and self.search_rounds > 0:
+                        T = self._search(i, depth_flat, mean_depth)
+                        pending.append(("search", T))
+                        mean_depth[i] = self._render_mean(i, T)
+                        continue
                     if not self.held[i] and self._observed_share(i, depth_flat, mean_depth) >= self.min_observed_share:
                         new = self._propose_block(i, depth_flat, float(time), mean_depth)
                     if new is not None:
@@ -227,8 +313,12 @@ class MultiObjectFilter:
             self.rng.bit_generator.state = rng_state
             raise FilterError(f"{type(e).__name__}: {e}") from None
         for i, new in enumerate(pending):
-            if new is not None:
+            if isinstance(new, tuple):
+                self._init_block(i, new[1], new=False)
+                self.searching[i] = False
+            elif new is not None:
                 self._commit_block(i, new)
+                self.searching[i] = False
         self._mean_depth = mean_depth
 
     def estimates(self) -> list[ObjectEstimate]:

@@ -193,6 +193,9 @@ class MultiObjectTracker:
             for k in ("min_observed_share", "support_tolerance", "support_sigma_factor"):
                 if k in sp:
                     setattr(self.filter, k, float(sp[k]))
+            for k, v in (self.cfg.get("initial_search", {}) or {}).items():
+                if hasattr(self.filter, f"search_{k}"):
+                    setattr(self.filter, f"search_{k}", type(getattr(self.filter, f"search_{k}"))(v))
             self.validator.reset()
             if current:
                 self._start(current)
