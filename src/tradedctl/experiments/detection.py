@@ -1,20 +1,42 @@
-"""Mask R-CNN detection rate and error rate, as the paper defines them.
+"""Mask R-CNN detection rate and error rate, as the paper defines them, per
+test condition, against the visible share, with the first weights beside.
 
-Held-out renders (a fresh seed, never used in training; cached under
-``datasets/det_eval_s<seed>_n<n>/``, rendered by ``perception.dataset``
-on first use: random subsets of the seven objects, half of them with
-Baxter's arms at random joint positions in view, head camera at the
-detector's working resolution 320x240). Each ground-truth object with at
-least 20 visible pixels counts; a detection (score >= 0.5, best per class)
-matches the unmatched object of highest mask IoU >= 0.5.
+Test renders (``perception.dataset``; their own seeds, never used in
+training; cached under ``datasets/det_test_<condition>/``, rendered on first
+use: random subsets of the seven objects, half of them with Baxter's arms at
+random joint positions, 320x240):
+
+=====================  ============  ===========  ====
+condition              appearance    camera       seed
+=====================  ============  ===========  ====
+catalogue_head         catalogue     head (58.5)  9001
+heldout_head           heldout hues  head         9002
+swap_head              swapped       head         9003
+catalogue_pitch30      catalogue     pitch30      9004
+catalogue_pitch60      catalogue     pitch60      9005
+=====================  ============  ===========  ====
+
+``heldout``: objects painted in hues the training renders never had
+(``dataset.HELDOUT_HUE``); ``swap``: every object in another object's
+catalogue colour (a detector that names by paint fails there).
+
+Each ground-truth object with at least 20 visible pixels counts; a
+detection (score >= 0.5, best per class) matches the unmatched object of
+highest mask IoU >= 0.5.
 
 * detection rate = matched ("classified") objects / ground-truth objects
-* error rate = matched objects with the wrong class / matched objects
-* also reported: false positives (detections that match no object) per
-  image, and the rates on the images without arms (the paper's test set
-  had none).
+* error rate (wrong labels) = matched objects with the wrong class / matched
+* false positives (detections that match no object) per image
+* the visible share of every object: the share of its silhouette (the mesh
+  splatted at its true pose, the image border extended so that cut-off
+  parts count as hidden) that the segmentation shows; detection rate per
+  visible-share bucket (``visible_share.png``, the 50-90 % bucket printed).
 
-    python -m tradedctl.experiments.detection --seed 1001
+The baseline row is the first weights (``models/maskrcnn_tiny_v1.pt``,
+trained on the catalogue colours from the head camera only), the chance row
+a detector that names a matched object at random (error 6/7).
+
+    python -m tradedctl.experiments.detection
 """
 from __future__ import annotations
 
@@ -25,81 +47,195 @@ from pathlib import Path
 
 import numpy as np
 import torch
+from scipy.ndimage import binary_closing, binary_erosion
 from tqdm import tqdm
 
+from tradedctl import PACKAGE_ROOT
 from tradedctl.perception.dataset import generate, load_shards
 from tradedctl.perception.detector import Detector, detection_rates, match_detections
+from tradedctl.scene.camera import CameraModel
 from tradedctl.scene.catalogue import OBJECT_NAMES
 
 PAPER = {"detection_rate": 92.73, "error_rate": 0.16, "images": 4798}
+CONDITIONS = {
+    "catalogue_head": ("catalogue", "head", 9001),
+    "heldout_head": ("heldout", "head", 9002),
+    "swap_head": ("swap", "head", 9003),
+    "catalogue_pitch30": ("catalogue", "pitch30", 9004),
+    "catalogue_pitch60": ("catalogue", "pitch60", 9005),
+}
+BASELINE = PACKAGE_ROOT / "models" / "maskrcnn_tiny_v1.pt"
+BUCKETS = np.array([0.0, 0.1, 0.3, 0.5, 0.7, 0.9, 1.01])
 
 
-def main(argv=None):
-    ap = argparse.ArgumentParser(description="Mask R-CNN detection / error rate on held-out renders")
-    ap.add_argument("--seed", type=int, default=1001)
-    ap.add_argument("--n", type=int, default=1000)
-    ap.add_argument("--out", default="results/detection")
-    ap.add_argument("--data", default=None, help="cached renders (default datasets/det_eval_s<seed>_n<n>)")
-    ap.add_argument("--weights", default=None)
-    ap.add_argument("--score", type=float, default=0.5)
-    ap.add_argument("--quick", action="store_true")
-    a = ap.parse_args(argv)
-    torch.set_num_threads(1)
-    n = 20 if a.quick else a.n
-    data = Path(a.data or f"datasets/det_eval_s{a.seed}_n{n}")
-    if not (data / "meta.json").is_file():
-        generate(data, n, a.seed)
-    rgb, seg = load_shards(data)
-    rgb, seg = rgb[:n], seg[:n]
-    det = Detector.load(a.weights, score_threshold=a.score)
-    counts, per_class = [], {c: {"gt": 0, "classified": 0, "wrong": 0} for c in OBJECT_NAMES}
-    for r, s in tqdm(list(zip(rgb, seg)), desc="detection"):
-        dets = det.detect(r)
-        c = match_detections(dets, s)
+def visible_shares(seg, T_base_camera, poses, camera: CameraModel, pad: int = 160, ss: int = 2) -> dict:
+    """{class id: visible share in [0, 1]} of the objects in one render (see module doc): the
+    object's visible pixels over the area of its unoccluded silhouette (12000 mesh points splatted
+    at ``ss``-times the resolution and closed, boundary sub-pixels counted half, the border extended by ``pad`` pixels so that the
+    parts outside the image count as hidden)."""
+    from tradedctl.geometry import invert
+    from tradedctl.perception.registration import model_points
+    out = {}
+    T_cam_base = invert(np.asarray(T_base_camera, float))
+    h, w = seg.shape
+    H, W = (h + 2 * pad) * ss, (w + 2 * pad) * ss
+    for k, name in enumerate(OBJECT_NAMES):
+        T = poses[k]
+        if not np.all(np.isfinite(T)):
+            continue
+        cid = k + 1
+        Tc = T_cam_base @ T
+        P = model_points(name, 12000, 2) @ Tc[:3, :3].T + Tc[:3, 3]
+        P = P[P[:, 2] > 0.05]
+        uv = camera.project(P)
+        u = np.floor((uv[:, 0] + 0.5 + pad) * ss).astype(int)
+        v = np.floor((uv[:, 1] + 0.5 + pad) * ss).astype(int)
+        ok = (u >= 0) & (u < W) & (v >= 0) & (v < H)
+        sil = np.zeros((H, W), bool)
+        sil[v[ok], u[ok]] = True
+        sil = binary_closing(sil, iterations=2) | sil
+        # the boundary sub-pixels are half covered on average (a point rounds to the sub-pixel
+        # that holds it): count them half
+        edge = np.count_nonzero(sil & ~binary_erosion(sil))
+        area = (sil.sum() - 0.5 * edge) / float(ss * ss)
+        out[cid] = float(min(1.0, np.count_nonzero(seg == cid) / area)) if area else 0.0
+    return out
+
+
+def evaluate(det: Detector, data, n: int, progress=True) -> dict:
+    rgb, seg, depth, Tc, poses = load_shards(data, ("rgb", "seg", "depth", "T_base_camera", "poses"))
+    rgb, seg, depth, Tc, poses = rgb[:n], seg[:n], depth[:n], Tc[:n], poses[:n]
+    h, w = seg.shape[1:]
+    cam0 = CameraModel().scaled(CameraModel().width // w)
+    counts, per_class, vis = [], {c: {"gt": 0, "classified": 0, "wrong": 0} for c in OBJECT_NAMES}, []
+    for i in tqdm(range(len(rgb)), desc="detection", disable=not progress):
+        dets = det.detect(rgb[i], depth[i])
+        c = match_detections(dets, seg[i])
         counts.append(c)
+        shares = visible_shares(seg[i], Tc[i], poses[i], cam0.with_pose(Tc[i]))
         for g, m in c["pairs"]:
             p = per_class[OBJECT_NAMES[g - 1]]
             p["gt"] += 1
             if m:
                 p["classified"] += 1
                 p["wrong"] += int(m != g)
+            vis.append((shares.get(g, 1.0), int(m != 0), int(m != 0 and m != g)))
     tot = detection_rates(counts)
+    tot["per_class"] = per_class
+    tot["visible"] = vis
+    return tot
+
+
+def bucket_rates(vis) -> list:
+    """[(lo, hi, n, detection %)] per visible-share bucket."""
+    v = np.array([x[0] for x in vis]) if vis else np.zeros(0)
+    d = np.array([x[1] for x in vis]) if vis else np.zeros(0)
+    out = []
+    for lo, hi in zip(BUCKETS[:-1], BUCKETS[1:]):
+        sel = (v >= lo) & (v < hi)
+        out.append((float(lo), float(min(hi, 1.0)), int(sel.sum()),
+                    100.0 * float(d[sel].mean()) if sel.any() else float("nan")))
+    return out
+
+
+def share_rate(vis, lo=0.5, hi=0.9):
+    sel = [x for x in vis if lo <= x[0] < hi]
+    return (100.0 * sum(x[1] for x in sel) / len(sel) if sel else float("nan")), len(sel)
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description="Mask R-CNN detection / error rate per test condition")
+    ap.add_argument("--n", type=int, default=200, help="renders per condition")
+    ap.add_argument("--conditions", default=",".join(CONDITIONS))
+    ap.add_argument("--out", default="results/detection")
+    ap.add_argument("--weights", default=None, help="the detector under test (default: shipped)")
+    ap.add_argument("--baseline", default=str(BASELINE), help="'' for none")
+    ap.add_argument("--score", type=float, default=0.5)
+    ap.add_argument("--quick", action="store_true")
+    a = ap.parse_args(argv)
+    torch.set_num_threads(1)
+    n = 20 if a.quick else a.n
+    conds = [c for c in a.conditions.split(",") if c]
+    models = [("new", a.weights)] + ([("baseline", a.baseline)] if a.baseline else [])
     out = Path(a.out)
     out.mkdir(parents=True, exist_ok=True)
-    print(f"detection: {len(counts)} held-out renders (seed {a.seed}), score >= {a.score}")
-    print(f"{'':12s}{'detection %':>13s}{'error %':>10s}{'objects':>9s}{'images':>8s}")
-    print(f"{'paper':12s}{PAPER['detection_rate']:13.2f}{PAPER['error_rate']:10.2f}{'':>9s}{PAPER['images']:8d}")
+    res = {}
+    for c in conds:
+        app, cam, seed = CONDITIONS[c]
+        data = Path(f"datasets/det_test_{c}")
+        if not (data / "meta.json").is_file():
+            generate(data, max(n, a.n), seed, appearance=app, camera=cam)
+        for tag, wpath in models:
+            det = Detector.load(wpath or None, score_threshold=a.score)
+            res[(c, tag)] = evaluate(det, data, n)
+    print(f"detection: {n} test renders per condition (own seeds), score >= {a.score}; "
+          f"new = {a.weights or 'shipped weights'}, baseline = {a.baseline or '-'}")
+    head = f"{'condition':20s}{'model':>10s}{'detection %':>13s}{'wrong %':>9s}{'wrong':>7s}{'fp/img':>8s}" \
+           f"{'vis50-90 %':>12s}{'objects':>9s}"
+    print(head)
+    print(f"{'paper':20s}{'':>10s}{PAPER['detection_rate']:13.2f}{PAPER['error_rate']:9.2f}")
     rows = []
-    for name in OBJECT_NAMES:
-        p = per_class[name]
-        dr = 100.0 * p["classified"] / p["gt"] if p["gt"] else 0.0
-        er = 100.0 * p["wrong"] / p["classified"] if p["classified"] else 0.0
-        rows.append((name, dr, er, p["gt"]))
-        print(f"{name:12s}{dr:13.2f}{er:10.2f}{p['gt']:9d}")
-    print(f"{'ALL':12s}{tot['detection_rate']:13.2f}{tot['error_rate']:10.2f}{tot['gt']:9d}{tot['images']:8d}")
-    fp = tot["false_pos"] / max(1, tot["images"])
-    print(f"false positives: {tot['false_pos']} ({fp:.3f} per image)")
+    for c in conds:
+        for tag, _ in models:
+            t = res[(c, tag)]
+            sr, sn = share_rate(t["visible"])
+            fp = t["false_pos"] / max(1, t["images"])
+            rows.append([c, tag, t["detection_rate"], t["error_rate"], t["wrong"], fp, sr, sn, t["gt"]])
+            print(f"{c:20s}{tag:>10s}{t['detection_rate']:13.2f}{t['error_rate']:9.2f}{t['wrong']:7d}{fp:8.3f}"
+                  f"{sr:8.1f} ({sn:3d}){t['gt']:7d}")
+        print(f"{c:20s}{'chance':>10s}{'':>13s}{100 * 6 / 7:9.2f}")
+    print("per object (new model): detection % / wrong %")
+    print(f"{'':20s}" + "".join(f"{n_[:9]:>10s}" for n_ in OBJECT_NAMES))
+    for c in conds:
+        pc = res[(c, "new")]["per_class"]
+        cells = []
+        for name in OBJECT_NAMES:
+            p = pc[name]
+            dr = 100.0 * p["classified"] / p["gt"] if p["gt"] else float("nan")
+            er = 100.0 * p["wrong"] / p["classified"] if p["classified"] else 0.0
+            cells.append(f"{dr:5.1f}/{er:<4.1f}")
+        print(f"{c:20s}" + "".join(f"{x:>10s}" for x in cells))
+    allv = {tag: sum((res[(c, tag)]["visible"] for c in conds), []) for tag, _ in models}
+    print("detection % against the visible share (all conditions):")
+    for tag, _ in models:
+        print(f"  {tag:9s}" + "  ".join(f"[{lo:.1f},{hi:.1f}): {r:5.1f} (n={k})"
+                                         for lo, hi, k, r in bucket_rates(allv[tag])))
     with open(out / "detection.csv", "w", newline="") as fh:
-        w = csv.writer(fh)
-        w.writerow(["object", "detection_rate", "error_rate", "objects"])
+        wr = csv.writer(fh)
+        wr.writerow(["condition", "model", "detection_rate", "error_rate", "wrong", "false_pos_per_image",
+                     "detection_vis50_90", "n_vis50_90", "objects"])
         for r in rows:
-            w.writerow([r[0], f"{r[1]:.2f}", f"{r[2]:.2f}", r[3]])
-        w.writerow(["ALL", f"{tot['detection_rate']:.2f}", f"{tot['error_rate']:.2f}", tot["gt"]])
-    (out / "detection.json").write_text(json.dumps(tot, indent=2) + "\n")
+            wr.writerow([r[0], r[1]] + [f"{x:.3f}" if isinstance(x, float) else x for x in r[2:]])
+    with open(out / "visible_share.csv", "w", newline="") as fh:
+        wr = csv.writer(fh)
+        wr.writerow(["model", "share_lo", "share_hi", "objects", "detection_rate"])
+        for tag, _ in models:
+            for lo, hi, k, r in bucket_rates(allv[tag]):
+                wr.writerow([tag, lo, hi, k, f"{r:.2f}"])
+    (out / "detection.json").write_text(json.dumps(
+        {f"{c}/{tag}": {k: v for k, v in res[(c, tag)].items() if k != "visible"} for c, tag in res},
+        indent=2) + "\n")
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
-    fig, ax = plt.subplots(figsize=(7, 3.5))
-    ax.bar([r[0] for r in rows], [r[1] for r in rows], color="tab:blue")
-    ax.axhline(PAPER["detection_rate"], color="k", ls="--", label="paper (all)")
+    fig, ax = plt.subplots(figsize=(6.5, 3.8))
+    for tag, _ in models:
+        b = bucket_rates(allv[tag])
+        ax.plot([(lo + hi) / 2 * 100 for lo, hi, _, _ in b], [r for *_, r in b], "o-", label=tag)
+    ax.axvspan(50, 90, color="0.9", zorder=0)
+    ax.axhline(90, color="k", ls=":", lw=0.8)
+    ax.set_xlabel("visible share of the object (%)")
     ax.set_ylabel("detection rate (%)")
     ax.set_ylim(0, 101)
     ax.legend(loc="lower right")
+    ax.set_title(f"detection against visible share ({', '.join(conds)})", fontsize=7)
     fig.tight_layout()
-    fig.savefig(out / "detection_rate.png", dpi=120)
+    fig.savefig(out / "visible_share.png", dpi=120)
     plt.close(fig)
-    print(f"RESULT detection_rate={tot['detection_rate']:.2f} error_rate={tot['error_rate']:.2f} "
-          f"images={tot['images']} objects={tot['gt']} false_pos_per_image={fp:.3f}")
+    for c in conds:
+        t = res[(c, "new")]
+        print(f"RESULT {c} detection_rate={t['detection_rate']:.2f} error_rate={t['error_rate']:.2f} "
+              f"wrong={t['wrong']} objects={t['gt']} images={t['images']}")
 
 
 if __name__ == "__main__":

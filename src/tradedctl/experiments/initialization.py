@@ -14,6 +14,18 @@ median over the scenes, in this process (one thread); its CPU time is
 printed too, since on the shared machine the wall time mostly measures
 the other users' load (the load average is printed with it).
 
+Conditions (issue 17; ``--conditions``, scenes seeded by ``--seed`` and the
+condition's index, appearance and camera as ``perception.dataset``):
+``catalogue_head`` (the paper's setting), ``heldout_head`` (objects painted
+in hues never rendered in training), ``catalogue_pitch30`` /
+``catalogue_pitch60`` (the camera pitched 30 / 60 deg; the up prior takes
+the camera's actual pose, as the node takes it from tf). Beside ADD-S, the
+rotation error modulo each object's declared symmetry
+(``metrics.rotation_error``, degrees; a miss counts as 180) and ADD for
+the asymmetric objects (``metrics.add_or_adds``). Every condition is run
+with the shipped weights and the baseline (the first weights,
+``models/maskrcnn_tiny_v1.pt``; ``--baseline ''`` skips it).
+
     python -m tradedctl.experiments.initialization --seed 0
 """
 from __future__ import annotations
@@ -49,21 +61,36 @@ COLS = ("mask_t", "mesh_t", "mesh_R", "mesh_auc", "mesh_lt2cm")
 MIN_PIXELS = 100
 
 
+CONDITIONS = {"catalogue_head": ("catalogue", "head"), "heldout_head": ("heldout", "head"),
+              "swap_head": ("swap", "head"), "catalogue_pitch30": ("catalogue", "pitch30"),
+              "catalogue_pitch60": ("catalogue", "pitch60")}
+BASELINE = Path(__file__).resolve().parents[3] / "models" / "maskrcnn_tiny_v1.pt"
+MISS_DEG = 180.0
+
+
 def evaluate(n_scenes: int, seed: int, gt_masks: bool = False, weights=None, noise: bool = True,
-             progress: bool = True) -> dict:
+             progress: bool = True, condition: str = "catalogue_head", world=None) -> dict:
+    from tradedctl.perception.dataset import random_appearance, random_camera_pose
+    from tradedctl.scene.camera import CameraModel
     from tradedctl.sim.world import World
     torch.set_num_threads(1)
+    appearance, camera_mode = CONDITIONS[condition]
     if gt_masks:
         det = GroundTruthDetector()
     else:
         from tradedctl.perception.detector import Detector
         det = Detector.load(weights)
-    world = World(seed=seed, noise=noise)
+    world = world or World(seed=seed, noise=noise)
+    base_cam = CameraModel()
     init = ObjectInitializer(det, camera=world.camera, mesh_kwargs={"upright": True})
-    errs = {n: {c: [] for c in ("mask_t", "mesh_t", "mesh_R", "mesh_adds")} for n in OBJECT_NAMES}
-    times, det_times, reg_times, cpu_times, missed = [], [], [], [], 0
-    for i in tqdm(range(n_scenes), desc="initialization", disable=not progress):
+    errs = {n: {c: [] for c in ("mask_t", "mesh_t", "mesh_R", "mesh_adds", "rot", "add")} for n in OBJECT_NAMES}
+    times, det_times, reg_times, cpu_times, missed, wrong = [], [], [], [], 0, 0
+    for i in tqdm(range(n_scenes), desc=f"initialization {condition}", disable=not progress):
+        rng = np.random.default_rng([seed, i, 17])
+        T_cam = random_camera_pose(rng, camera_mode)
+        world.camera = base_cam if T_cam is None else base_cam.with_pose(T_cam)
         poses = world.set_scene(list(OBJECT_NAMES), seed=seed * 100_003 + i)
+        world.set_appearance(**random_appearance(rng, appearance))
         f = world.render()
         det.seg = f.seg  # only used by the ground-truth 'detector'
         res = init.find(f.rgb, f.depth, camera=f.camera)
@@ -82,11 +109,17 @@ def evaluate(n_scenes: int, seed: int, gt_masks: bool = False, weights=None, noi
             pts = registration.model_points(name)
             if o is None:
                 missed += 1
+            elif M.t_error(o.T_mesh, T_gt) > 0.05:
+                wrong += 1        # named so, but found somewhere else: another object's mask
             e = errs[name]
             e["mask_t"].append(M.t_error(o.T_mask if o else None, T_gt))
             e["mesh_t"].append(M.t_error(o.T_mesh if o else None, T_gt))
             e["mesh_R"].append(M.r_error(pts, o.T_mesh if o else None, T_gt))
             e["mesh_adds"].append(M.add_s(pts, o.T_mesh if o else None, T_gt))
+            e["rot"].append(M.rotation_error(name, o.T_mesh, T_gt) if o else MISS_DEG)
+            e["add"].append(M.add_or_adds(name, pts, o.T_mesh if o else None, T_gt))
+    world.set_appearance()
+    world.camera = base_cam
     rows = {}
     for name in OBJECT_NAMES:
         e = errs[name]
@@ -97,7 +130,17 @@ def evaluate(n_scenes: int, seed: int, gt_masks: bool = False, weights=None, noi
         sum(rows[n][5] for n in have),)
     return {"rows": rows, "errors": errs, "times": times, "det_times": det_times, "reg_times": reg_times,
             "cpu_times": cpu_times,
-            "missed": missed}
+            "missed": missed, "wrong": wrong, "world": world}
+
+
+def rotation_rows(errs) -> dict:
+    """{name: (median, p90, n)} of the rotation error modulo symmetry (degrees)."""
+    out = {}
+    for name in OBJECT_NAMES:
+        r = np.asarray(errs[name]["rot"], float)
+        out[name] = (float(np.median(r)), float(np.percentile(r, 90)), len(r)) if len(r) else \
+            (float("nan"), float("nan"), 0)
+    return out
 
 
 def print_table(rows):
@@ -144,18 +187,53 @@ def main(argv=None):
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--out", default="results/initialization")
     ap.add_argument("--quick", action="store_true")
-    ap.add_argument("--scenes", type=int, default=60)
+    ap.add_argument("--scenes", type=int, default=20, help="scenes per condition")
+    ap.add_argument("--conditions", default="catalogue_head,heldout_head,catalogue_pitch30,catalogue_pitch60")
     ap.add_argument("--gt-masks", action="store_true", help="ground-truth masks instead of Mask R-CNN")
     ap.add_argument("--weights", default=None)
+    ap.add_argument("--baseline", default=str(BASELINE), help="baseline weights ('' for none)")
     ap.add_argument("--no-noise", action="store_true")
     a = ap.parse_args(argv)
     n = 3 if a.quick else a.scenes
     out = Path(a.out)
     out.mkdir(parents=True, exist_ok=True)
-    r = evaluate(n, a.seed, a.gt_masks, a.weights, not a.no_noise)
-    rows = r["rows"]
-    print(f"initialization: {n} scenes x 7 objects, seed {a.seed}, "
+    conds = [c for c in a.conditions.split(",") if c]
+    models = [("new", a.weights)] + ([("baseline", a.baseline)] if a.baseline and not a.gt_masks else [])
+    results, world = {}, None
+    for ci, c in enumerate(conds):
+        for tag, wts in models:
+            r = evaluate(n, a.seed * 10 + ci, a.gt_masks, wts, not a.no_noise, condition=c, world=world)
+            world = r.pop("world")
+            results[(c, tag)] = r
+    print(f"initialization: {n} scenes x 7 objects per condition, seed {a.seed} (+ condition index), "
           f"{'ground-truth masks' if a.gt_masks else 'Mask R-CNN masks'}, noise {not a.no_noise}")
+    print(f"{'condition':20s}{'model':>9s}{'found %':>9s}{'wrong':>6s}{'ADD-S AUC':>10s}{'<2cm %':>8s}"
+          f"{'ADD AUC':>9s}{'rot med':>8s}{'rot p90':>8s}  (rotation: teapot, jug, cup, lego_toy)")
+    csv_rows = []
+    for c in conds:
+        for tag, _ in models:
+            r = results[(c, tag)]
+            e = r["errors"]
+            alls = sum((e[k]["mesh_adds"] for k in OBJECT_NAMES), [])
+            alla = sum((e[k]["add"] for k in OBJECT_NAMES), [])
+            rot4 = np.asarray(sum((e[k]["rot"] for k in ("teapot", "jug", "cup", "lego_toy")), []), float)
+            nvis = len(alls)
+            found = 100.0 * (nvis - r["missed"]) / nvis if nvis else float("nan")
+            row = [c, tag, found, r["wrong"], M.auc(alls), M.lt2cm(alls), M.auc(alla),
+                   float(np.median(rot4)) if len(rot4) else float("nan"),
+                   float(np.percentile(rot4, 90)) if len(rot4) else float("nan")]
+            csv_rows.append(row)
+            print(f"{c:20s}{tag:>9s}{row[2]:9.1f}{row[3]:6d}{row[4]:10.1f}{row[5]:8.1f}{row[6]:9.1f}"
+                  f"{row[7]:8.1f}{row[8]:8.1f}")
+    print("rotation error modulo symmetry per object (new model), median / p90 deg (n):")
+    print(f"{'':20s}" + "".join(f"{k[:10]:>16s}" for k in OBJECT_NAMES))
+    for c in conds:
+        rr = rotation_rows(results[(c, "new")]["errors"])
+        print(f"{c:20s}" + "".join(f"{rr[k][0]:6.1f}/{rr[k][1]:5.1f} ({rr[k][2]:2d})" for k in OBJECT_NAMES))
+    main_c = conds[0]
+    r = results[(main_c, "new")]
+    rows = r["rows"]
+    print(f"Table I columns, {main_c}, new model:")
     print_table(rows)
     plot(r["errors"], out)
     with open(out / "table.csv", "w", newline="") as fh:
@@ -163,6 +241,18 @@ def main(argv=None):
         w.writerow(["object"] + list(COLS) + ["n"] + ["paper_" + c for c in COLS])
         for name in list(OBJECT_NAMES) + ["MEAN"]:
             w.writerow([name] + [f"{v:.2f}" for v in rows[name][:5]] + [rows[name][5]] + list(PAPER[name]))
+    with open(out / "conditions.csv", "w", newline="") as fh:
+        w = csv.writer(fh)
+        w.writerow(["condition", "model", "found_pct", "wrong", "adds_auc", "lt2cm", "add_auc", "rot_med_4",
+                    "rot_p90_4"])
+        for row in csv_rows:
+            w.writerow([row[0], row[1]] + [f"{x:.2f}" if isinstance(x, float) else x for x in row[2:]])
+    with open(out / "rotation.csv", "w", newline="") as fh:
+        w = csv.writer(fh)
+        w.writerow(["condition", "object", "rot_median_deg", "rot_p90_deg", "n"])
+        for c in conds:
+            for k, v in rotation_rows(results[(c, "new")]["errors"]).items():
+                w.writerow([c, k, f"{v[0]:.2f}", f"{v[1]:.2f}", v[2]])
     med = statistics.median(r["times"]) if r["times"] else float("nan")
     md = statistics.median(r["det_times"]) if r["det_times"] else float("nan")
     mr = statistics.median(r["reg_times"]) if r["reg_times"] else float("nan")
@@ -171,9 +261,9 @@ def main(argv=None):
         load = os.getloadavg()[0]
     except OSError:
         load = float("nan")
-    print(f"init time, 7 objects: median {med:.3f} s wall (detection {md:.3f} s, registration {mr:.3f} s), "
-          f"{mc:.3f} s CPU (~ wall on an idle core), load average {load:.1f} on {os.cpu_count()} cores; "
-          f"paper 1-16 s; missed {r['missed']}")
+    print(f"init time, 7 objects ({main_c}): median {med:.3f} s wall (detection {md:.3f} s, registration "
+          f"{mr:.3f} s), {mc:.3f} s CPU (~ wall on an idle core), load average {load:.1f} on "
+          f"{os.cpu_count()} cores; paper 1-16 s; missed {r['missed']}")
     m = rows["MEAN"]
     print(f"RESULT mask_t={m[0]:.2f} mesh_t={m[1]:.2f} mesh_R={m[2]:.2f} mesh_auc={m[3]:.2f} "
           f"mesh_lt2cm={m[4]:.2f} init_s_7={med:.3f} detect_s_7={md:.3f} register_s_7={mr:.3f} "

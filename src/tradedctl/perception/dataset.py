@@ -30,8 +30,9 @@ the objects by their shape, not their paint, issue 17). Per render and seeded:
 * ``random`` camera: pitch 10-60 deg, distance 0.55-1.5 m (clamped so the eye
   stays in front of Baxter's torso), a look-at point anywhere in the
   placement region, azimuth +-35 deg about the head camera's; ``head``: the
-  head camera; ``pitch<deg>``: the head camera's look-at point and azimuth at
-  that pitch (``pitch30`` at 0.72 m, ``pitch60`` at 1.0 m; test conditions).
+  head camera; ``pitch30`` / ``pitch60`` (test conditions,
+  :data:`CAMERA_CONDITIONS`): the head camera's look-at point from 0.85 m at
+  30 deg (azimuth 117 deg) / from 1.0 m at 60 deg.
 * occlusion: random arm poses in ``--p-arms`` of the samples, and object gaps
   of 0.5-4 cm so that neighbours hide each other (with ``train`` appearance).
 
@@ -65,8 +66,10 @@ SHARD = 100
 HELDOUT_HUE = (0.21, 0.33)
 HELDOUT_TEST_HUE = (0.235, 0.305)
 APPEARANCES = ("catalogue", "train", "heldout", "swap")
-#: Test camera conditions: name -> (pitch deg, distance m) with the head camera's look-at point.
-CAMERA_CONDITIONS = {"pitch30": (30.0, 0.72), "pitch60": (60.0, 1.0)}
+#: Test camera conditions: name -> (pitch deg, distance m, azimuth deg or None = the head camera's),
+#: looking at the head camera's look-at point (pitch30 from the robot's left front, where a camera
+#: that low and far can stand clear of Baxter's torso).
+CAMERA_CONDITIONS = {"pitch30": (30.0, 0.85, 117.0), "pitch60": (60.0, 1.0, None)}
 
 
 def random_arm_pose(rng: np.random.Generator) -> dict:
@@ -147,13 +150,10 @@ def random_camera_pose(rng: np.random.Generator, mode: str):
     if mode == "head":
         return None
     if mode in CAMERA_CONDITIONS:
-        pitch, dist = CAMERA_CONDITIONS[mode]
-        return camera_pose(pitch, dist)
-    if mode.startswith("pitch"):
-        pitch = float(mode[5:])
-        return camera_pose(pitch, 1.0 if pitch >= 45 else 0.72)
+        pitch, dist, az = CAMERA_CONDITIONS[mode]
+        return camera_pose(pitch, dist, azimuth_deg=az)
     if mode != "random":
-        raise ValueError(f"unknown camera {mode!r}; known: head, random, pitch<deg>")
+        raise ValueError(f"unknown camera {mode!r}; known: head, random, {', '.join(CAMERA_CONDITIONS)}")
     d0 = np.asarray(HEAD_CAMERA_TARGET) - np.asarray((0.1884, 0.0, 0.7497))
     az0 = np.degrees(np.arctan2(-d0[1], -d0[0]))
     tgt = np.array([rng.uniform(*workspace.PLACEMENT_X), rng.uniform(*workspace.PLACEMENT_Y),

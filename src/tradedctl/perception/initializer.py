@@ -141,7 +141,8 @@ class ObjectInitializer:
                 continue
             try:
                 T_mask = registration.mask_pose(pts)
-                r = registration.mesh_pose(pts, name, up_cam=up, depth=depth, camera=cam, **self.mesh_kwargs)
+                r = registration.mesh_pose(pts, name, up_cam=up, depth=depth, camera=cam, mask=d.mask,
+                                           **self.mesh_kwargs)
             except ValueError as e:
                 missing[name] = str(e)
                 continue

@@ -32,6 +32,26 @@ Robustness to symmetric and partial views:
   (which rejects poses that put e.g. a handle where the camera sees table).
   Symmetric objects give equally good hypotheses; any of them is right
   under ADD-S.
+
+Symmetry-aware orientation (issue 17: the yaw of the teapot's spout and
+handle, the jug's and cup's handles and the lego studs). With the depth
+image, the camera and the detection mask at hand, every hypothesis is also
+scored by *rendering* it (:func:`render_score`): the densely sampled posed
+mesh is splatted into a z-buffer over the mask's neighbourhood (at a cell
+size matched to the point spacing) and compared with the measured depth
+pixel by pixel: inside the mask the depth must agree (truncated at 2 cm),
+mask pixels the model does not cover are unexplained, and model pixels
+outside the mask where the camera sees *farther* than the model (table,
+floor, nothing) are free-space violations; where something nearer hides
+the model (an arm, a neighbour) nothing is charged, so partly hidden
+objects keep their score. A handle or spout put on the wrong side costs
+both its unexplained pixels and its violations, which the mean 3-D
+distance hardly sees (a handle is ~5 % of the points). With the up axis
+known the search runs over 24 yaws (15 deg) projected upright, the best
+few are refined by CPD and rescored, and the winner is polished by a local
+yaw search (+-8 deg). Written here rather than taken from a renderer
+(pyrender/OpenGL) because it must run a few hundred hypotheses a second on
+a CPU inside the 1 s budget; a point z-buffer in numpy does.
 """
 from __future__ import annotations
 
@@ -127,6 +147,90 @@ def model_normals(name: str, n: int = 2000, seed: int = 0) -> np.ndarray:
     return _sample(name, n, seed)[1]
 
 
+#: Dense model points for render_score, and the truncation / margins of its terms (m).
+RENDER_POINTS = 4000
+RENDER_TRUNC = 0.02
+RENDER_MARGIN = 0.01
+
+
+@lru_cache(maxsize=None)
+def _render_points(name: str):
+    """Dense surface points and their mean spacing (m) for splatting."""
+    import trimesh
+    pts, nrm = _sample(name, RENDER_POINTS, 1)
+    area = float(load_mesh(name).area)
+    return pts, nrm, float(np.sqrt(area / RENDER_POINTS))
+
+
+class RenderContext:
+    """The measured depth and mask around one detection, on a grid of cells matched to the model's
+    point spacing (see the module doc); ``score(R, t)`` for a batch of poses."""
+
+    def __init__(self, name, depth, camera, mask, centroid):
+        self.name = name
+        self.pts, self.nrm, spacing = _render_points(name)
+        z = max(float(centroid[2]), 0.2)
+        self.s = s = max(1, int(np.ceil(1.25 * spacing * camera.fx / z)))
+        h, w = depth.shape
+        r_px = 0.75 * float(np.linalg.norm(spec(name).extents)) * camera.fx / z
+        ys, xs = np.nonzero(mask)
+        u0 = int(max(0, min(xs.min(), camera.project(centroid[None])[0, 0] - r_px) - 2 * s))
+        v0 = int(max(0, min(ys.min(), camera.project(centroid[None])[0, 1] - r_px) - 2 * s))
+        u1 = int(min(w, max(xs.max() + 1, camera.project(centroid[None])[0, 0] + r_px) + 2 * s))
+        v1 = int(min(h, max(ys.max() + 1, camera.project(centroid[None])[0, 1] + r_px) + 2 * s))
+        self.u0, self.v0 = u0, v0
+        self.d = np.asarray(depth[v0:v1:s, u0:u1:s], float)
+        self.m = np.asarray(mask[v0:v1:s, u0:u1:s], bool)
+        self.gh, self.gw = self.d.shape
+        self.camera = camera
+        self.n_mask = max(1, int(self.m.sum()))
+        d = np.where(np.isfinite(self.d), self.d, np.inf)   # no return: seen "infinitely far"
+        self.d_inf = d
+
+    def zbuffer(self, R, t):
+        """(H, gh, gw) nearest model depth per cell (inf = no model)."""
+        cam, s = self.camera, self.s
+        Rt = R.transpose(0, 2, 1)
+        P = self.pts[None] @ Rt + t[:, None, :]                              # (H, n, 3)
+        Nn = self.nrm[None] @ Rt
+        # back faces cannot be nearest: culled (with a tolerance for thin parts and bad normals)
+        front = np.sum(Nn * P, axis=2) < 0.2 * P[..., 2]
+        z = P[..., 2]
+        zc = np.maximum(z, 1e-3)
+        u = cam.fx * P[..., 0] / zc + cam.cx
+        v = cam.fy * P[..., 1] / zc + cam.cy
+        iu = np.floor((u - self.u0 + 0.5) / s).astype(np.int64)
+        iv = np.floor((v - self.v0 + 0.5) / s).astype(np.int64)
+        ok = front & (iu >= 0) & (iu < self.gw) & (iv >= 0) & (iv < self.gh) & (z > 0.05)
+        H = R.shape[0]
+        zb = np.full(H * self.gh * self.gw, np.inf)
+        hidx = np.broadcast_to(np.arange(H)[:, None], z.shape)
+        flat = ((hidx * self.gh + iv) * self.gw + iu)[ok]
+        zz = z[ok]
+        # z-buffer: write far to near, so that the nearest point of a cell is written last
+        # (numpy's fancy assignment keeps the last of repeated indices; minimum.at is ~10x slower)
+        order = np.argsort(-zz, kind="stable")
+        zb[flat[order]] = zz[order]
+        return zb.reshape(H, self.gh, self.gw)
+
+    def score(self, R, t) -> np.ndarray:
+        """(H,) render score: mean per mask cell of the depth disagreement (truncated, 0..1),
+        the unexplained mask cells (1 each) and the free-space violations (1 each)."""
+        R = np.asarray(R, float).reshape(-1, 3, 3)
+        t = np.asarray(t, float).reshape(-1, 3)
+        zb = self.zbuffer(R, t)
+        sil = np.isfinite(zb)
+        d = self.d_inf[None]
+        m = self.m[None]
+        both = sil & m
+        err = np.where(both, np.minimum(np.abs(np.where(np.isfinite(d), d, 10.0) - zb), RENDER_TRUNC)
+                       / RENDER_TRUNC, 0.0)
+        unexplained = m & ~sil
+        violation = sil & ~m & (d > zb + RENDER_MARGIN)
+        tot = err.sum(axis=(1, 2)) + unexplained.sum(axis=(1, 2)) + violation.sum(axis=(1, 2))
+        return tot / self.n_mask
+
+
 def mask_pose(points_cam, z_offset: float = MASK_Z_OFFSET) -> np.ndarray:
     """Centroid of the masked points + ``z_offset`` along camera z, identity
     rotation; a 4x4 ``T_camera_object``."""
@@ -206,14 +310,129 @@ def _score(T, name, obs, obs_tree_unused, depth, camera, n_model=400, margin=0.0
     return fit + 0.02 * viol, fit
 
 
+#: Yaw steps of the rendered search by symmetry class: (range of distinct yaws deg, step deg).
+YAW_SEARCH = {"none": (360.0, 10.0), "z2": (180.0, 10.0), "cube": (90.0, 15.0), "z": (90.0, 45.0),
+              "full": (90.0, 45.0)}
+RENDER_WEIGHT = 0.03
+
+
+@lru_cache(maxsize=None)
+def _model_tree(name: str):
+    """cKDTree of ``model_points(name)`` in the object frame (cached): observed points are mapped
+    into the object frame per hypothesis, so no tree is built per pose."""
+    return cKDTree(model_points(name))
+
+
+def _nearest(name, obs, R, t):
+    """Observed points (N, 3) against a batch of poses: (distances (H, N), offsets obs - nearest
+    posed model point (H, N, 3))."""
+    H, N = R.shape[0], obs.shape[0]
+    obs_o = (obs[None] - t[:, None, :]) @ R                                    # R^T (x - t)
+    d, j = _model_tree(name).query(obs_o.reshape(-1, 3), k=1)
+    near_o = model_points(name)[j].reshape(H, N, 3)
+    off = (obs_o - near_o) @ R.transpose(0, 2, 1)
+    return d.reshape(H, N), off
+
+
+def _translate_icp(name, obs, R, t, iterations=4, max_d=0.02):
+    """Translation-only ICP for a batch of poses (rotation kept): t moves by the mean offset of
+    the observed points to their nearest posed model points (pairs farther than ``max_d`` skipped)."""
+    t = np.array(t, float)
+    for _ in range(iterations):
+        d, off = _nearest(name, obs, R, t)
+        ok = d < max_d
+        cnt = np.maximum(ok.sum(1), 1)
+        t += (off * ok[..., None]).sum(1) / cnt[:, None]
+    return t
+
+
+def _fit(name, obs, R, t):
+    """(H,) mean observed-to-model distance of a batch of poses."""
+    return _nearest(name, obs, R, t)[0].mean(axis=1)
+
+
+def mesh_pose_rendered(points_cam, name, up_cam, depth, camera, mask, upright=True, n_obs=100,
+                       refine_scale=1.5, n_model=150, refine_iters=15, w=0.1, seed=0,
+                       render_weight=RENDER_WEIGHT, polish_deg=(6.0, 3.0)) -> MeshPoseResult:
+    """The symmetry-aware search (module doc): yaws about ``up_cam`` over the object's distinct range
+    (:data:`YAW_SEARCH` by ``ObjectSpec.symmetry``), translation-only ICP each, scored by the mean
+    distance plus ``render_weight`` x :class:`RenderContext` score; the best three refined by CPD
+    (kept upright when ``upright``) and a local yaw polish."""
+    rng = np.random.default_rng(seed)
+    obs_all = clean_cloud(points_cam, name)
+    if obs_all.shape[0] < 10:
+        raise ValueError(f"only {obs_all.shape[0]} depth points for {name}")
+    M_all = model_points(name)
+    c_model = M_all.mean(axis=0)
+
+    def sub(A, n):
+        return A if A.shape[0] <= n else A[rng.choice(A.shape[0], n, replace=False)]
+
+    obs_c = sub(obs_all, n_obs)
+    obs_f = sub(obs_all, int(refine_scale * n_obs))
+    Ym_f = sub(M_all, int(refine_scale * n_model))
+    centroid = obs_all.mean(axis=0)
+    ray = centroid / np.linalg.norm(centroid)
+    radius = 0.25 * float(np.min(spec(name).extents[:2]) + spec(name).extents[2]) / 2
+    centre = centroid + ray * radius
+    ctx = RenderContext(name, np.asarray(depth), camera, np.asarray(mask, bool), centroid)
+    z = np.asarray(up_cam, float) / np.linalg.norm(up_cam)
+    span, step = YAW_SEARCH.get(spec(name).symmetry, YAW_SEARCH["none"])
+    n = max(1, int(round(span / step)))
+    base = _up_rotations(z, 1)[0]
+    yaws = np.radians(step) * np.arange(n)
+    Rz = Rotation.from_rotvec(yaws[:, None] * z[None]).as_matrix()
+    R = Rz @ base
+    t = centre[None] - np.einsum("hij,j->hi", R, c_model)
+    t = _translate_icp(name, obs_c, R, t)
+
+    def scores(R, t, obs):
+        return _fit(name, obs, R, t) + render_weight * ctx.score(R, t)
+
+    def keep_upright(R, t):
+        if not upright:
+            return R, t
+        Ts = [upright_projection(make_pose(R[k], t[k]), z, c_model) for k in range(len(R))]
+        return np.array([T[:3, :3] for T in Ts]), np.array([T[:3, 3] for T in Ts])
+
+    sc = scores(R, t, obs_c)
+    top = np.argsort(sc)[:3]
+    Rr, tr, _ = cpd_rigid(obs_f, Ym_f, R[top], t[top], refine_iters, w=w, sigma2=1e-4)
+    Rr, tr = keep_upright(Rr, tr)
+    Rc = np.concatenate([R[top], Rr])
+    tc = np.concatenate([t[top], tr])
+    sc = scores(Rc, tc, obs_f)
+    k = int(np.argmin(sc))
+    R_best, t_best, s_best = Rc[k], tc[k], float(sc[k])
+    for deg in polish_deg:
+        angs = np.radians([-deg, deg])
+        Rp = Rotation.from_rotvec(angs[:, None] * z[None]).as_matrix() @ R_best
+        c_cam = R_best @ c_model + t_best
+        tp = c_cam[None] - np.einsum("hij,j->hi", Rp, c_model)
+        tp = _translate_icp(name, obs_f, Rp, tp, iterations=2)
+        sp = scores(Rp, tp, obs_f)
+        j = int(np.argmin(sp))
+        if sp[j] < s_best:
+            R_best, t_best, s_best = Rp[j], tp[j], float(sp[j])
+    T = make_pose(R_best, t_best)
+    return MeshPoseResult(T, s_best, float(_fit(name, obs_f, R_best[None], t_best[None])[0]), n)
+
+
 def mesh_pose(points_cam, name: str, up_cam=None, depth=None, camera=None, n_yaw: int = 8,
               n_obs: int = 100, n_model: int = 150, coarse_iters: int = 10, refine_iters: int = 15,
               n_refine: int = 2, refine_scale: float = 1.5, w: float = 0.1, upright: bool = False,
-              seed: int = 0) -> MeshPoseResult:
+              seed: int = 0, mask=None, render_weight: float = RENDER_WEIGHT) -> MeshPoseResult:
     """Rigid CPD of the masked cloud (camera frame) against the mesh of
     ``name`` from several initial rotations; returns the best
     ``T_camera_object`` (see module doc). ``depth``/``camera`` (the full
-    depth image and its CameraModel) enable the free-space score."""
+    depth image and its CameraModel) enable the free-space score. With the
+    detection ``mask`` too and ``up_cam`` known, the symmetry-aware yaw
+    search of :func:`mesh_pose_rendered` runs instead (module doc)."""
+    if mask is not None and depth is not None and camera is not None and up_cam is not None \
+            and np.count_nonzero(mask) >= 10:
+        return mesh_pose_rendered(points_cam, name, up_cam, depth, camera, mask, upright=upright,
+                                  n_obs=n_obs, refine_scale=refine_scale, n_model=n_model,
+                                  refine_iters=refine_iters, w=w, seed=seed, render_weight=render_weight)
     rng = np.random.default_rng(seed)
     obs_all = clean_cloud(points_cam, name)
     if obs_all.shape[0] < 10:
