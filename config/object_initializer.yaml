@@ -7,6 +7,7 @@ score_threshold: 0.5   # Mask R-CNN detections below are ignored
 max_pair_dt: 0.5       # s; the latest rgb and depth must be this close
 use_up: true           # seed CPD rotations with the table's up axis (camera fixed on Baxter's head)
 upright: true          # objects stand on the table: keep their z axis up when it fits as well
+base_frame: base      # tf frame the camera pose (up prior) is looked up in; no tf: the constant head pose
 auto_start: false      # find the objects once and start the trackers
 names: []              # objects to find on auto_start (empty = every object detected)
 trackers: [particle_tracker, gaussian_tracker]

@@ -140,3 +140,39 @@ def test_cpd_rigid_matches_pycpd_without_scale():
     # batching: each hypothesis evolves independently
     R2, t2, _ = R.cpd_rigid(X, Y, np.stack([np.eye(3), rot_z(2.5)]), np.zeros((2, 3)), iterations=60, w=0.0)
     assert np.allclose(R2[0], Rb[0], atol=1e-6)
+
+
+def test_ros_core_camera_pose_from_tf_else_constant():
+    pytest.importorskip("rospy")
+    from tradedctl.ros.initializer import InitializerCore
+    from tradedctl.scene.camera import camera_pose
+    T30 = camera_pose(30.0, 0.85, azimuth_deg=117.0)
+    core = InitializerCore(None, camera_pose=lambda frame, stamp: T30)
+    assert np.allclose(core.T_base_pose("head_camera", None), T30) and core.camera_pose_source == "tf"
+    for bad in (lambda f, s: None, lambda f, s: np.full((4, 4), np.nan), lambda f, s: 2 * np.eye(4)):
+        core = InitializerCore(None, camera_pose=bad)
+        assert np.allclose(core.T_base_pose("head_camera", None), CAM.T_base_camera)
+        assert core.camera_pose_source.startswith("constant (tf base->head_camera")
+
+
+def test_mesh_pose_gets_the_handle_side_right_on_renders():
+    """The symmetry-aware search on rendered frames with ground-truth masks: the teapot's, jug's and
+    cup's yaw (rotation error modulo symmetry, degrees) and the lego brick's half-turn."""
+    from tradedctl.perception.initializer import GroundTruthDetector, ObjectInitializer
+    from tradedctl.sim.world import World
+    w = World(seed=0, noise=True)
+    det = GroundTruthDetector()
+    init = ObjectInitializer(det, camera=w.camera, mesh_kwargs={"upright": True})
+    errs = {n: [] for n in ("teapot", "jug", "cup", "lego_toy")}
+    try:
+        for seed in (101, 102, 103):
+            poses = w.set_scene(list(errs), seed=seed)
+            f = w.render()
+            det.seg = f.seg
+            found = init.find(f.rgb, f.depth, list(errs)).by_name()
+            for n in errs:
+                errs[n].append(M.rotation_error(n, found[n].T_mesh, invert(f.camera.T_base_camera) @ poses[n]))
+    finally:
+        w.close()
+    allv = sum(errs.values(), [])
+    assert np.median(allv) < 10 and sum(e > 30 for e in allv) <= 1, errs

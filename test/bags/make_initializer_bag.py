@@ -18,16 +18,33 @@ NAMES = ["cube", "lego_toy", "teapot", "cup", "jug", "bowl"]
 SEED = 4
 
 
-def main(path=Path(__file__).with_name("initializer_frame.bag")):
+def main(path=Path(__file__).with_name("initializer_frame.bag"), names=NAMES, seed=SEED, appearance=None,
+         T_base_camera=None, tf=False):
+    """``appearance``: ``World.set_appearance`` keyword arguments; ``T_base_camera``: another camera
+    pose; ``tf``: also write it as /tf_static (``base`` -> ``head_camera``)."""
+    from tradedctl.scene.camera import CameraModel
     from tradedctl.sim.world import World
-    w = World(seed=SEED, noise=True)
-    poses = w.set_scene(NAMES, seed=SEED)
+    w = World(seed=seed, noise=True,
+              camera=CameraModel().with_pose(T_base_camera) if T_base_camera is not None else None)
+    poses = w.set_scene(names, seed=seed)
+    if appearance:
+        w.set_appearance(**appearance)
     f = w.render()
     cam = f.camera
     T_cam_base = invert(cam.T_base_camera)
     t = 1.0
-    with BagWriter(path) as bag:
+    extra = {"tf2_msgs/TFMessage": "geometry_msgs/TransformStamped[] transforms"} if tf else None
+    with BagWriter(path, extra_types=extra) as bag:
         ts = bag.ts
+        if tf:
+            TFM, TS_, Tr = bag.cls("tf2_msgs/TFMessage"), bag.cls("geometry_msgs/TransformStamped"), \
+                bag.cls("geometry_msgs/Transform")
+            V, Qt = bag.cls("geometry_msgs/Vector3"), bag.cls("geometry_msgs/Quaternion")
+            p_, q_ = pq_from_pose(cam.T_base_camera)
+            bag.write("/tf_static", "tf2_msgs/TFMessage",
+                      TFM(transforms=[TS_(header=header(ts, t, "base"), child_frame_id=cam.frame_id,
+                                          transform=Tr(translation=V(*p_), rotation=Qt(*q_)))]), t,
+                      latching=True)
         Image, Info = bag.cls("sensor_msgs/Image"), bag.cls("sensor_msgs/CameraInfo")
         RoI = bag.cls("sensor_msgs/RegionOfInterest")
         rgb = np.ascontiguousarray(f.rgb, dtype=np.uint8)
@@ -52,7 +69,7 @@ def main(path=Path(__file__).with_name("initializer_frame.bag")):
         Pt, Q = bag.cls("geometry_msgs/Point"), bag.cls("geometry_msgs/Quaternion")
         TS, Tw, V3 = bag.cls("geometry_msgs/TwistStamped"), bag.cls("geometry_msgs/Twist"), bag.cls("geometry_msgs/Vector3")
         states = []
-        for n in NAMES:
+        for n in names:
             pos, q = pq_from_pose(T_cam_base @ poses[n])
             hdr = header(ts, t, cam.frame_id)
             states.append(OS(name=n, ori=Ori(package="tradedctl", directory="meshes", name=f"{n}.obj"),
@@ -60,7 +77,7 @@ def main(path=Path(__file__).with_name("initializer_frame.bag")):
                              velocity=TS(header=hdr, twist=Tw(linear=V3(0, 0, 0), angular=V3(0, 0, 0)))))
         bag.write("/initializer_test/ground_truth", "tradedctl/ObjectsState",
                   OSS(active_object_id=0, objects_state=states), t)
-    visible = {n: int(np.count_nonzero(f.seg == spec(n).class_id)) for n in NAMES}
+    visible = {n: int(np.count_nonzero(f.seg == spec(n).class_id)) for n in names}
     print("visible pixels", visible)
     return path
 

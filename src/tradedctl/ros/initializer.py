@@ -38,12 +38,19 @@ class InitializerCore:
     """Keeps the latest rgb / depth / camera_info and answers FindObjects."""
 
     def __init__(self, initializer: ObjectInitializer, max_pair_dt: float = 0.5,
-                 package: str = MESH_PACKAGE, directory: str = MESH_DIRECTORY, T_base_camera=None):
+                 package: str = MESH_PACKAGE, directory: str = MESH_DIRECTORY, T_base_camera=None,
+                 camera_pose=None):
+        """``camera_pose``: optional ``f(frame_id, stamp) -> 4x4 T_base_camera`` (the node's tf
+        lookup ``base`` -> the depth frame); it may raise or return None, and then
+        ``T_base_camera`` (default: the camera model's constant head pose) is used instead, and
+        ``camera_pose_source`` says why (the up prior of ``mesh_pose`` comes from this pose)."""
         self.init = initializer
         self.max_pair_dt = float(max_pair_dt)
         self.package, self.directory = package, directory
         self.T_base_camera = (np.asarray(T_base_camera, float) if T_base_camera is not None
                               else CameraModel().T_base_camera)
+        self.camera_pose = camera_pose
+        self.camera_pose_source = "constant"
         self.lock = threading.Lock()
         self.rgb = self.depth = self.info = None
         self.busy = threading.Lock()
@@ -78,7 +85,8 @@ class InitializerCore:
             raise ValueError(f"latest rgb and depth images are {dt:.3f} s apart (> {self.max_pair_dt} s)")
         depth = depth_image_to_array(depth_m)
         rgb = rgb_image_to_array(rgb_m)
-        cam = camera_from_info(info_m, self.T_base_camera)
+        cam = camera_from_info(info_m, self.T_base_pose(depth_m.header.frame_id or info_m.header.frame_id,
+                                                        depth_m.header.stamp))
         if depth.shape != (cam.height, cam.width):
             raise ValueError(f"depth image is {depth.shape[1]}x{depth.shape[0]} but camera_info says "
                              f"{cam.width}x{cam.height}")
@@ -87,6 +95,25 @@ class InitializerCore:
                              f"{depth.shape[0]}: they must be registered and the same size")
         frame_id = depth_m.header.frame_id or cam.frame_id
         return rgb, depth, cam, frame_id, depth_m.header.stamp
+
+    def T_base_pose(self, frame_id, stamp):
+        """The camera pose in ``base`` for this frame: from ``camera_pose`` (tf) when it gives a
+        valid rigid transform, else the constant (``camera_pose_source`` says which and why)."""
+        if self.camera_pose is not None:
+            try:
+                T = self.camera_pose(frame_id, stamp)
+                if T is None:
+                    raise ValueError("no transform")
+                T = np.asarray(T, float)
+                R = T[:3, :3]
+                if T.shape != (4, 4) or not np.all(np.isfinite(T)) or \
+                        not np.allclose(R @ R.T, np.eye(3), atol=1e-3) or np.linalg.det(R) < 0:
+                    raise ValueError("not a rigid transform")
+                self.camera_pose_source = "tf"
+                return T
+            except Exception as e:   # tf absent or broken: the constant, said in the answer
+                self.camera_pose_source = f"constant (tf base->{frame_id or '?'}: {e})"
+        return self.T_base_camera
 
     def find(self, names):
         """FindObjectsResponse for the request's names (empty = all)."""
@@ -111,5 +138,7 @@ class InitializerCore:
         else:
             resp.success = bool(res.found)
         resp.message = (f"found {len(res.found)} object(s) in {res.seconds:.2f} s"
-                        + (f"; missing {why}" if why else ""))
+                        + (f"; missing {why}" if why else "")
+                        + ("" if self.camera_pose_source == "tf" or self.camera_pose is None
+                           else f"; camera pose: {self.camera_pose_source}"))
         return resp, res
