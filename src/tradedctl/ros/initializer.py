@@ -13,6 +13,7 @@ missing, with the reason.
 """
 from __future__ import annotations
 
+import collections
 import threading
 
 import numpy as np
@@ -46,16 +47,28 @@ class InitializerCore:
 
     def __init__(self, initializer: ObjectInitializer, max_pair_dt: float = 0.5,
                  package: str = MESH_PACKAGE, directory: str = MESH_DIRECTORY, T_base_camera=None,
-                 frame_check: FrameCheckParams | None = None):
+                 frame_check: FrameCheckParams | None = None, camera_pose=None):
+        """``camera_pose``: optional ``f(frame_id, stamp) -> 4x4 T_base_camera`` (the node's tf
+        lookup ``base`` -> the depth frame); it may raise or return None, and then
+        ``T_base_camera`` (default: the camera model's constant head pose) is used instead, and
+        ``camera_pose_source`` says why (the up prior of ``mesh_pose`` comes from this pose).
+        ``frame_check``: the depth-frame validation (range, byte order) applied before any use."""
         self.init = initializer
         self.frame_check = frame_check or FrameCheckParams()
         self.max_pair_dt = float(max_pair_dt)
         self.package, self.directory = package, directory
         self.T_base_camera = (np.asarray(T_base_camera, float) if T_base_camera is not None
                               else CameraModel().T_base_camera)
+        self.camera_pose = camera_pose
+        self.camera_pose_source = "constant"
         self.lock = threading.Lock()
         self.rgb = self.depth = self.info = None
         self.busy = threading.Lock()
+        #: recent depth messages: depth may come at 30 Hz and RGB at 2 Hz and later (the sim renders
+        #: it longer), so the RGB is paired with the depth nearest its stamp, not with the latest
+        self.depths = collections.deque(maxlen=90)
+        #: optional callable asking the camera for a fresh RGB frame (the sim's /camera/rgb/request)
+        self.request_rgb = None
 
     # topic callbacks: keep the messages, decode on request
     def on_rgb(self, msg):
@@ -65,6 +78,7 @@ class InitializerCore:
     def on_depth(self, msg):
         with self.lock:
             self.depth = msg
+            self.depths.append(msg)
 
     def on_info(self, msg):
         with self.lock:
@@ -78,6 +92,8 @@ class InitializerCore:
         """(rgb array, depth array, CameraModel, frame_id, stamp); ValueError says why not."""
         with self.lock:
             rgb_m, depth_m, info_m = self.rgb, self.depth, self.info
+            if rgb_m is not None and self.depths:
+                depth_m = min(self.depths, key=lambda m: abs((m.header.stamp - rgb_m.header.stamp).to_sec()))
         missing = [n for n, m in (("rgb image", rgb_m), ("depth image", depth_m), ("camera_info", info_m))
                    if m is None]
         if missing:
@@ -88,7 +104,8 @@ class InitializerCore:
         from tradedctl.ros.tracker import depth_from_msg
         depth = check_depth(depth_from_msg(depth_m, self.frame_check), self.frame_check)
         rgb = rgb_image_to_array(rgb_m)
-        cam = camera_from_info(info_m, self.T_base_camera)
+        cam = camera_from_info(info_m, self.T_base_pose(depth_m.header.frame_id or info_m.header.frame_id,
+                                                        depth_m.header.stamp))
         if depth.shape != (cam.height, cam.width):
             raise ValueError(f"depth image is {depth.shape[1]}x{depth.shape[0]} but camera_info says "
                              f"{cam.width}x{cam.height}")
@@ -98,12 +115,36 @@ class InitializerCore:
         frame_id = depth_m.header.frame_id or cam.frame_id
         return rgb, depth, cam, frame_id, depth_m.header.stamp
 
+    def T_base_pose(self, frame_id, stamp):
+        """The camera pose in ``base`` for this frame: from ``camera_pose`` (tf) when it gives a
+        valid rigid transform, else the constant (``camera_pose_source`` says which and why)."""
+        if self.camera_pose is not None:
+            try:
+                T = self.camera_pose(frame_id, stamp)
+                if T is None:
+                    raise ValueError("no transform")
+                T = np.asarray(T, float)
+                R = T[:3, :3]
+                if T.shape != (4, 4) or not np.all(np.isfinite(T)) or \
+                        not np.allclose(R @ R.T, np.eye(3), atol=1e-3) or np.linalg.det(R) < 0:
+                    raise ValueError("not a rigid transform")
+                self.camera_pose_source = "tf"
+                return T
+            except Exception as e:   # tf absent or broken: the constant, said in the answer
+                self.camera_pose_source = f"constant (tf base->{frame_id or '?'}: {e})"
+        return self.T_base_camera
+
     def find(self, names):
         """FindObjectsResponse for the request's names (empty = all)."""
         resp = FindObjectsResponse()
         try:
             names = list(names)
+            dup = sorted({n for n in names if names.count(n) > 1})
+            if dup:
+                raise ValueError(f"names {dup} asked more than once: each object is in the scene once")
             wanted = check_names(names)
+            if self.request_rgb is not None:
+                self.request_rgb()   # a fresh RGB frame of now (answered once that frame is out)
             rgb, depth, cam, frame_id, stamp = self._frame()
             with self.busy:
                 res = self.init.find(rgb, depth, wanted, camera=cam)
@@ -129,7 +170,9 @@ class InitializerCore:
         else:
             resp.success = bool(res.found)
         resp.message = (f"found {len(res.found)} object(s) in {res.seconds:.2f} s"
-                        + (f"; missing {why}" if why else ""))
+                        + (f"; missing {why}" if why else "")
+                        + ("" if self.camera_pose_source == "tf" or self.camera_pose is None
+                           else f"; camera pose: {self.camera_pose_source}"))
         return resp, res
 
 
