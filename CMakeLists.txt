@@ -2,18 +2,20 @@ cmake_minimum_required(VERSION 3.10)
 project(tradedctl)
 
 find_package(catkin REQUIRED COMPONENTS
-  message_generation std_msgs geometry_msgs sensor_msgs trajectory_msgs std_srvs)
+  message_generation std_msgs geometry_msgs sensor_msgs trajectory_msgs std_srvs actionlib_msgs)
 
 catkin_python_setup()
 
 add_message_files(FILES ObjectOri.msg ObjectState.msg ObjectsState.msg Hand.msg Intent.msg
-  TrackStatus.msg TradedControlStatus.msg)
+  TrackStatus.msg TradedControlStatus.msg JointTolerance.msg)
 add_service_files(FILES RunObjectTracker.srv RunMultiObjectTracker.srv FindObjects.srv
   PlanGrasp.srv ExecuteTrajectory.srv SetObjectPose.srv)
-generate_messages(DEPENDENCIES std_msgs geometry_msgs sensor_msgs trajectory_msgs)
+# control_msgs 1.5's FollowJointTrajectory (Debian has no control_msgs): identical text, identical md5 sums
+add_action_files(FILES FollowJointTrajectory.action)
+generate_messages(DEPENDENCIES std_msgs geometry_msgs sensor_msgs trajectory_msgs actionlib_msgs)
 
 catkin_package(CATKIN_DEPENDS message_runtime std_msgs geometry_msgs sensor_msgs
-  trajectory_msgs std_srvs)
+  trajectory_msgs std_srvs actionlib_msgs)
 
 # Every node in scripts/ (one thin adapter per file) is installed with the
 # workspace's python in its shebang.

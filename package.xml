@@ -16,10 +16,12 @@
   <depend>sensor_msgs</depend>
   <depend>trajectory_msgs</depend>
   <depend>std_srvs</depend>
+  <depend>actionlib_msgs</depend>
   <build_export_depend>message_runtime</build_export_depend>
   <exec_depend>message_runtime</exec_depend>
 
   <exec_depend>rospy</exec_depend>
+  <exec_depend>actionlib</exec_depend>
   <exec_depend>rosbag</exec_depend>
   <exec_depend>roslaunch</exec_depend>
   <exec_depend>rosgraph_msgs</exec_depend>

@@ -23,6 +23,7 @@ APT_PACKAGES=(catkin python3-rospy python3-roslaunch python3-rostest python3-ros
   ros-trajectory-msgs libtrajectory-msgs-dev python3-trajectory-msgs
   ros-visualization-msgs libvisualization-msgs-dev python3-visualization-msgs
   python3-tf2-ros python3-tf2-geometry-msgs python3-tf2-msgs ros-tf2-msgs
+  python3-actionlib python3-actionlib-msgs ros-actionlib-msgs libactionlib-msgs-dev
   python3-rosgraph python3-rosgraph-msgs python3-venv python3-dev cmake g++
   libusb-1.0-0 libgomp1
   liblapack3 libglut3.12 libglu1-mesa libxrandr2 libfreetype6)   # robotic (KOMO, planning benchmark only)
@@ -73,7 +74,7 @@ PKG="$WS/src/tradedctl"
 mkdir -p "$PKG"
 for e in "$ROOT"/*; do ln -sfn "$e" "$PKG/$(basename "$e")"; done
 find "$PKG" -maxdepth 1 -xtype l -delete   # entries removed from the repo
-build_hash=$(cat package.xml CMakeLists.txt setup.py msg/*.msg srv/*.srv | sha256sum | cut -d' ' -f1)
+build_hash=$(cat package.xml CMakeLists.txt setup.py msg/*.msg srv/*.srv action/*.action | sha256sum | cut -d' ' -f1)
 nodes_hash=$(ls scripts test "$ROOT" | sha256sum | cut -d' ' -f1)
 if [ "$(cat "$STAMPS/build" 2>/dev/null)" != "$build_hash-$nodes_hash" ] || [ ! -f "$WS/devel/setup.bash" ]; then
   log "catkin: building the workspace $WS"

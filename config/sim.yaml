@@ -19,3 +19,10 @@ gripper_arm: right               # the arm /sim/set_gripper drives
 publish_segmentation: true       # /sim/segmentation (ground truth for evaluation, never for trackers)
 # placement_x: [0.50, 0.75]      # optional placement region (base frame), default scene/workspace.py
 # placement_y: [-0.65, -0.05]
+follow_joint_trajectory:         # Baxter's joint trajectory action (tradedctl.ros.joint_trajectory_action)
+  arm: right                     # served at /robot/limb/<arm>/follow_joint_trajectory (or name: ...)
+  path_tolerance: 0.2            # rad, per joint unless the goal says; Baxter's defaults
+  goal_tolerance: -1.0           # rad; <= 0: no final position check (Baxter's default)
+  goal_time: 0.0                 # s after the end the goal is judged (goal_time_tolerance overrides)
+  stopped_velocity_tolerance: 0.25   # rad/s at the end
+  feedback_rate: 50.0            # Hz sim time

@@ -496,6 +496,12 @@ class World:
     def cancel_trajectory(self):
         self._traj = None
 
+    def stop_joints(self, names):
+        """Stop the trajectory: ``names`` hold where they are now (an arm stopped mid-motion)."""
+        self._traj = None
+        q = self.joint_positions()
+        self._hold({n: q[n] for n in names if n in q})
+
     def execute_trajectory(self, joint_names, times, positions, settle: float = 0.2):
         """Follow a trajectory in sim time (blocking); returns (ok, message)."""
         try:
