@@ -1,6 +1,8 @@
 # Parameters of the planner node (scripts/planner); the planner's own under planner/.
 objects_topic: /sim/objects_state        # or /particle_tracker/objects_state, /gaussian_tracker/objects_state
 joint_states_topic: /joint_states
+execute_action: /robot/limb/right/follow_joint_trajectory   # FollowJointTrajectory (sim or real Baxter); '' = execute_service
+goal_time_tolerance: 0.5                 # s, sent with each goal
 execute_service: /sim/execute_trajectory
 gripper_service: /sim/set_gripper
 max_pose_age: 0.0                        # s; 0 = any age (wall clock)

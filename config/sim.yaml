@@ -11,7 +11,7 @@ objects_state_rate: 30.0         # /sim/objects_state, /sim/objects_state_base
 camera_rate: 5.0                 # depth_source render: depth + rgb + camera_info (a 640x480 frame costs ~0.3 s of CPU)
 depth_source: raycast            # raycast: depth by ray casting (tradedctl.sim.raycast) at depth_rate; render: pybullet
 depth_rate: 30.0                 # depth_source raycast: depth + camera_info + segmentation
-rgb_rate: 2.0                    # depth_source raycast: rgb (pybullet render), and after each /camera/rgb/request
+rgb_rate: 2.0                    # depth_source raycast: rgb (pybullet render; at most camera_rate), and after each /camera/rgb/request
 raycast_threads: 1               # Embree threads of the ray caster (0 = all cores)
 camera_sync: false               # true: physics waits for every frame (exact camera_rate in sim time)
 async_render: true               # render in a second process so physics keeps real time
