@@ -11,7 +11,7 @@ objects_state_rate: 30.0         # /sim/objects_state, /sim/objects_state_base
 camera_rate: 5.0                 # depth_source render: depth + rgb + camera_info (a 640x480 frame costs ~0.3 s of CPU)
 depth_source: raycast            # raycast: depth by ray casting (tradedctl.sim.raycast) at depth_rate; render: pybullet
 depth_rate: 30.0                 # depth_source raycast: depth + camera_info + segmentation
-rgb_rate: 2.0                    # depth_source raycast: rgb (pybullet render), and after each /camera/rgb/request
+rgb_rate: 2.0                    # depth_source raycast: rgb (pybullet render; at most camera_rate), and after each /camera/rgb/request
 raycast_threads: 1               # Embree threads of the ray caster (0 = all cores)
 camera_sync: false               # true: physics waits for every frame (exact camera_rate in sim time)
 async_render: true               # render in a second process so physics keeps real time
@@ -21,3 +21,10 @@ gripper_arm: right               # the arm /sim/set_gripper drives
 publish_segmentation: true       # /sim/segmentation (ground truth for evaluation, never for trackers)
 # placement_x: [0.50, 0.75]      # optional placement region (base frame), default scene/workspace.py
 # placement_y: [-0.65, -0.05]
+follow_joint_trajectory:         # Baxter's joint trajectory action (tradedctl.ros.joint_trajectory_action)
+  arm: right                     # served at /robot/limb/<arm>/follow_joint_trajectory (or name: ...)
+  path_tolerance: 0.2            # rad, per joint unless the goal says; Baxter's defaults
+  goal_tolerance: -1.0           # rad; <= 0: no final position check (Baxter's default)
+  goal_time: 0.0                 # s after the end the goal is judged (goal_time_tolerance overrides)
+  stopped_velocity_tolerance: 0.25   # rad/s at the end
+  feedback_rate: 50.0            # Hz sim time

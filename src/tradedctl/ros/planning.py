@@ -26,6 +26,7 @@ from tradedctl.scene.catalogue import OBJECT_NAMES, object_name_from_mesh
 #: The planner node's parameters and defaults (the planner's own under ``planner``);
 #: any other is an error at start-up.
 NODE_PARAMS = {"planner": {}, "objects_topic": "/sim/objects_state", "joint_states_topic": "/joint_states",
+               "execute_action": "/robot/limb/right/follow_joint_trajectory", "goal_time_tolerance": 0.5,
                "execute_service": "/sim/execute_trajectory", "gripper_service": "/sim/set_gripper",
                "service_timeout": 30.0, "max_pose_age": 0.0, "max_joint_age": 0.0}
 
