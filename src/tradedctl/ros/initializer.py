@@ -93,7 +93,9 @@ class InitializerCore:
         with self.lock:
             rgb_m, depth_m, info_m = self.rgb, self.depth, self.info
             if rgb_m is not None and self.depths:
-                depth_m = min(self.depths, key=lambda m: abs((m.header.stamp - rgb_m.header.stamp).to_sec()))
+                # the latest of the nearest (a tie, e.g. equal stamps, goes to the newest frame)
+                depth_m = min(reversed(self.depths),
+                              key=lambda m: abs((m.header.stamp - rgb_m.header.stamp).to_sec()))
         missing = [n for n, m in (("rgb image", rgb_m), ("depth image", depth_m), ("camera_info", info_m))
                    if m is None]
         if missing:
