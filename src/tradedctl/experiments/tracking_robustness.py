@@ -323,6 +323,8 @@ def recovery_trials(a, configs):
                     e = metrics.add_s(_pts(target), s.T_cam_obj, gt[target])
                     if k >= visible_again and back_at is None and lost_at is not None and not s.lost and e < 0.02:
                         back_at = t - visible_again / 30.0
+                    if back_at is not None or (k > k_event + 30 and lost_at is None):
+                        break          # decided: back, or not lost within 1 s
                 w.close()
                 ok_lost.append(lost_at is not None and lost_at <= 1.0)
                 ok_back.append(back_at is not None and back_at <= 3.0)
