@@ -148,7 +148,7 @@ def model_normals(name: str, n: int = 2000, seed: int = 0) -> np.ndarray:
 
 
 #: Dense model points for render_score, and the truncation / margins of its terms (m).
-RENDER_POINTS = 4000
+RENDER_POINTS = 8000
 RENDER_TRUNC = 0.02
 RENDER_MARGIN = 0.01
 
@@ -168,7 +168,8 @@ class RenderContext:
 
     def __init__(self, name, depth, camera, mask, centroid):
         self.name = name
-        self.pts, self.nrm, spacing = _render_points(name)
+        pts, nrm, spacing = _render_points(name)
+        self.pts, self.nrm = pts.astype(np.float32), nrm.astype(np.float32)   # float32: ~2x faster
         z = max(float(centroid[2]), 0.2)
         self.s = s = max(1, int(np.ceil(1.25 * spacing * camera.fx / z)))
         h, w = depth.shape
@@ -190,20 +191,20 @@ class RenderContext:
     def zbuffer(self, R, t):
         """(H, gh, gw) nearest model depth per cell (inf = no model)."""
         cam, s = self.camera, self.s
-        Rt = R.transpose(0, 2, 1)
-        P = self.pts[None] @ Rt + t[:, None, :]                              # (H, n, 3)
+        Rt = R.transpose(0, 2, 1).astype(np.float32)
+        P = self.pts[None] @ Rt + t[:, None, :].astype(np.float32)           # (H, n, 3)
         Nn = self.nrm[None] @ Rt
         # back faces cannot be nearest: culled (with a tolerance for thin parts and bad normals)
         front = np.sum(Nn * P, axis=2) < 0.2 * P[..., 2]
         z = P[..., 2]
-        zc = np.maximum(z, 1e-3)
-        u = cam.fx * P[..., 0] / zc + cam.cx
-        v = cam.fy * P[..., 1] / zc + cam.cy
-        iu = np.floor((u - self.u0 + 0.5) / s).astype(np.int64)
-        iv = np.floor((v - self.v0 + 0.5) / s).astype(np.int64)
+        zc = np.maximum(z, np.float32(1e-3))
+        iu = np.floor((P[..., 0] * np.float32(cam.fx / s) / zc + np.float32((cam.cx - self.u0 + 0.5) / s))
+                      ).astype(np.int64)
+        iv = np.floor((P[..., 1] * np.float32(cam.fy / s) / zc + np.float32((cam.cy - self.v0 + 0.5) / s))
+                      ).astype(np.int64)
         ok = front & (iu >= 0) & (iu < self.gw) & (iv >= 0) & (iv < self.gh) & (z > 0.05)
         H = R.shape[0]
-        zb = np.full(H * self.gh * self.gw, np.inf)
+        zb = np.full(H * self.gh * self.gw, np.inf, np.float32)
         hidx = np.broadcast_to(np.arange(H)[:, None], z.shape)
         flat = ((hidx * self.gh + iv) * self.gw + iu)[ok]
         zz = z[ok]
@@ -353,7 +354,8 @@ def _fit(name, obs, R, t):
 
 def mesh_pose_rendered(points_cam, name, up_cam, depth, camera, mask, upright=True, n_obs=100,
                        refine_scale=1.5, n_model=150, refine_iters=15, w=0.1, seed=0,
-                       render_weight=RENDER_WEIGHT, polish_deg=(6.0, 3.0)) -> MeshPoseResult:
+                       render_weight=RENDER_WEIGHT, polish_deg=(6.0, 3.0),
+                       plateau_tol: float = 0.1) -> MeshPoseResult:
     """The symmetry-aware search (module doc): yaws about ``up_cam`` over the object's distinct range
     (:data:`YAW_SEARCH` by ``ObjectSpec.symmetry``), translation-only ICP each, scored by the mean
     distance plus ``render_weight`` x :class:`RenderContext` score; the best three refined by CPD
@@ -396,13 +398,34 @@ def mesh_pose_rendered(points_cam, name, up_cam, depth, camera, mask, upright=Tr
         return np.array([T[:3, :3] for T in Ts]), np.array([T[:3, 3] for T in Ts])
 
     sc = scores(R, t, obs_c)
-    top = np.argsort(sc)[:3]
+    top = list(np.argsort(sc)[:3])
+    plateau = None
+    if span >= 360.0 and n >= 12:
+        # a feature that breaks the symmetry (the cup's handle) hidden behind the body leaves a
+        # run of equally good yaws: take the middle of the run around the best, not a random
+        # point of it (the yaw error is then at most half the run, usually far less)
+        tol = max(0.002, plateau_tol * float(np.median(sc) - sc.min()))
+        good = sc <= sc.min() + tol
+        b = int(np.argmin(sc))
+        lo = hi = 0
+        while lo < n // 2 and good[(b - lo - 1) % n]:
+            lo += 1
+        while hi < n // 2 and good[(b + hi + 1) % n]:
+            hi += 1
+        if lo + hi + 1 >= 3 and lo + hi + 1 < n:
+            plateau = (b + (hi - lo) // 2) % n
+            top = [plateau] + [k for k in np.argsort(sc) if not good[k]][:2]
     Rr, tr, _ = cpd_rigid(obs_f, Ym_f, R[top], t[top], refine_iters, w=w, sigma2=1e-4)
     Rr, tr = keep_upright(Rr, tr)
     Rc = np.concatenate([R[top], Rr])
     tc = np.concatenate([t[top], tr])
     sc = scores(Rc, tc, obs_f)
     k = int(np.argmin(sc))
+    if plateau is not None:
+        j = len(top)     # the refined middle of the run, unless another yaw is clearly better
+        if sc[j] <= sc[k] + max(0.002, plateau_tol * float(np.median(sc) - sc.min())):
+            k = j
+            polish_deg = ()
     R_best, t_best, s_best = Rc[k], tc[k], float(sc[k])
     for deg in polish_deg:
         angs = np.radians([-deg, deg])
