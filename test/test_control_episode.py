@@ -52,8 +52,9 @@ def test_run_episode_decides_from_perception_and_scores_from_truth(pipe):
 def _fake_launch(result):
     calls = []
 
-    def run(cmd, stdout=None, stderr=None, timeout=None, check=False):
+    def run(cmd, stdout=None, stderr=None, timeout=None, check=False, env=None):
         calls.append(cmd)
+        assert env["ROS_MASTER_URI"] == f"http://localhost:{cmd[cmd.index('-p') + 1]}"   # a master of its own
         path = next(a.split(":=", 1)[1] for a in cmd if a.startswith("result_file:="))
         if result is not None:
             with open(path, "w") as f:
@@ -73,7 +74,7 @@ def test_ros_episode_launches_the_seeded_scene_and_reads_the_strict_result(monke
     monkeypatch.setattr(ros_episode.subprocess, "run", run)
     r = ros_episode.run_ros_episode(mode="late", user="noisy", seed=5)
     (cmd,) = calls
-    assert cmd[:3] == ["roslaunch", "tradedctl", "teleop.launch"]
+    assert cmd[0] == "roslaunch" and cmd[3:5] == ["tradedctl", "teleop.launch"]
     assert {"mode:=late", "user:=noisy", "seed:=5", "exit_when_done:=true"} <= set(cmd)
     assert f"objects:=[{', '.join(episode_objects(5))}]" in cmd
     assert r.objects == episode_objects(5) and r.supervisor.picks == picks

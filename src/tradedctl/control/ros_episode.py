@@ -5,11 +5,15 @@ Runs ``roslaunch tradedctl teleop.launch`` headless with the episode's seed
 and objects (``episode.episode_objects``: the same scene and user choices as
 the in-process run), waits for ``traded_control`` to write its result file,
 and returns it in the shape of ``episode.EpisodeResult`` (summary, picks,
-timeline). It imports no rospy; the ROS side lives in the nodes.
+timeline). Each episode gets a master of its own on a free port, so that it
+never joins another graph running on this machine. It imports no rospy; the
+ROS side lives in the nodes.
 """
 from __future__ import annotations
 
 import json
+import os
+import socket
 import subprocess
 import tempfile
 from dataclasses import dataclass, field
@@ -35,18 +39,26 @@ class RosEpisodeResult:
     log: str = ""
 
 
+def free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("localhost", 0))
+        return s.getsockname()[1]
+
+
 def run_ros_episode(mode: str = "early", user: str = "normal", seed: int = 0, tracker: str = "particle",
                     timeout: float = 900.0) -> RosEpisodeResult:
     objects = episode_objects(seed)
     with tempfile.TemporaryDirectory() as d:
         result = Path(d) / "episode.json"
         log = Path(d) / "launch.log"
-        cmd = ["roslaunch", "tradedctl", "teleop.launch", f"mode:={mode}", f"user:={user}", f"seed:={seed}",
+        port = free_port()
+        env = dict(os.environ, ROS_MASTER_URI=f"http://localhost:{port}")
+        cmd = ["roslaunch", "-p", str(port), "tradedctl", "teleop.launch", f"mode:={mode}", f"user:={user}", f"seed:={seed}",
                f"tracker:={tracker}", f"objects:=[{', '.join(objects)}]", f"result_file:={result}",
                "exit_when_done:=true"]
         with open(log, "w") as f:
             try:
-                subprocess.run(cmd, stdout=f, stderr=subprocess.STDOUT, timeout=timeout, check=False)
+                subprocess.run(cmd, stdout=f, stderr=subprocess.STDOUT, timeout=timeout, check=False, env=env)
             except subprocess.TimeoutExpired:
                 pass
         if not result.is_file():
