@@ -43,10 +43,10 @@ def test_paper_mlp_shape_and_committed_weights_are_small():
         assert models.paths(k)[0].stat().st_size < 1_000_000
 
 
-@pytest.mark.parametrize("kind", models.MODEL_KINDS)
+@pytest.mark.parametrize("kind", models.THREE_OBJECT_KINDS)
 def test_streaming_equals_batch_and_finds_the_goal(kind):
     ep = SimulatedUser("normal", 203).episode(LAYOUT, "cup", "top", seed=5)
-    p = IntentPredictor(kind)
+    p = IntentPredictor(kind, goal_rule="paper")
     res = [p.update(f, POS) for f in ep.frames]
     got = [r for r in res if r is not None]
     assert len(got) == sum(f.is_present for f in ep.frames)
@@ -60,7 +60,7 @@ def test_streaming_equals_batch_and_finds_the_goal(kind):
 
 
 def test_bad_input_is_skipped_or_resets():
-    p = IntentPredictor("mlp", consecutive_frames=3, ignored_frames=2)
+    p = IntentPredictor("mlp", consecutive_frames=3, ignored_frames=2, goal_rule="paper")
     f = SimulatedUser("normal", 1).episode(LAYOUT, "bowl", "right", seed=1).frames
     assert p.update(HandFrame(t=0.0, is_present=False), POS) is None and "is_present" in p.last_skip
     bad = HandFrame(t=0.0, palm_center=np.array([np.nan, 0.2, 0.0]))

@@ -60,7 +60,7 @@ def test_episode_is_seeded_180hz_with_rest_and_reach():
     a1, a2 = stack_frames(e1.frames), stack_frames(e2.frames)
     assert np.allclose(a1.palm, a2.palm)
     assert np.allclose(np.diff(a1.t), 1 / 180.0)
-    assert 1.5 < e1.duration < 5.5
+    assert 2.5 < e1.duration < 7.5          # paper-timed: ~4.8 s on average
     assert 0.05 < e1.rest_fraction < 0.5
     # the rest hardly moves, the reach covers the distance
     pal = a1.palm[a1.present]

@@ -193,7 +193,7 @@ def main(argv=None):
     torch.set_num_threads(1)
     out = Path(a.out)
     out.mkdir(parents=True, exist_ok=True)
-    loaded = {k: models.load(k, a.model_dir) for k in models.MODEL_KINDS}
+    loaded = {k: models.load(k, a.model_dir) for k in models.THREE_OBJECT_KINDS}
     mapping = LeapMapping.from_dict(loaded["mlp"][1].get("mapping"))
     users = dataset.TEST_USER_SEEDS[:1] if a.quick else dataset.TEST_USER_SEEDS
     per_user = 6 if a.quick else a.per_user
@@ -203,7 +203,7 @@ def main(argv=None):
         eps = dataset.test_episodes(kind, per_user, seed=1000 + a.seed, mapping=mapping, user_seeds=users,
                                     split=a.split)
         seqs = [dataset.to_sequence(e, mapping) for e in eps]
-        for m in models.MODEL_KINDS:
+        for m in models.THREE_OBJECT_KINDS:
             res[(kind, m)] = evaluate(loaded[m][0], seqs)
         if kind == "normal":
             ref_moving = heading_reference(eps, seqs, mapping)
@@ -224,18 +224,18 @@ def main(argv=None):
           f"{ref_moving[30]:.0f} %); GRU at the same points: "
           + " / ".join(f"{res[('normal', 'gru')]['curve_object_moving'][j]:.0f}" for j in (10, 20, 30)) + " %")
     n_scenes = 6 if a.quick else 30
-    scenes = scene_check({m: loaded[m][0] for m in models.MODEL_KINDS}, mapping, n_scenes)
+    scenes = scene_check({m: loaded[m][0] for m in models.THREE_OBJECT_KINDS}, mapping, n_scenes)
     for m, r in scenes.items():
         print(f"teleop scenes ({n_scenes} x 3 objects x 2 directions), {m}: goal object "
               f"{r['goal_object']:.1f} %, goal direction {r['goal_direction']:.1f} %, last frame object "
               f"{r['final_object']:.1f} %")
     png = out / "intent_accuracy.png"
-    plot({m: res[("normal", m)] for m in models.MODEL_KINDS}, png)
+    plot({m: res[("normal", m)] for m in models.THREE_OBJECT_KINDS}, png)
     with open(out / "intent_curves.csv", "w") as f:
-        f.write("fraction," + ",".join(f"{m}_{k}" for m in models.MODEL_KINDS for k in ("object", "direction"))
+        f.write("fraction," + ",".join(f"{m}_{k}" for m in models.THREE_OBJECT_KINDS for k in ("object", "direction"))
                 + ",ceiling_object,ceiling_direction\n")
         for j, fr in enumerate(FRACTIONS):
-            vals = [res[("normal", m)][f"curve_{k}"][j] for m in models.MODEL_KINDS for k in ("object", "direction")]
+            vals = [res[("normal", m)][f"curve_{k}"][j] for m in models.THREE_OBJECT_KINDS for k in ("object", "direction")]
             vals += [n["curve_ceiling_object"][j], n["curve_ceiling_direction"][j]]
             f.write(f"{100 * fr:.0f}," + ",".join(f"{v:.2f}" for v in vals) + "\n")
     print(f"plot: {png}")
@@ -243,12 +243,12 @@ def main(argv=None):
     keys = ["object_acc", "direction_acc", "object_ceiling", "direction_ceiling", "object_acc_moving",
             "direction_acc_moving", "object_100_at", "direction_final"]
     parts = [f"{k}={best[k]:.1f}" for k in keys]
-    for m in models.MODEL_KINDS:
+    for m in models.THREE_OBJECT_KINDS:
         r = res[("normal", m)]
         parts += [f"{m}_{k}={r[k]:.1f}" for k in keys + ["object_at30", "direction_at30", "goal_object",
                                                          "goal_direction", "goal_fired"]]
     for kind in kinds[1:]:
-        for m in models.MODEL_KINDS:
+        for m in models.THREE_OBJECT_KINDS:
             r = res[(kind, m)]
             parts += [f"{kind}_{m}_{k}={r[k]:.1f}" for k in ("object_acc", "direction_acc", "goal_object",
                                                            "goal_direction")]

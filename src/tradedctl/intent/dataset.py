@@ -98,3 +98,74 @@ def test_episodes(kind: str = "normal", per_user: int = 18, seed: int = 1000, ma
     else:
         raise ValueError(f"unknown split {split!r}; known: test, validation")
     return episodes(user_seeds, (layout,), per_user, kind=kind, seed=seed, mapping=mapping, progress=progress)
+
+
+# -- scenes of any number of objects, both user families (the per-object model) -----------
+
+#: Seeds of the set model's splits: (first user seed, persons, first layout seed).
+SPLITS = {"train": (1101, 16, 10000), "validation": (3101, 6, 50000), "test": (2101, 6, 70000)}
+
+
+@dataclass
+class SetSequence:
+    """The present frames of one episode as set-model features, with labels."""
+    hand: np.ndarray       # (n, N_HAND)
+    objects: np.ndarray    # (n, N, N_OBJECT)
+    travel: np.ndarray     # (n,) m, palm distance from the episode's reference
+    index: np.ndarray      # (n,) frame index of each row
+    n_frames: int
+    onset: int
+    obj: int
+    direction: int
+    names: list
+    family: str = "a"
+    kind: str = "normal"
+
+
+def scene_episodes(family: str, kind: str, split: str = "train", n_objects=(2, 3, 4, 5), per_layout: int = 4,
+                   layouts_per_user: int = 12, seed: int = 0, mapping=None, progress=True, n_users=None):
+    """Episodes of ``family``'s persons of ``split`` in layouts of ``n_objects``
+    (an int, or a choice per layout). Each person gets ``layouts_per_user``
+    layouts of their own and reaches ``per_layout`` times in each, for objects
+    and directions drawn in a balanced cycle."""
+    from tradedctl.intent.families import make_user
+    u0, n_default, l0 = SPLITS[split]
+    n_users = n_default if n_users is None else n_users
+    out = []
+    bar = tqdm(total=n_users * layouts_per_user * per_layout, desc=f"episodes ({family}/{kind}/{split})",
+               disable=not progress, leave=False)
+    for ui in range(n_users):
+        user = make_user(family, kind, u0 + ui, mapping=mapping)
+        for j in range(layouts_per_user):
+            ls = l0 + 1000 * ui + j
+            rng = np.random.default_rng([seed, ls, 7])
+            n = int(n_objects) if np.isscalar(n_objects) else int(rng.choice(n_objects))
+            layout = random_layout(ls, n=n)
+            combos = [(o, d) for o in range(n) for d in DIRECTIONS]
+            start = int(rng.integers(len(combos)))
+            order = rng.permutation(len(combos))
+            for k in range(per_layout):
+                o, d = combos[int(order[(start + k) % len(combos)])]
+                out.append(user.episode(layout, layout.names[o], d, seed=seed * 1000003 + ls * 101 + k))
+                bar.update(1)
+    bar.close()
+    return out
+
+
+def to_set_sequence(ep: Episode, mapping: LeapMapping, family: str = "a") -> SetSequence:
+    from tradedctl.intent.setmodel import _base_arrays, running_reference, travel_of, window_features
+    arr = stack_frames(ep.frames)
+    keep = arr.present
+    sub = type(arr)(**{k: getattr(arr, k)[keep] for k in arr.__dataclass_fields__})
+    pb, nb, db, gb = _base_arrays(sub, mapping)
+    ref = running_reference(pb, nb, db, gb)
+    h, o = window_features(pb, nb, db, gb, ep.layout.positions, ref)
+    return SetSequence(h, o, travel_of(pb, ref), np.nonzero(keep)[0], len(ep.frames), ep.onset, ep.target_index,
+                       ep.direction_index, list(ep.layout.names), ep.meta.get("family", family), ep.user)
+
+
+def timing(episodes) -> dict:
+    """Mean (s) rest, reach, hold and demonstration of episodes (the paper: ~4.8 s)."""
+    m = {k: float(np.mean([e.meta[k] for e in episodes])) for k in ("rest", "reach", "hold")}
+    m["demonstration"] = float(np.mean([e.duration for e in episodes]))
+    return m

@@ -1,4 +1,5 @@
-"""Table layouts for intent: three catalogue objects in the placement region.
+"""Table layouts for intent: catalogue objects (three in the paper, any number
+from 1 to 7 here) in the placement region.
 
 Positions are object frame origins (centre of the bottom face, on the table
 top) in the base frame, ordered left to right as the robot sees them
@@ -8,7 +9,7 @@ grab (beside it, on the robot's right, -y_base).
 
 The placement here is a light, dependency-free copy of the *rule* of the
 simulated world (placement region and footprint gap of ``scene/workspace``);
-the sim's ``World.set_scene`` places real bodies, this only needs three
+the sim's ``World.set_scene`` places real bodies, this only needs
 non-overlapping footprints for the features.
 """
 from __future__ import annotations
@@ -25,13 +26,13 @@ DIRECTIONS = ("top", "right")
 
 @dataclass
 class Layout:
-    names: list          # three catalogue names, left to right
-    positions: np.ndarray  # (3, 3) base frame
+    names: list          # catalogue names, left to right
+    positions: np.ndarray  # (n, 3) base frame
 
     @classmethod
     def from_dict(cls, positions: dict) -> "Layout":
-        if len(positions) != 3:
-            raise ValueError(f"a layout has 3 objects, got {len(positions)}")
+        if len(positions) < 1:
+            raise ValueError("a layout has at least one object")
         names = order_objects(positions)
         return cls(names, np.array([np.asarray(positions[n], dtype=float).reshape(3) for n in names]))
 
@@ -55,17 +56,21 @@ class Layout:
         raise ValueError(f"unknown direction {direction!r}; known: {DIRECTIONS}")
 
 
-def random_layout(seed: int, names=None) -> Layout:
-    """Three objects (random catalogue names unless given) at random, non-overlapping
-    footprints in the placement region; seeded."""
+def random_layout(seed: int, names=None, n: int = 3) -> Layout:
+    """``n`` objects (random catalogue names unless given) at random, non-overlapping
+    footprints in the placement region; seeded. ``n = 3`` gives the layouts of
+    earlier releases (same seeds, same layouts)."""
     rng = np.random.default_rng(seed)
     if names is None:
-        names = list(rng.choice(catalogue.OBJECT_NAMES, size=3, replace=False))
+        names = list(rng.choice(catalogue.OBJECT_NAMES, size=n, replace=False))
     names = [str(n) for n in names]
     for n in names:
         catalogue.spec(n)
+    if len(names) != 3:          # the sim's own placement (polygon footprints): 7 objects fit
+        from tradedctl.scene.scenes import place
+        return Layout.from_dict({k: T[:3, 3] for k, T in place(names, seed).items()})
     radius = {n: 0.5 * float(np.hypot(*catalogue.spec(n).extents[:2])) for n in names}
-    for _ in range(2000):
+    for _ in range(20000):
         pos = {}
         for n in names:
             x = rng.uniform(*workspace.PLACEMENT_X)
@@ -75,7 +80,7 @@ def random_layout(seed: int, names=None) -> Layout:
                 pos[n] = np.array([x, y, workspace.TABLE_TOP_Z])
             else:
                 break
-        if len(pos) == 3:
+        if len(pos) == len(names):
             return Layout.from_dict(pos)
     raise ValueError(f"cannot place {names} in the placement region")
 

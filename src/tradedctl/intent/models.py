@@ -1,5 +1,6 @@
-"""The intent classifiers: the paper's MLP on the paper's eight features, and a
-GRU (the temporal model the paper suggests) on the same eight plus the
+"""The intent classifiers: the per-object ``set`` model for any number of
+objects (:mod:`tradedctl.intent.setmodel`, the default), the paper's MLP on
+the paper's eight features, and a GRU (the temporal model the paper suggests) on the same eight plus the
 palm -> object vectors of the same frames (:mod:`tradedctl.intent.features`);
 both with two heads (object of 3, direction of 2), both with the feature
 normalisation inside.
@@ -20,7 +21,9 @@ from torch import nn
 from tradedctl import PACKAGE_ROOT
 from tradedctl.intent.features import N_FEATURES, N_INPUTS
 
-MODEL_KINDS = ("mlp", "gru")
+MODEL_KINDS = ("mlp", "gru", "set")
+#: The models on the paper's fixed three objects (:mod:`tradedctl.intent.features`).
+THREE_OBJECT_KINDS = ("mlp", "gru")
 MODEL_DIR = PACKAGE_ROOT / "models"
 
 
@@ -161,6 +164,9 @@ def build(kind: str, hidden: int = 64) -> nn.Module:
         return IntentMLP(hidden)
     if kind == "gru":
         return IntentGRU(hidden)
+    if kind == "set":
+        from tradedctl.intent.setmodel import IntentSet
+        return IntentSet(hidden)
     raise ValueError(f"unknown intent model {kind!r}; known: {MODEL_KINDS}")
 
 

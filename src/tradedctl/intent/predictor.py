@@ -1,16 +1,18 @@
 """Streaming intent prediction: hand frame in, intent out (what the ``intent``
 node and the traded-control supervisor use in-process).
 
-    p = IntentPredictor(model="gru")
-    r = p.update(hand_frame, {"cup": (x, y, z), "cube": ..., "bowl": ...})
+    p = IntentPredictor(model="set", goal_rule="calibrated")
+    r = p.update(hand_frame, {"cup": (x, y, z), "cube": ..., "bowl": ...})   # any number (set)
     if r is not None and r.goal_identified: ...
 
 ``update`` returns ``None`` for a frame it skips and says why in
-``p.last_skip``: no hand (``is_present`` false), NaN fields, not exactly
-three finite object positions. An episode restarts (model state and goal
-rule reset) when time goes backwards, when no frame came for
-``episode_gap`` seconds, when the set of objects changes, or on
-:meth:`reset` (the start key press).
+``p.last_skip``: no hand (``is_present`` false), NaN fields, non-finite
+object positions, no objects (or not exactly three for the paper's 3-object
+``mlp`` / ``gru``). An episode restarts (model state and goal rule reset)
+when time goes backwards, when no frame came for ``episode_gap`` seconds, or
+on :meth:`reset` (the start key press); when the set of objects changes the
+3-object models restart too, the ``set`` model restarts only its goal rule
+(its hand features do not depend on the objects' history).
 """
 from __future__ import annotations
 
@@ -21,9 +23,10 @@ import torch
 
 from tradedctl.intent import models
 from tradedctl.intent.features import features, order_objects
-from tradedctl.intent.goal import GoalRule
+from tradedctl.intent.goal import make_rule
 from tradedctl.intent.hand import HandFrame, LeapMapping
 from tradedctl.intent.layout import DIRECTIONS
+from tradedctl.intent.setmodel import SetFeaturizer, goal_evidence
 
 
 @dataclass
@@ -38,6 +41,16 @@ class IntentResult:
     consecutive: int
     goal_identified: bool
     frame: int               # frames of the episode so far (this one included)
+    travel: float = None     # m, the palm's distance from where it rested (set model)
+
+
+def predict_set(model, seq, T_object: float = 1.0, T_direction: float = 1.0):
+    """Per-frame calibrated (object probs (n, N), direction probs (n, 2)) of a
+    :class:`~tradedctl.intent.dataset.SetSequence`, as the streaming predictor gives them."""
+    with torch.no_grad():
+        lo, ld = model(torch.as_tensor(seq.hand), torch.as_tensor(seq.objects))
+        return (torch.softmax(lo.double() / T_object, -1).numpy(),
+                torch.softmax(ld.double() / T_direction, -1).numpy())
 
 
 def predict_sequence(model, X: np.ndarray):
@@ -54,15 +67,34 @@ def predict_sequence(model, X: np.ndarray):
 
 
 class IntentPredictor:
-    def __init__(self, model: str = "gru", consecutive_frames: int = 80, ignored_frames: int = 300,
-                 mapping: LeapMapping | None = None, episode_gap: float = 0.5, model_dir=None):
+    """``model``: ``set`` (any number of objects; default), ``mlp`` or ``gru`` (exactly
+    three). ``goal_rule``: ``calibrated`` (the intent node's default,
+    config/intent.yaml; thresholds from the model's metadata unless given in
+    ``rule_params``) or ``paper`` (``consecutive_frames`` after
+    ``ignored_frames``; the library's default, because ``control.episode``
+    builds its own paper rule from ``predictor.rule.t`` / ``.k``). Published
+    probabilities are the calibrated ones (the model's temperatures; 1 when it
+    has none)."""
+
+    def __init__(self, model: str = "set", consecutive_frames: int = 80, ignored_frames: int = 300,
+                 mapping: LeapMapping | None = None, episode_gap: float = 0.5, model_dir=None,
+                 goal_rule: str = "paper", rule_params: dict | None = None):
         self.model, self.meta = models.load(model, model_dir)
         self.kind = model
         self.mapping = mapping or LeapMapping.from_dict(self.meta.get("mapping"))
-        self.rule = GoalRule(consecutive_frames, ignored_frames)
+        params = dict(self.meta.get("rule", {}), **(rule_params or {}))
+        self.rule = make_rule(goal_rule, consecutive_frames, ignored_frames, **params)
+        self.T_object = float(self.meta.get("temperature_object", 1.0))
+        self.T_direction = float(self.meta.get("temperature_direction", 1.0))
         self.episode_gap = float(episode_gap)
         self.last_skip = ""
+        self._feat = SetFeaturizer(self.mapping) if model == "set" else None
         self.reset()
+
+    @property
+    def n_objects(self):
+        """Objects the model takes: None (any number) or 3."""
+        return None if self.kind == "set" else 3
 
     def reset(self):
         """Start a new episode (the start key press)."""
@@ -70,6 +102,8 @@ class IntentPredictor:
         self._h = None
         self._t = None
         self._names = None
+        if self._feat is not None:
+            self._feat.reset()
 
     def update(self, frame: HandFrame, object_positions: dict):
         """One frame -> :class:`IntentResult`, or None (skipped; see ``last_skip``)."""
@@ -84,27 +118,43 @@ class IntentPredictor:
         except (ValueError, AttributeError, TypeError):
             self.last_skip = "object positions are not name -> (x, y, z)"
             return None
-        if len(pos) != 3 or not all(np.all(np.isfinite(p)) for p in pos.values()):
-            self.last_skip = f"need 3 finite object positions, got {sorted(pos)}"
+        if not all(np.all(np.isfinite(p)) for p in pos.values()):
+            self.last_skip = f"object positions must be finite, got {sorted(pos)}"
+            return None
+        want = self.n_objects
+        if (want is not None and len(pos) != want) or not pos:
+            self.last_skip = (f"need {want} finite object positions ({self.kind} model), got {sorted(pos)}"
+                              if want else "no object positions")
             return None
         names = order_objects(pos)
         if self._t is not None and (frame.t < self._t or frame.t - self._t > self.episode_gap):
             self.reset()
         if self._names is not None and names != self._names:
-            self.reset()
-        self._t, self._names = frame.t, names
-        x = features(frame, np.array([pos[n] for n in names]), self.mapping)
-        with torch.no_grad():
-            xt = torch.as_tensor(x[None])
-            if self.kind == "gru":
-                lo, ld, self._h = self.model(xt[None], self._h)
-                lo, ld = lo[0], ld[0]
+            if self.kind == "set":       # the hand's history holds; only the goal starts over
+                self.rule.reset()
             else:
-                lo, ld = self.model(xt)
-            po = torch.softmax(lo, -1)[0].numpy()
-            pd = torch.softmax(ld, -1)[0].numpy()
+                self.reset()
+        self._t, self._names = frame.t, names
+        obj = np.array([pos[n] for n in names])
+        travel = shown = h = None
+        with torch.no_grad():
+            if self.kind == "set":
+                h, o = self._feat.step(frame, obj)
+                travel = self._feat.travel
+                lo, ld = self.model(torch.as_tensor(h[None]), torch.as_tensor(o[None]))
+            else:
+                xt = torch.as_tensor(features(frame, obj, self.mapping)[None])
+                if self.kind == "gru":
+                    lo, ld, self._h = self.model(xt[None], self._h)
+                    lo, ld = lo[0], ld[0]
+                else:
+                    lo, ld = self.model(xt)
+            po = torch.softmax(lo.double() / self.T_object, -1)[0].numpy()
+            pd = torch.softmax(ld.double() / self.T_direction, -1)[0].numpy()
         oi, di = int(np.argmax(po)), int(np.argmax(pd))
-        ok = self.rule.update((oi, di))
+        if h is not None:
+            shown = bool(goal_evidence(h, o, oi, di)[0])
+        ok = self.rule.update((names[oi], DIRECTIONS[di]), float(po[oi]), float(pd[di]), travel, shown)
         self.last_skip = ""
         return IntentResult(frame.t, names, po, DIRECTIONS, pd, names[oi], DIRECTIONS[di],
-                            self.rule.consecutive, ok, self.rule.frames)
+                            self.rule.consecutive, ok, self.rule.frames, travel)

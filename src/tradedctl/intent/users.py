@@ -10,7 +10,7 @@ the kinematics follow shared/reference/baxter-planning-intent.md section 4.3:
   bias and the scatter of the grab point, tremor, how far the palm turns,
   how strongly the hand closes, drop-out rate.
 * **An episode**: the start key press, then a *rest* above the sensor
-  (0.2 - 2 s, ~20 % of the episode on average, slow postural sway, no
+  (0.3 - 2 s, ~20 % of the episode on average, slow postural sway, no
   information about the target), then a reach whose progress follows a
   regularised incomplete beta function — a bell-shaped, skewed speed
   profile with peak speed at ~35-45 % of the movement time and a long slow
@@ -21,13 +21,22 @@ the kinematics follow shared/reference/baxter-planning-intent.md section 4.3:
   plus per-episode scatter elongated along the reach (0.5-1.2 cm along,
   0.3-0.8 cm across, Leap frame). A lateral/vertical bump (1-4 cm) curves
   the path. The palm turns down (``top``) or sideways, facing the object on
-  the left (``right``), from early in the reach (hand orientation starts
-  with the transport, Desmurget et al. 1996) to its last third; the hand direction
+  the left (``right``), starting anywhere in the first 45 % of the reach
+  (hand orientation starts with the transport, Desmurget et al. 1996) and
+  ending at 55-90 % of it; the hand direction
   swings toward the heading; grab strength rises in the slow final phase.
   The hand holds a short moment, then the end key press.
 * **The sensor**: 1 mm position jitter, ~0.6 deg vector jitter, 8-12 Hz
   tremor of 0.4-1.5 mm, and short runs of dropped frames (``is_present``
   false).
+
+Timing (paper-calibrated: the paper's users spend ~4.8 s a demonstration,
+Late's time until execution being 14.5 s for three picks): per person a
+mean rest of 0.6-1.3 s (per episode x lognormal(0, 0.35), clipped to
+0.3-2 s), a reach of 2.6-3.8 s (x lognormal(0, 0.12)), a hold of 0.4-0.9 s
+(x lognormal(0, 0.3), 0.2-1.2 s); :func:`tradedctl.intent.dataset.timing`
+measures it. Family B (:mod:`tradedctl.intent.users_b`) is a second,
+independent generator.
 
 The paper's virtual users on top of a person (:data:`USER_KINDS`):
 ``normal`` as above; ``noisy`` adds Gaussian noise at every frame (palm
@@ -79,14 +88,14 @@ class Person:
     @classmethod
     def draw(cls, rng: np.random.Generator) -> "Person":
         return cls(
-            reach_duration=rng.uniform(1.6, 2.8), rest_mean=rng.uniform(0.3, 0.7),
-            hold=rng.uniform(0.15, 0.4), beta_a=rng.uniform(2.0, 2.6), beta_b=rng.uniform(3.0, 4.0),
+            reach_duration=rng.uniform(2.6, 3.8), rest_mean=rng.uniform(0.6, 1.3),
+            hold=rng.uniform(0.4, 0.9), beta_a=rng.uniform(2.0, 2.6), beta_b=rng.uniform(3.0, 4.0),
             curvature=rng.uniform(0.01, 0.04), curve_angle=rng.uniform(-0.8, 0.8),
             bias=rng.normal(0.0, 0.008, 3), scatter_along=rng.uniform(0.005, 0.012),
             scatter_across=rng.uniform(0.003, 0.008), tremor=rng.uniform(0.0004, 0.0015),
             tremor_hz=rng.uniform(8.0, 12.0), drop_rate=rng.uniform(0.001, 0.004),
             top_pitch=rng.uniform(-0.8, -0.35), right_roll=rng.uniform(1.1, 1.6),
-            turn_start=rng.uniform(0.0, 0.15), turn_end=rng.uniform(0.55, 0.85),
+            turn_start=rng.uniform(0.0, 0.45), turn_end=rng.uniform(0.55, 0.9),
             yaw_follow=rng.uniform(0.3, 0.8), grab_final=rng.uniform(0.75, 1.0))
 
 
@@ -141,11 +150,12 @@ def _vectors(pitch, yaw, roll):
 
 
 class SimulatedUser:
-    """A seeded simulated user of kind ``normal``, ``noisy`` or ``biased``.
+    """Family A: a seeded simulated user of kind ``normal``, ``noisy`` or ``biased``.
 
     ``seed`` picks the person (and the stream of episodes);
     ``episode(layout, target, direction)`` returns an :class:`Episode`.
     """
+    family = "a"
 
     def __init__(self, kind: str = "normal", seed: int = 0, mapping: LeapMapping | None = None,
                  person: Person | None = None, rate: float = FRAME_RATE):
@@ -161,9 +171,9 @@ class SimulatedUser:
             raise ValueError(f"unknown direction {direction!r}; known: {DIRECTIONS}")
         rng = self._rng if seed is None else np.random.default_rng([self.seed, 3, int(seed)])
         P, dt = self.person, 1.0 / self.rate
-        rest = float(np.clip(P.rest_mean * rng.lognormal(0.0, 0.35), 0.2, 2.0))
+        rest = float(np.clip(P.rest_mean * rng.lognormal(0.0, 0.35), 0.3, 2.0))
         T = float(P.reach_duration * rng.lognormal(0.0, 0.12))
-        hold = float(np.clip(P.hold * rng.lognormal(0.0, 0.3), 0.08, 0.8))
+        hold = float(np.clip(P.hold * rng.lognormal(0.0, 0.3), 0.2, 1.2))
         n_rest, n_move = int(round(rest * self.rate)), int(round(T * self.rate))
         n = n_rest + n_move + int(round(hold * self.rate))
         t = np.arange(n) * dt
@@ -252,4 +262,4 @@ class SimulatedUser:
         moving = np.nonzero(speed > 0.05 * speed.max())[0]
         onset = int(moving[0]) if len(moving) else n_rest
         return Episode(frames, onset, target, direction, layout, self.kind,
-                       meta={"rest": rest, "reach": T, "hold": hold, "goal_leap": goal})
+                       meta={"rest": rest, "reach": T, "hold": hold, "goal_leap": goal, "family": "a"})

@@ -45,6 +45,11 @@ def intent_msg(result, header):
     return m
 
 
+def objects_state_stamp(msg) -> float:
+    """The latest pose stamp of an ObjectsState (s; 0 when none is set)."""
+    return max([s.pose.header.stamp.to_sec() for s in msg.objects_state] or [0.0])
+
+
 def objects_state_to_positions(msg, T_base_camera=None, base_frame: str = "base") -> dict:
     """{name: base-frame position} of an ObjectsState. Poses in ``base`` are used as
     they are; any other frame (the tracker's ``head_camera``) goes through
@@ -71,3 +76,38 @@ def positions_from_param(value) -> dict:
             raise ValueError(f"position of {k!r} must be 3 finite numbers, got {v!r}")
         out[str(k)] = a
     return out
+
+
+class TrackedObjects:
+    """The objects the tracker reports now (no rospy: times are passed in).
+
+    ``update(positions, now)`` with each ObjectsState's {name: position};
+    ``current(now)`` -> {name: position} of the objects seen within ``timeout``
+    s. The intent node passes message stamps (the tracker's pose stamps, the
+    hand frame's stamp), so a node that lags behind its input drops nothing
+    it should keep. A message that shares no name with the objects held is a new scene and
+    replaces them; ``keep_missing`` keeps every object ever seen instead
+    (the old behaviour).
+    """
+
+    def __init__(self, timeout: float = 1.0, keep_missing: bool = False):
+        self.timeout, self.keep_missing = float(timeout), bool(keep_missing)
+        self.seen = {}          # name -> (position, last time seen)
+        self.previous, self.scene_start = {}, -np.inf    # the scene before, for frames older than this one
+
+    def update(self, positions: dict, now: float):
+        if not positions:
+            return
+        if not self.keep_missing and self.seen and not set(positions) & set(self.seen):
+            self.previous, self.scene_start = self.seen, float(now)     # a new scene
+            self.seen = {}
+        for n, p in positions.items():
+            self.seen[n] = (np.asarray(p, dtype=float).reshape(3), float(now))
+
+    def current(self, now: float) -> dict:
+        """Objects at time ``now``; a frame stamped before the current scene began (a
+        node lagging behind its input) still gets the scene it was recorded in."""
+        if self.keep_missing:
+            return {n: v[0] for n, v in self.seen.items()}
+        src = self.previous if now < self.scene_start else self.seen
+        return {n: v[0] for n, v in src.items() if now - v[1] <= self.timeout}

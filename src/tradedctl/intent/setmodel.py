@@ -1,0 +1,250 @@
+"""The per-object intent model (``set``): any number of objects (1-7), one set of weights.
+
+Each object is scored with shared weights from its own features and the
+hand's, plus a context of the others (deep sets: mean and max pooling of the
+objects' embeddings, Zaheer et al. 2017); a softmax across the objects gives
+P(object), so the same model serves 2, 3 or 7 objects and the result does not
+depend on their order. A direction head reads the hand and the
+P(object)-weighted embedding of the objects (where the hand is relative to
+the object it is going for: above it or beside it).
+
+Features (:class:`SetFeaturizer`, one definition for training, the batch
+evaluation and the streaming predictor) are causal windows over the hand's
+recent past, all in the base frame (the Leap mapping of
+:mod:`tradedctl.intent.hand`), all relative (no absolute positions, so that
+objects anywhere in the placement region look alike):
+
+* hand (:data:`N_HAND`): the palm's displacement since the episode's first
+  0.1 s (the reference) and over the last 1/6, 1/2 and 1 s, the length of
+  the last; palm normal and hand direction and their change since the
+  reference; grab strength and its change. Every quantity is a 50 ms mean
+  (9 frames), so the Noisy user's per-frame noise is averaged down.
+* per object (:data:`N_OBJECT`): the vector from the palm to the object and
+  its length; the object's position relative to the reference and its
+  length; the cosines between the displacements (since the reference, over
+  the last 1/6, 1/2 s) and the directions to two aim points above and to the
+  right of the object, softened so that a hand at rest reads ~0.
+
+No recurrence: the windows are the memory (1 s), so streaming gives exactly
+the batch result and a change of the object set needs no reset of the hand
+history. Written here rather than taken from a library: nothing packages a
+deep-sets classifier with these streaming hand features.
+"""
+from __future__ import annotations
+
+import numpy as np
+import torch
+from torch import nn
+
+from tradedctl.intent.hand import HandArrays, HandFrame, LeapMapping, stack_frames
+
+SMOOTH = 9                   # frames averaged for every quantity (50 ms)
+LAGS = (30, 90, 180)         # frames: 1/6, 1/2, 1 s
+REF_FRAMES = 18              # the reference: mean of the episode's first 0.1 s
+HISTORY = max(LAGS) + SMOOTH  # frames a streaming featurizer keeps
+MAG = 10.0                   # 1/m, scale of displacements
+SOFT = (0.01, 0.004, 0.008)  # m, softening of the cosines (since the reference, 1/6 s, 1/2 s)
+AIMS = np.array([[0.0, 0.0, 0.08], [0.0, -0.06, 0.04]])   # m, base: above / right of the object origin
+N_HAND = 3 * 4 + 1 + 3 * 4 + 2
+N_OBJECT = 4 + 4 + 2 * 3
+
+
+def _smoothed(x):
+    """Causal 9-frame means of x (T, k) (fewer at the start)."""
+    c = np.cumsum(np.concatenate([np.zeros((1,) + x.shape[1:]), x]), axis=0)
+    idx = np.arange(len(x))
+    lo = np.maximum(idx + 1 - SMOOTH, 0)
+    return (c[idx + 1] - c[lo]) / (idx + 1 - lo)[:, None]
+
+
+def _cos(d, a, soft):
+    """cos between displacements d (T, 3) and aim vectors a (T, N, 2, 3), softened by |d|."""
+    dn = np.linalg.norm(d, axis=-1)
+    return (a * d[:, None, None, :]).sum(-1) / ((dn[:, None, None] + soft) * (np.linalg.norm(a, axis=-1) + 1e-6))
+
+
+def window_features(palm, normal, direction, grab, objects, ref):
+    """Features of frames (T,) of one episode -> hand (T, N_HAND), objects (T, N, N_OBJECT).
+
+    ``palm``/``normal``/``direction`` (T, 3) in the base frame, ``grab`` (T,),
+    ``objects`` (N, 3) base frame; ``ref`` (T, 10): the reference (palm, normal,
+    direction, grab) in force at each frame. Row t reads rows max(0, t - HISTORY + 1)..t only.
+    """
+    S = _smoothed(np.column_stack([palm, normal, direction, grab]))
+    idx = np.arange(len(S))
+    return _features(S, [S[np.maximum(idx - lag, 0)] for lag in LAGS], ref, objects)
+
+
+def _features(S, S_lags, ref, objects):
+    """The features of smoothed rows S (T, 10), their lagged rows (one (T, 10) per lag)
+    and the reference ``ref`` (T, 10)."""
+    p, n, d, g = S[:, :3], S[:, 3:6], S[:, 6:9], S[:, 9:10]
+    rp, rn, rd, rg = ref[:, :3], ref[:, 3:6], ref[:, 6:9], ref[:, 9:10]
+    disp = [p - rp] + [p - L[:, :3] for L in S_lags]
+    hand = np.column_stack([MAG * x for x in disp] + [MAG * np.linalg.norm(disp[-1], axis=1, keepdims=True),
+                                                      n, d, n - rn, d - rd, g, g - rg]).astype(np.float32)
+    obj = np.asarray(objects, dtype=float).reshape(-1, 3)
+    r = obj[None] - p[:, None]                                 # (T, N, 3) palm -> object
+    q = obj[None] - rp[:, None]                                # reference -> object
+    aim_r = r[:, :, None, :] + AIMS                            # (T, N, 2, 3)
+    aim_q = q[:, :, None, :] + AIMS
+    cos = [_cos(disp[0], aim_q, SOFT[0]), _cos(disp[1], aim_r, SOFT[1]), _cos(disp[2], aim_r, SOFT[2])]
+    feats = np.concatenate([MAG * r, MAG * np.linalg.norm(r, axis=-1, keepdims=True),
+                            MAG * q, MAG * np.linalg.norm(q, axis=-1, keepdims=True)] + cos, axis=-1)
+    return hand, feats.astype(np.float32)
+
+
+#: Columns of the hand features: the smoothed palm normal (base), the smoothed grab strength.
+COL_NORMAL, COL_GRAB = slice(13, 16), 25
+#: Direction evidence (physical, not fitted to data): the palm's roll (the Leap SDK's,
+#: atan2(n_x, -n_y) in the Leap frame) at least SIDE = 45 deg, halfway between palm down (top)
+#: and palm sideways (right), for right; below it for top, where the hand must also be
+#: closing (grab >= CLOSING, about a third closed).
+SIDE, CLOSING = np.pi / 4, 0.35
+
+
+def palm_roll(hand) -> np.ndarray:
+    """|roll| (rad) of the smoothed palm normal of hand features (T, N_HAND)."""
+    n = np.atleast_2d(hand)[:, COL_NORMAL]
+    return np.abs(np.arctan2(-n[:, 1], -n[:, 2]))      # Leap x = -base y, Leap y = base z
+
+
+def direction_evidence(hand, direction) -> np.ndarray:
+    """Per frame: does the hand show ``direction`` (an index of DIRECTIONS, per frame
+    or one)? ``hand``: hand features (T, N_HAND) (or one row)."""
+    h = np.atleast_2d(hand)
+    roll, g = palm_roll(h), h[:, COL_GRAB]
+    return np.where(np.asarray(direction) == 1, roll >= SIDE, (roll < SIDE) & (g >= CLOSING))
+
+
+#: Approach evidence: the palm has covered at least this share of the way from where it
+#: rested to the predicted object's origin. A third, not more: the grab point of a tall
+#: object lies up to ~0.23 m above its origin, so the palm never gets near the origin
+#: (first tried: a half, which left 5 % of the validation reaches undecided).
+APPROACH = 1.0 / 3.0
+
+
+def goal_evidence(hand, objects, obj, direction) -> np.ndarray:
+    """Per frame: does the hand show the goal (object index ``obj`` and ``direction``,
+    per frame or one)? The direction as :func:`direction_evidence`, and the palm has
+    covered :data:`APPROACH` of its way to that object. ``objects``: object features
+    (T, N, N_OBJECT)."""
+    o = np.asarray(objects)
+    if o.ndim == 2:
+        o = o[None]
+    rows = np.arange(len(o))
+    idx = np.broadcast_to(np.asarray(obj), rows.shape)
+    left, whole = o[rows, idx, 3], o[rows, idx, 7]          # |palm -> object|, |rest -> object| (x MAG)
+    return direction_evidence(hand, direction) & (left <= (1 - APPROACH) * whole)
+
+
+def _base_arrays(arr: HandArrays, mapping: LeapMapping):
+    return (mapping.to_base(arr.palm), LeapMapping.vector_to_base(arr.normal),
+            LeapMapping.vector_to_base(arr.direction), arr.grab.astype(float))
+
+
+def running_reference(palm, normal, direction, grab):
+    """(T, 10) reference in force at each frame: running mean of the first REF_FRAMES."""
+    X = np.column_stack([palm, normal, direction, grab])
+    c = np.cumsum(X[:REF_FRAMES], axis=0) / np.arange(1, min(len(X), REF_FRAMES) + 1)[:, None]
+    if len(X) > REF_FRAMES:
+        c = np.concatenate([c, np.repeat(c[-1:], len(X) - REF_FRAMES, axis=0)])
+    return c
+
+
+def sequence_features(hand, objects, mapping: LeapMapping):
+    """Batch features of one episode's present frames (HandArrays or a list of
+    HandFrame) -> hand (T, N_HAND), objects (T, N, N_OBJECT)."""
+    arr = hand if isinstance(hand, HandArrays) else stack_frames(hand)
+    pb, nb, db, gb = _base_arrays(arr, mapping)
+    return window_features(pb, nb, db, gb, objects, running_reference(pb, nb, db, gb))
+
+
+class SetFeaturizer:
+    """Streaming :func:`sequence_features`: one frame at a time, the same numbers."""
+
+    def __init__(self, mapping: LeapMapping):
+        self.mapping = mapping
+        self.reset()
+
+    def reset(self):
+        self.buf = np.zeros((0, 10))
+        self.ref_sum, self.ref_n = np.zeros(10), 0
+
+    @property
+    def travel(self) -> float:
+        """m (base frame): the smoothed palm's distance from the reference now."""
+        if not len(self.buf):
+            return 0.0
+        p = self.buf[-SMOOTH:, :3].mean(0)
+        return float(np.linalg.norm(p - self.ref_sum[:3] / max(self.ref_n, 1)))
+
+    def step(self, frame: HandFrame, objects):
+        """Features (hand (N_HAND,), objects (N, N_OBJECT)) of one more present frame."""
+        self.push(frame)
+        return self.features(objects)
+
+    def push(self, frame: HandFrame):
+        arr = stack_frames([frame])
+        row = np.column_stack(_base_arrays(arr, self.mapping))[0]
+        self.buf = np.concatenate([self.buf, row[None]])[-HISTORY:]
+        if self.ref_n < REF_FRAMES:
+            self.ref_sum, self.ref_n = self.ref_sum + row, self.ref_n + 1
+
+    def features(self, objects):
+        """Features of the last frame pushed, for these objects (only the last rows are
+        computed; the same numbers as :func:`window_features`' last row)."""
+        b, last = self.buf, len(self.buf) - 1
+
+        def smoothed(i):
+            return b[max(0, i + 1 - SMOOTH):i + 1].mean(0)[None]
+        h, o = _features(smoothed(last), [smoothed(max(last - lag, 0)) for lag in LAGS],
+                         (self.ref_sum / self.ref_n)[None], objects)
+        return h[0], o[0]
+
+
+def travel_of(palm_base, ref) -> np.ndarray:
+    """Per-frame travel (m) of batch arrays, as :attr:`SetFeaturizer.travel`."""
+    return np.linalg.norm(_smoothed(palm_base) - ref[:, :3], axis=1)
+
+
+class IntentSet(nn.Module):
+    """Shared per-object scorer with deep-sets context + a direction head."""
+    kind = "set"
+
+    def __init__(self, hidden: int = 64):
+        super().__init__()
+        self.hidden = hidden
+        self.register_buffer("h_mean", torch.zeros(N_HAND))
+        self.register_buffer("h_std", torch.ones(N_HAND))
+        self.register_buffer("o_mean", torch.zeros(N_OBJECT))
+        self.register_buffer("o_std", torch.ones(N_OBJECT))
+        self.hand = nn.Sequential(nn.Linear(N_HAND, hidden), nn.ReLU())
+        self.phi = nn.Sequential(nn.Linear(N_OBJECT + hidden, hidden), nn.ReLU(), nn.Linear(hidden, hidden),
+                                 nn.ReLU())
+        self.rho = nn.Sequential(nn.Linear(3 * hidden, hidden), nn.ReLU(), nn.Linear(hidden, 1))
+        self.dir = nn.Sequential(nn.Linear(4 * hidden, hidden), nn.ReLU(), nn.Linear(hidden, 2))
+
+    def set_normalisation(self, h_mean, h_std, o_mean, o_std):
+        for name, v in (("h_mean", h_mean), ("h_std", np.maximum(h_std, 1e-6)), ("o_mean", o_mean),
+                        ("o_std", np.maximum(o_std, 1e-6))):
+            getattr(self, name).copy_(torch.as_tensor(np.asarray(v), dtype=torch.float32))
+
+    def forward(self, h, o, mask=None):
+        """h (..., N_HAND), o (..., N, N_OBJECT), mask (..., N) bool (True: a real object)
+        -> object logits (..., N) (-inf where masked), direction logits (..., 2)."""
+        if mask is None:
+            mask = torch.ones(o.shape[:-1], dtype=torch.bool)
+        eh = self.hand((h - self.h_mean) / self.h_std)
+        N = o.shape[-2]
+        e = self.phi(torch.cat([(o - self.o_mean) / self.o_std, eh[..., None, :].expand(*eh.shape[:-1], N, -1)], -1))
+        m = mask[..., None].to(e.dtype)
+        mean = (e * m).sum(-2) / m.sum(-2).clamp(min=1.0)
+        mx = torch.where(mask[..., None], e, torch.full_like(e, -1e4)).max(-2).values
+        ctx = torch.cat([mean, mx], -1)
+        lo = self.rho(torch.cat([e, ctx[..., None, :].expand(*ctx.shape[:-1], N, -1)], -1))[..., 0]
+        lo = torch.where(mask, lo, torch.full_like(lo, -1e9))
+        a = torch.softmax(lo, -1)[..., None]
+        z = (a * e).sum(-2)
+        ld = self.dir(torch.cat([eh, z, ctx], -1))
+        return lo, ld

@@ -1,0 +1,215 @@
+"""Train the per-object ``set`` model on simulated users, calibrate it and choose
+its goal rule, all without the test split (CPU, one thread).
+
+    python -m tradedctl.intent.train_set --families a b --seed 0            # -> models/intent_set.{pt,json}
+    python -m tradedctl.intent.train_set --families a --out datasets/intent_models/train_a --seed 0
+
+Data (:func:`tradedctl.intent.dataset.scene_episodes`): per family, the
+``train`` persons (16) in layouts of 2-5 objects (12 layouts each, 4 reaches
+per layout), as ``normal`` users and half as many again of each of the
+``noisy`` and ``biased`` kinds; every frame labelled with the episode's
+target and direction. Epochs, temperatures and the rule's thresholds are
+chosen on the ``validation`` persons of the *training* families only; a
+model trained on family A never sees family B before it is tested on it.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import pickle
+import time
+from pathlib import Path
+
+import numpy as np
+import torch
+from torch import nn
+from tqdm import tqdm
+
+from tradedctl import PACKAGE_ROOT
+from tradedctl.intent import calibration, dataset, models
+from tradedctl.intent.hand import LeapMapping
+
+CACHE = PACKAGE_ROOT / "datasets" / "intent_set"
+#: The user kinds of a training / validation split and their share of episodes.
+KIND_MIX = (("normal", 1.0), ("noisy", 0.5), ("biased", 0.5))
+
+
+def sequences(family: str, split: str, kind: str, seed: int = 0, n_objects=(2, 3, 4, 5), mapping=None,
+              layouts_per_user: int = 12, per_layout: int = 4, n_users=None, cache=True):
+    """Set sequences of one (family, split, kind), cached under datasets/intent_set/."""
+    mapping = mapping or LeapMapping()
+    key = f"{family}_{split}_{kind}_s{seed}_n{'-'.join(map(str, np.atleast_1d(n_objects)))}_l{layouts_per_user}" \
+          f"_p{per_layout}_u{n_users}.pkl"
+    path = CACHE / key
+    if cache and path.is_file():
+        return pickle.loads(path.read_bytes())
+    eps = dataset.scene_episodes(family, kind, split, n_objects, per_layout, layouts_per_user, seed, mapping,
+                                 n_users=n_users)
+    seqs = [dataset.to_set_sequence(e, mapping, family) for e in eps]
+    if cache:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        path.write_bytes(pickle.dumps(seqs))
+    return seqs
+
+
+def split_sequences(families, split, seed=0, layouts_per_user=12):
+    out = []
+    for fam in families:
+        for kind, share in KIND_MIX:
+            out += sequences(fam, split, kind, seed, layouts_per_user=max(1, int(round(layouts_per_user * share))))
+    return out
+
+
+def _pad(seqs, stride, n_max, rng):
+    """Frames (every ``stride``-th, random phase) of the sequences as padded arrays."""
+    H, O, M, YO, YD = [], [], [], [], []
+    for s in seqs:
+        rows = np.arange(int(rng.integers(stride)), len(s.hand), stride)
+        n = s.objects.shape[1]
+        o = np.zeros((len(rows), n_max, s.objects.shape[2]), np.float32)
+        o[:, :n] = s.objects[rows]
+        m = np.zeros((len(rows), n_max), bool)
+        m[:, :n] = True
+        H.append(s.hand[rows]); O.append(o); M.append(m)
+        YO.append(np.full(len(rows), s.obj)); YD.append(np.full(len(rows), s.direction))
+    return (torch.as_tensor(np.concatenate(H)), torch.as_tensor(np.concatenate(O)),
+            torch.as_tensor(np.concatenate(M)), torch.as_tensor(np.concatenate(YO)),
+            torch.as_tensor(np.concatenate(YD)))
+
+
+def logits(model, s):
+    """Per-frame (object logits (n, N), direction logits (n, 2)) of one sequence."""
+    with torch.no_grad():
+        lo, ld = model(torch.as_tensor(s.hand), torch.as_tensor(s.objects))
+    return lo.numpy().astype(np.float64), ld.numpy().astype(np.float64)
+
+
+def frame_accuracy(model, seqs):
+    """% of frames from movement onset on with the right object / direction."""
+    ro, rd = [], []
+    for s in seqs:
+        lo, ld = logits(model, s)
+        m = s.index >= s.onset
+        ro.append(lo[m].argmax(1) == s.obj)
+        rd.append(ld[m].argmax(1) == s.direction)
+    return 100 * np.concatenate(ro).mean(), 100 * np.concatenate(rd).mean()
+
+
+def train(seqs, val, epochs=14, seed=0, lr=2e-3, batch=512, stride=4, hidden=64, progress=True, ckpt=None,
+          patience=2):
+    """Adam + cosine schedule; the epoch with the best validation per-frame
+    object + direction accuracy (moving part) is kept; training stops after
+    ``patience`` epochs without a better one (the persons of the training
+    split are learnt by heart after a few passes)."""
+    from tradedctl.intent.setmodel import IntentSet
+    torch.manual_seed(seed)
+    rng = np.random.default_rng(seed)
+    n_max = max(s.objects.shape[1] for s in seqs)
+    m = IntentSet(hidden)
+    Hc = np.concatenate([s.hand for s in seqs])
+    Oc = np.concatenate([s.objects.reshape(-1, s.objects.shape[2]) for s in seqs])
+    m.set_normalisation(Hc.mean(0), Hc.std(0), Oc.mean(0), Oc.std(0))
+    del Hc, Oc
+    opt = torch.optim.Adam(m.parameters(), lr=lr)
+    sched = torch.optim.lr_scheduler.CosineAnnealingLR(opt, epochs)
+    ce = nn.CrossEntropyLoss()
+    best, best_state, hist, since = -1.0, None, [], 0
+    for ep in range(epochs):
+        m.train()
+        H, O, M, YO, YD = _pad(seqs, stride, n_max, rng)
+        perm = torch.as_tensor(rng.permutation(len(H)))
+        tot = 0.0
+        for i in tqdm(range(0, len(H), batch), desc=f"set epoch {ep}", disable=not progress, leave=False):
+            b = perm[i:i + batch]
+            lo, ld = m(H[b], O[b], M[b])
+            loss = ce(lo, YO[b]) + ce(ld, YD[b])
+            opt.zero_grad()
+            loss.backward()
+            opt.step()
+            tot += float(loss.detach()) * len(b)
+        sched.step()
+        m.eval()
+        acc = frame_accuracy(m, val)
+        hist.append({"epoch": ep, "loss": tot / len(H), "val_object": acc[0], "val_direction": acc[1]})
+        print(f"epoch {ep}: loss {tot / len(H):.4f}, validation object {acc[0]:.1f} %, direction {acc[1]:.1f} %",
+              flush=True)
+        if sum(acc) > best:
+            best, best_state, since = sum(acc), {k: v.clone() for k, v in m.state_dict().items()}, 0
+        else:
+            since += 1
+        if ckpt:
+            torch.save({"state": m.state_dict(), "best": best_state, "hist": hist}, ckpt)
+        if since >= patience:
+            break
+    m.load_state_dict(best_state)
+    m.eval()
+    return m, {"epochs": epochs, "history": hist, "best_epoch": int(np.argmax([h["val_object"] + h["val_direction"]
+                                                                             for h in hist]))}
+
+
+def calibrate(model, val):
+    """Temperatures of both heads and the calibrated rule's thresholds, on ``val``."""
+    L = [logits(model, s) for s in val]
+    T_o = calibration.fit_temperature([l[0] for l in L], [np.full(len(s.hand), s.obj) for s in val])
+    T_d = calibration.fit_temperature([l[1] for l in L], [np.full(len(s.hand), s.direction) for s in val])
+    items = [(calibration.softmax(lo, T_o), calibration.softmax(ld, T_d), s.travel, s.obj, s.direction, s.index,
+              s.n_frames, s.hand, s.objects) for (lo, ld), s in zip(L, val)]
+    rule, right, decided, frac = calibration.choose_rule(items)
+    return {"temperature_object": T_o, "temperature_direction": T_d, "rule": rule,
+            "validation_both_right": right, "validation_decided": decided, "validation_decision_fraction": frac}
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--families", nargs="+", default=["a", "b"], choices=("a", "b"))
+    ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--epochs", type=int, default=14)
+    ap.add_argument("--hidden", type=int, default=64)
+    ap.add_argument("--stride", type=int, default=4, help="train on every n-th frame (random phase per epoch)")
+    ap.add_argument("--layouts-per-user", type=int, default=12)
+    ap.add_argument("--patience", type=int, default=2, help="stop after this many epochs without a better "
+                                                             "validation score")
+    ap.add_argument("--recalibrate", action="store_true", help="only refit the temperatures and the rule of the "
+                                                               "model in --out")
+    ap.add_argument("--finish", action="store_true", help="calibrate and save the best state of the checkpoint "
+                                                          "in --out (an interrupted run)")
+    ap.add_argument("--out", default=None, help="weights directory (default: the package's models/)")
+    a = ap.parse_args(argv)
+    torch.set_num_threads(1)
+    t0 = time.time()
+    tr = [] if a.recalibrate else split_sequences(a.families, "train", a.seed, a.layouts_per_user)
+    val = split_sequences(a.families, "validation", a.seed, 4)
+    print(f"data: {len(tr)} training, {len(val)} validation episodes ({time.time() - t0:.0f} s)", flush=True)
+    out = Path(a.out) if a.out else models.MODEL_DIR
+    out.mkdir(parents=True, exist_ok=True)
+    if a.recalibrate:
+        m, meta = models.load("set", out)
+        cal = calibrate(m, val)
+        meta.update(cal)
+        models.save(m, meta, out)
+        print(f"recalibrated {out}: " + json.dumps(cal, default=float))
+        return
+    if a.finish:
+        from tradedctl.intent.setmodel import IntentSet
+        ck = torch.load(out / "intent_set.ckpt", weights_only=False)
+        m = IntentSet(a.hidden)
+        m.load_state_dict(ck["best"])
+        m.eval()
+        hist = ck["hist"]
+        info = {"epochs": len(hist), "history": hist, "stopped": "interrupted; best state kept",
+                "best_epoch": int(np.argmax([h["val_object"] + h["val_direction"] for h in hist]))}
+    else:
+        m, info = train(tr, val, a.epochs, a.seed, stride=a.stride, hidden=a.hidden, ckpt=out / "intent_set.ckpt",
+                        patience=a.patience)
+    cal = calibrate(m, val)
+    print(f"calibration: {cal}", flush=True)
+    meta = {"seed": a.seed, "families": a.families, "kinds": [k for k, _ in KIND_MIX], "episodes": len(tr),
+            "validation_episodes": len(val), "splits": dataset.SPLITS, "n_objects": [2, 3, 4, 5],
+            "mapping": LeapMapping().to_dict(), **info, **cal, "train_s": time.time() - t0}
+    path = models.save(m, meta, out)
+    (out / "intent_set.ckpt").unlink(missing_ok=True)
+    print(f"set: -> {path} ({time.time() - t0:.0f} s)\n" + json.dumps({k: meta[k] for k in cal}, default=float))
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,136 @@
+"""The per-object set model, the calibrated goal rule, calibration, the node's object list (no ROS)."""
+import numpy as np
+import pytest
+import torch
+
+from tradedctl.intent import calibration, dataset, models
+from tradedctl.intent.goal import CalibratedGoalRule, GoalRule, make_rule
+from tradedctl.intent.hand import LeapMapping
+from tradedctl.intent.layout import random_layout
+from tradedctl.intent.predictor import IntentPredictor, predict_set
+from tradedctl.intent.setmodel import IntentSet, N_HAND, N_OBJECT, goal_evidence
+from tradedctl.intent.users_b import SimulatedUserB
+from tradedctl.ros.intent import TrackedObjects
+
+torch.set_num_threads(1)
+
+
+@pytest.mark.parametrize("committed", [False, True])
+def test_set_model_is_invariant_to_object_order(committed):
+    m = models.load("set")[0] if committed else IntentSet(16).eval()
+    rng = np.random.default_rng(0)
+    h = torch.as_tensor(rng.normal(size=(4, N_HAND)), dtype=torch.float32)
+    for n in (1, 2, 5, 7):
+        o = torch.as_tensor(rng.normal(size=(4, n, N_OBJECT)), dtype=torch.float32)
+        perm = torch.as_tensor(rng.permutation(n))
+        with torch.no_grad():
+            lo, ld = m(h, o)
+            lo2, ld2 = m(h, o[:, perm])
+        assert lo.shape == (4, n)
+        assert torch.allclose(lo[:, perm], lo2, atol=1e-5) and torch.allclose(ld, ld2, atol=1e-5)
+    # padding with masked objects changes nothing
+    o = torch.as_tensor(rng.normal(size=(4, 3, N_OBJECT)), dtype=torch.float32)
+    pad = torch.cat([o, torch.zeros(4, 2, N_OBJECT)], 1)
+    mask = torch.tensor([[True] * 3 + [False] * 2] * 4)
+    with torch.no_grad():
+        lo, ld = m(h, o)
+        lp, ldp = m(h, pad, mask)
+    assert torch.allclose(lo, lp[:, :3], atol=1e-5) and torch.allclose(ld, ldp, atol=1e-5)
+
+
+@pytest.mark.parametrize("n", [2, 7])
+def test_set_streaming_equals_batch_any_number_of_objects(n):
+    layout = random_layout(3, n=n)
+    ep = SimulatedUserB("normal", 2203).episode(layout, layout.names[-1], "right", seed=5)
+    p = IntentPredictor("set", goal_rule="calibrated")
+    got = [r for r in (p.update(f, layout.as_dict()) for f in ep.frames) if r is not None]
+    assert len(got) == sum(f.is_present for f in ep.frames)
+    seq = dataset.to_set_sequence(ep, p.mapping)
+    po, pd = predict_set(p.model, seq, p.T_object, p.T_direction)
+    assert np.allclose(po, [r.object_probabilities for r in got], atol=1e-4)
+    assert np.allclose(pd, [r.direction_probabilities for r in got], atol=1e-4)
+    assert np.allclose(seq.travel, [r.travel for r in got], atol=1e-6)
+    assert got[-1].object_names == layout.names
+    # the batch rule and the streaming rule agree on the first goal
+    shown = goal_evidence(seq.hand, seq.objects, po.argmax(1), pd.argmax(1))
+    j = calibration.first_fire(p.rule, po, pd, seq.travel, shown)
+    first = next((i for i, r in enumerate(got) if r.goal_identified), None)
+    assert j == first
+    if j is not None:
+        assert j + 1 >= p.rule.min_frames + p.rule.stable and seq.travel[j] >= p.rule.min_travel
+        assert shown[j - p.rule.stable + 1:j + 1].all()       # the hand showed the direction throughout
+
+
+def test_three_object_models_still_want_three():
+    p = IntentPredictor("mlp", goal_rule="paper")
+    ep = SimulatedUserB("normal", 1).episode(random_layout(1, n=5), random_layout(1, n=5).names[0], "top", seed=0)
+    assert p.update(ep.frames[0], random_layout(1, n=5).as_dict()) is None and "3" in p.last_skip
+    q = IntentPredictor("set")
+    assert q.update(ep.frames[0], {}) is None and "no object" in q.last_skip
+    assert q.update(ep.frames[0], {"cup": [0.6, -0.3, -0.15]}).object_names == ["cup"]
+
+
+def test_calibrated_rule_waits_for_evidence_confidence_and_stability():
+    r = CalibratedGoalRule(stable_frames=5, p_object=0.8, p_direction=0.9, min_frames=10, min_travel=0.05)
+    # confident from the first frame, but neither enough frames nor travel yet
+    assert not any(r.update((0, 1), 0.99, 0.99, 0.0) for _ in range(20))
+    out = [r.update((0, 1), 0.99, 0.99, 0.06) for _ in range(5)]
+    assert out == [False] * 4 + [True]
+    r.reset()
+    for _ in range(11):
+        r.update((0, 1), 0.99, 0.5, 0.1)         # the direction is not confident: no count
+    assert r.consecutive == 0
+    assert not r.update((0, 1), 0.99, 0.95, 0.1) and r.consecutive == 1
+    assert not r.update((1, 1), 0.99, 0.95, 0.1) and r.consecutive == 1    # a new pair starts over
+    assert r.earliest_frames == 15
+    r.reset()
+    for _ in range(11):
+        r.update((0, 1), 0.99, 0.99, 0.1, direction_ok=False)   # the hand does not show it yet
+    assert r.consecutive == 0 and not r.identified
+    assert CalibratedGoalRule(direction_gate=False).update((0, 1), 1, 1, 1, False) is False
+    assert isinstance(make_rule("paper"), GoalRule) and make_rule("calibrated", p_object=0.7).p_object == 0.7
+    with pytest.raises(ValueError):
+        make_rule("greedy")
+    with pytest.raises(ValueError):
+        CalibratedGoalRule(p_object=1.5)
+
+
+def test_vectorised_rule_equals_the_streaming_rule():
+    rng = np.random.default_rng(1)
+    for _ in range(100):
+        n = int(rng.integers(30, 300))
+        po = np.repeat(rng.dirichlet([0.3] * 4, size=n // 8 + 1), 8, axis=0)[:n]
+        pd = np.repeat(rng.dirichlet([0.3] * 2, size=n // 5 + 1), 5, axis=0)[:n]
+        tr = np.cumsum(rng.uniform(0, 0.001, n))
+        r = CalibratedGoalRule(int(rng.integers(1, 20)), rng.uniform(0.3, 0.9), rng.uniform(0.5, 0.9),
+                               int(rng.integers(0, 60)), rng.uniform(0, 0.08))
+        pairs = list(zip(po.argmax(1).tolist(), pd.argmax(1).tolist()))
+        shown = rng.random(n) < 0.8
+        assert calibration.first_fire(r, po, pd, tr, shown) == r.first(pairs, po.max(1), pd.max(1), tr, shown)
+
+
+def test_temperature_and_ece():
+    rng = np.random.default_rng(2)
+    y = rng.integers(0, 3, 4000)
+    z = rng.normal(size=(4000, 3))
+    z[np.arange(4000), y] += 1.0
+    T = calibration.fit_temperature([3.0 * z], [y])          # over-confident logits -> T ~ 3
+    assert 2.2 < T < 3.8
+    p = calibration.softmax(3.0 * z)
+    ok = p.argmax(1) == y
+    assert calibration.ece(calibration.softmax(3.0 * z, T).max(1), ok) < calibration.ece(p.max(1), ok)
+
+
+def test_tracked_objects_drop_out_and_new_scenes_replace():
+    t = TrackedObjects(timeout=1.0)
+    t.update({"cup": [0, 0, 0], "bowl": [1, 0, 0], "cube": [2, 0, 0]}, 0.0)
+    t.update({"cup": [0, 0, 0], "bowl": [1, 0, 0]}, 0.5)          # the cube left the tracker output
+    assert sorted(t.current(0.9)) == ["bowl", "cube", "cup"]
+    assert sorted(t.current(1.2)) == ["bowl", "cup"]               # ... longer than the timeout
+    t.update({"jug": [0, 1, 0], "teapot": [1, 1, 0]}, 1.3)         # no name in common: a new scene
+    assert sorted(t.current(1.3)) == ["jug", "teapot"]
+    assert sorted(t.current(1.25)) == ["bowl", "cup"]             # a late frame of the old scene
+    keep = TrackedObjects(timeout=1.0, keep_missing=True)
+    keep.update({"cup": [0, 0, 0]}, 0.0)
+    keep.update({"jug": [0, 1, 0]}, 5.0)
+    assert sorted(keep.current(9.0)) == ["cup", "jug"]
