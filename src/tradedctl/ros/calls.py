@@ -1,12 +1,21 @@
 """Service calls with a timeout: rospy's ServiceProxy has none, so the call
 runs in a thread that is given up on after ``timeout`` s (the answer, if it
 ever comes, is dropped). Used by every node that calls a service and must not
-hang on a dead or stuck one."""
+hang on a dead or stuck one.
+
+The timeout is in ROS time (simulated time under ``/use_sim_time``: a
+trajectory of 3 sim seconds takes 30 wall seconds when the sim runs at a
+tenth of real time on loaded cores), and a call is given up in any case
+after ``WALL_FACTOR`` times as many wall seconds (a dead sim stops the clock)."""
 from __future__ import annotations
 
 import threading
+import time
 
 import rospy
+
+#: A call is given up after this many times its timeout in wall seconds, whatever the ROS clock says.
+WALL_FACTOR = 10.0
 
 
 class Caller:
@@ -33,7 +42,12 @@ class Caller:
                 box["e"] = str(e) or type(e).__name__
         th = threading.Thread(target=run, daemon=True)
         th.start()
-        th.join(timeout)
+        t_ros, t_wall = rospy.get_time(), time.monotonic()
+        while th.is_alive():
+            th.join(0.05)
+            if (rospy.get_time() - t_ros >= timeout or time.monotonic() - t_wall >= WALL_FACTOR * timeout
+                    or rospy.is_shutdown()):
+                break
         if th.is_alive():
             return self._down(name, f"{name} did not answer within {timeout:.0f} s")
         if "e" in box:
