@@ -196,8 +196,9 @@ def robustness(a, configs):
         wcsv.writerows(rows)
     table = summarize(rows, kinds)
     print(f"\nRobustness ({'tuning' if a.tune else 'reported'} scenes, seeds {seeds[0]}..{seeds[-1]}, "
-          f"{len({r['scene'] for r in rows})} scenes, {sum(1 for r in rows if r['tracker'] == 'none') // 1} "
-          f"object starts; ADD-S at 3 s)")
+          f"{len({r['scene'] for r in rows})} scenes, "
+          f"{sum(1 for r in rows if r['tracker'] == 'none' and r['start'] == 0 and r['noise'] == NOISES[0])} "
+          f"objects per row; ADD-S at 3 s)")
     print(f"{'start':>10s} {'noise':>7s} {'tracker':>9s} {'AUC':>6s} {'<2cm':>6s} {'rot med':>8s} "
           f"{'farther!':>8s} {'lost':>6s} {'lost ok':>7s}")
     res = {}
