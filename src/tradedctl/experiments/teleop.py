@@ -149,7 +149,7 @@ def main(argv=None):
     ap.add_argument("--users", nargs="+", default=list(USERS), choices=USERS)
     ap.add_argument("--modes", nargs="+", default=list(MODES), choices=MODES)
     ap.add_argument("--tracker", default="particle", choices=("particle", "gaussian"))
-    ap.add_argument("--intent-model", default="gru", choices=("mlp", "gru"))
+    ap.add_argument("--intent-model", default="gru", choices=("mlp", "gru", "set"))
     ap.add_argument("--out", type=Path, default=Path("results/teleop"))
     ap.add_argument("--quick", action="store_true", help="2 episodes, normal user")
     ap.add_argument("--ros", action="store_true", help="run the episodes through teleop.launch")
