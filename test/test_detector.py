@@ -85,8 +85,110 @@ def test_train_resume_export_load(tmp_path):
         D.Detector.load(tmp_path / "missing.pt")
 
 
-def test_shipped_weights_load_if_present():
-    if not D.DEFAULT_WEIGHTS.is_file():
-        pytest.skip("no shipped weights yet")
-    det = D.Detector.load()
-    assert det.detect(np.zeros((240, 320, 3), np.uint8)) is not None
+def test_depth_features_are_shape_not_distance():
+    # a plane facing the camera: no relief, normal along -z (x, y components 0), at any distance
+    for z in (0.8, 1.6):
+        f = D.depth_features(np.full((60, 80), z, np.float32))
+        assert f.shape == (3, 60, 80) and np.abs(f).max() < 1e-4
+    # a plane sloping away to the right: its normal points left (nx < 0), relief 0 inside
+    u = np.arange(80, dtype=np.float32)
+    d = np.tile(1.0 + 0.004 * u, (60, 1))
+    f = D.depth_features(d)
+    assert (f[1, 10:50, 10:70] < -0.05).all() and np.abs(f[2, 10:50, 10:70]).max() < 1e-3
+    # a box on the plane stands out in the relief (nearer: negative); no depth: zeros
+    d = np.ones((240, 320), np.float32)
+    d[114:126, 154:166] = 0.96
+    d[:5] = np.nan
+    f = D.depth_features(d)
+    assert f[0, 120, 160] < -0.3 and abs(f[0, 120, 20]) < 0.05 and not f[:, :5].any()
+    # the same scene at twice the resolution gives the same features (fixed angular scale)
+    d2 = np.kron(d, np.ones((2, 2), np.float32))
+    f2 = D.depth_features(d2)
+    assert abs(f2[0, 240, 320] - f[0, 120, 160]) < 0.1
+
+
+def test_rgbd_model_starts_as_the_rgb_model():
+    """expand_input: the depth channels start at zero weight, so fine-tuning an RGB model into an
+    RGB-D one starts from exactly the RGB model's detections."""
+    torch.manual_seed(0)
+    cfg = {"min_size": 60, "max_size": 80}
+    m3 = D.build_model(cfg).eval()
+    m6 = D.build_model(dict(cfg, in_channels=6)).eval()
+    m6.load_state_dict(D.expand_input(m3.state_dict(), 6))
+    rgb = np.random.default_rng(0).integers(0, 255, (60, 80, 3), dtype=np.uint8)
+    depth = np.random.default_rng(1).uniform(0.8, 1.2, (60, 80)).astype(np.float32)
+    d3 = D.Detector(m3, score_threshold=0.0)
+    d6 = D.Detector(m6, score_threshold=0.0)
+    assert d6.uses_depth and not d3.uses_depth
+    with torch.no_grad():
+        x = torch.from_numpy(rgb).permute(2, 0, 1).float() / 255
+        o3 = m3.backbone(m3.transform([x])[0].tensors)
+        x6 = torch.cat([x, torch.from_numpy(D.depth_features(depth))])
+        o6 = m6.backbone(m6.transform([x6])[0].tensors)
+    for k in o3:
+        assert torch.allclose(o3[k], o6[k], atol=1e-5)
+    with pytest.raises(ValueError, match="depth"):
+        d6.detect(rgb)
+    with pytest.raises(ValueError, match="differ"):
+        d6.detect(rgb, depth[:30])
+
+
+def test_augment_rgbd_flips_the_normal_and_keeps_depth_channels_out_of_colour_changes():
+    rgb, seg = synthetic(1)
+    img = torch.from_numpy(rgb[0]).permute(2, 0, 1).float() / 255
+    extra = torch.zeros(3, 60, 80)
+    extra[1] = 0.5          # every normal points right
+    x = torch.cat([img, extra])
+    t = D.targets_from_seg(seg[0])
+    p = {"p_flip": 1.0, "p_affine": 0.0, "p_blur": 0.0, "p_sharpen": 0.0, "p_colour": 1.0,
+         "p_contrast": 1.0, "p_gain": 1.0, "p_texture": 1.0}
+    y, t2 = A.augment(x, t["masks"], t["labels"], np.random.default_rng(0), p)
+    assert y.shape == x.shape
+    assert torch.allclose(y[4], torch.full((60, 80), -0.5)) and not y[3].any() and not y[5].any()
+    assert torch.equal(t2["masks"], torch.flip(t["masks"], dims=[-1]))
+
+
+def test_training_colours_never_reach_the_held_out_hues():
+    import colorsys
+    from tradedctl.perception import dataset as DS
+    rng = np.random.default_rng(0)
+    lo, hi = DS.HELDOUT_HUE
+    for _ in range(300):
+        for rgba in DS.random_appearance(rng, "train")["object_rgba"].values():
+            h, s_, v = colorsys.rgb_to_hsv(*rgba[:3])
+            assert s_ < 0.13 or not (lo <= h <= hi), (h, s_)
+        for rgba in DS.random_appearance(rng, "heldout")["object_rgba"].values():
+            h, s_, v = colorsys.rgb_to_hsv(*rgba[:3])
+            assert DS.HELDOUT_TEST_HUE[0] - 1e-6 <= h <= DS.HELDOUT_TEST_HUE[1] + 1e-6 and s_ >= 0.4 - 1e-6
+    sw = DS.random_appearance(rng, "swap")["object_rgba"]
+    from tradedctl.scene.catalogue import CATALOGUE
+    assert all(sw[n] != CATALOGUE[n].rgba for n in sw) and sorted(sw.values()) == sorted(
+        c.rgba for c in CATALOGUE.values())
+
+
+@pytest.fixture(scope="module")
+def shipped():
+    if not D.RGBD_WEIGHTS.is_file():
+        pytest.skip("no shipped RGB-D weights")
+    return D.Detector.load(D.RGBD_WEIGHTS)
+
+
+def test_shipped_weights_name_objects_by_shape(shipped):
+    """Pins the shipped RGB-D detector's behaviour on two fixed scenes of all seven objects, rendered
+    here (half resolution, the head camera): in the catalogue's colours and painted in hues held
+    out of its training, at least 6 of the 7 objects are found, none under a wrong name."""
+    from tradedctl.perception.dataset import random_appearance
+    from tradedctl.scene.camera import CameraModel
+    from tradedctl.scene.catalogue import OBJECT_NAMES
+    from tradedctl.sim.world import World
+    w = World(seed=0, camera=CameraModel().scaled(2))
+    try:
+        for seed, app in ((5, "catalogue"), (6, "heldout")):
+            w.set_scene(list(OBJECT_NAMES), seed=seed)
+            w.set_appearance(**random_appearance(np.random.default_rng(seed), app))
+            f = w.render()
+            c = D.match_detections(shipped.detect(f.rgb, f.depth), f.seg)
+            assert c["gt"] == 7 and c["wrong"] == 0 and c["correct"] >= 6, (app, c)
+            assert c["false_pos"] <= 1, (app, c)
+    finally:
+        w.close()

@@ -32,8 +32,10 @@ highest mask IoU >= 0.5.
   parts count as hidden) that the segmentation shows; detection rate per
   visible-share bucket (``visible_share.png``, the 50-90 % bucket printed).
 
-The baseline row is the first weights (``models/maskrcnn_tiny_v1.pt``,
-trained on the catalogue colours from the head camera only), the chance row
+The ``new`` rows are the RGB-D, colour-randomised weights
+(``models/maskrcnn_rgbd.pt``), the baseline rows the first weights (the
+default ``models/maskrcnn_tiny.pt``, trained on the catalogue colours from
+the head camera only), the chance row
 a detector that names a matched object at random (error 6/7).
 
     python -m tradedctl.experiments.detection
@@ -64,7 +66,8 @@ CONDITIONS = {
     "catalogue_pitch30": ("catalogue", "pitch30", 9004),
     "catalogue_pitch60": ("catalogue", "pitch60", 9005),
 }
-BASELINE = PACKAGE_ROOT / "models" / "maskrcnn_tiny_v1.pt"
+BASELINE = PACKAGE_ROOT / "models" / "maskrcnn_tiny.pt"
+NEW = PACKAGE_ROOT / "models" / "maskrcnn_rgbd.pt"
 BUCKETS = np.array([0.0, 0.1, 0.3, 0.5, 0.7, 0.9, 1.01])
 
 
@@ -148,7 +151,7 @@ def main(argv=None):
     ap.add_argument("--n", type=int, default=200, help="renders per condition")
     ap.add_argument("--conditions", default=",".join(CONDITIONS))
     ap.add_argument("--out", default="results/detection")
-    ap.add_argument("--weights", default=None, help="the detector under test (default: shipped)")
+    ap.add_argument("--weights", default=str(NEW), help="the detector under test")
     ap.add_argument("--baseline", default=str(BASELINE), help="'' for none")
     ap.add_argument("--score", type=float, default=0.5)
     ap.add_argument("--quick", action="store_true")
@@ -169,7 +172,7 @@ def main(argv=None):
             det = Detector.load(wpath or None, score_threshold=a.score)
             res[(c, tag)] = evaluate(det, data, n)
     print(f"detection: {n} test renders per condition (own seeds), score >= {a.score}; "
-          f"new = {a.weights or 'shipped weights'}, baseline = {a.baseline or '-'}")
+          f"new = {a.weights}, baseline = {a.baseline or '-'}")
     head = f"{'condition':20s}{'model':>10s}{'detection %':>13s}{'wrong %':>9s}{'wrong':>7s}{'fp/img':>8s}" \
            f"{'vis50-90 %':>12s}{'objects':>9s}"
     print(head)

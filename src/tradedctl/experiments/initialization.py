@@ -23,8 +23,9 @@ the camera's actual pose, as the node takes it from tf). Beside ADD-S, the
 rotation error modulo each object's declared symmetry
 (``metrics.rotation_error``, degrees; a miss counts as 180) and ADD for
 the asymmetric objects (``metrics.add_or_adds``). Every condition is run
-with the shipped weights and the baseline (the first weights,
-``models/maskrcnn_tiny_v1.pt``; ``--baseline ''`` skips it).
+with the RGB-D weights (``models/maskrcnn_rgbd.pt``, ``--weights``) and the
+baseline (the first, default weights ``models/maskrcnn_tiny.pt``;
+``--baseline ''`` skips it).
 
     python -m tradedctl.experiments.initialization --seed 0
 """
@@ -64,7 +65,8 @@ MIN_PIXELS = 100
 CONDITIONS = {"catalogue_head": ("catalogue", "head"), "heldout_head": ("heldout", "head"),
               "swap_head": ("swap", "head"), "catalogue_pitch30": ("catalogue", "pitch30"),
               "catalogue_pitch60": ("catalogue", "pitch60")}
-BASELINE = Path(__file__).resolve().parents[3] / "models" / "maskrcnn_tiny_v1.pt"
+BASELINE = Path(__file__).resolve().parents[3] / "models" / "maskrcnn_tiny.pt"
+NEW = Path(__file__).resolve().parents[3] / "models" / "maskrcnn_rgbd.pt"
 MISS_DEG = 180.0
 
 
@@ -190,7 +192,7 @@ def main(argv=None):
     ap.add_argument("--scenes", type=int, default=20, help="scenes per condition")
     ap.add_argument("--conditions", default="catalogue_head,heldout_head,catalogue_pitch30,catalogue_pitch60")
     ap.add_argument("--gt-masks", action="store_true", help="ground-truth masks instead of Mask R-CNN")
-    ap.add_argument("--weights", default=None)
+    ap.add_argument("--weights", default=str(NEW))
     ap.add_argument("--baseline", default=str(BASELINE), help="baseline weights ('' for none)")
     ap.add_argument("--no-noise", action="store_true")
     a = ap.parse_args(argv)

@@ -56,6 +56,8 @@ from tradedctl.scene.catalogue import OBJECT_NAMES, name_of_class
 
 NUM_CLASSES = len(OBJECT_NAMES) + 1
 DEFAULT_WEIGHTS = PACKAGE_ROOT / "models" / "maskrcnn_tiny.pt"
+#: The RGB-D, colour-randomised weights of issue 17 (not yet the default: see the README).
+RGBD_WEIGHTS = PACKAGE_ROOT / "models" / "maskrcnn_rgbd.pt"
 
 DEFAULT_CONFIG = {
     "channels": [16, 32, 48, 64, 96],
