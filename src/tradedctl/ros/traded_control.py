@@ -2,7 +2,8 @@
 topics and services, and the ``traded_control`` node's core.
 
 Ports: the planner is ``/planner/plan`` (PlanGrasp, ``execute: false``); the
-robot is ``/sim/execute_trajectory`` and ``/sim/set_gripper``; perception is
+robot is Baxter's FollowJointTrajectory action ``execute_action`` (or, with
+it empty, ``/sim/execute_trajectory``) and ``/sim/set_gripper``; perception is
 the tracker's ``objects_state`` (read), ``/object_initializer/find_objects``
 and ``<tracker>/track_objects``. Every call has a timeout (a trajectory's: its
 duration plus ``execute_margin``), and none is made while the node's lock is
@@ -40,6 +41,7 @@ PARAMS = {
     "mode": "early", "n_picks": 3, "consecutive_frames": 80, "ignored_frames": 300, "hand_timeout": 1.0,
     "key_topic": "/hand_replay/key", "hand_topic": "/hand", "objects_topic": "",
     "planner_service": "/planner/plan", "execute_service": "/sim/execute_trajectory",
+    "execute_action": "/robot/limb/right/follow_joint_trajectory",
     "gripper_service": "/sim/set_gripper", "find_objects_service": "/object_initializer/find_objects",
     "tracker_ns": "/particle_tracker", "service_timeout": 30.0, "execute_margin": 30.0,
     "result_file": "", "exit_when_done": False, "user": "", "seed": "",
@@ -59,10 +61,20 @@ class RosPlanner:
 
 
 class RosRobot:
-    def __init__(self, call: Caller, execute_service: str, gripper_service: str, margin: float = 30.0):
+    """Arm motions through Baxter's FollowJointTrajectory action ``execute_action`` (the sim's
+    or a real robot's), or, with an empty action name, through ``execute_service``."""
+
+    def __init__(self, call: Caller, execute_service: str, gripper_service: str, margin: float = 30.0,
+                 execute_action: str = ""):
         self.call, self.exec_name, self.grip_name, self.margin = call, execute_service, gripper_service, margin
+        self.action = None
+        if execute_action:
+            from tradedctl.ros.trajectory_client import ActionExecutor
+            self.action = ActionExecutor(execute_action, result_margin=margin)
 
     def execute(self, plan: Plan):
+        if self.action is not None:
+            return self.action.run(plan.trajectory)
         r, err = self.call(self.exec_name, ExecuteTrajectory, plan.trajectory,
                            timeout=plan.duration + self.margin)
         return not err, err or r.message
@@ -154,7 +166,8 @@ class TradedControlNode:
             Supervisor(mode=P["mode"], n_picks=int(P["n_picks"]), hand_timeout=float(P["hand_timeout"])),
             RemainingGoal(int(P["consecutive_frames"]), int(P["ignored_frames"])), self.perception,
             RosPlanner(self.call, P["planner_service"]),
-            RosRobot(self.call, P["execute_service"], P["gripper_service"], float(P["execute_margin"])),
+            RosRobot(self.call, P["execute_service"], P["gripper_service"], float(P["execute_margin"]),
+                     P["execute_action"]),
             RosClock(), lock=self.lock, log=lambda s: rospy.loginfo("traded_control: %s", s))
         self.sv = self.tc.sv
         self.timeline = new_timeline()

@@ -33,9 +33,12 @@ class ActionExecutor:
         self.client = actionlib.SimpleActionClient(name, FollowJointTrajectoryAction)
 
     def goal(self, joint_names, times, positions, velocities=None) -> FollowJointTrajectoryGoal:
-        g = FollowJointTrajectoryGoal(trajectory=trajectory_msg(joint_names, times, positions, velocities))
+        return self._goal(trajectory_msg(joint_names, times, positions, velocities))
+
+    def _goal(self, trajectory) -> FollowJointTrajectoryGoal:
+        g = FollowJointTrajectoryGoal(trajectory=trajectory)
         g.goal_time_tolerance = rospy.Duration.from_sec(self.goal_time_tolerance)
-        for n in joint_names:
+        for n in trajectory.joint_names:
             if self.path_tolerance:
                 g.path_tolerance.append(JointTolerance(name=n, position=self.path_tolerance))
             if self.goal_tolerance:
@@ -43,10 +46,19 @@ class ActionExecutor:
         return g
 
     def __call__(self, res):
+        """Run a planner result (joint_names, times, positions, velocities)."""
+        g = self.goal(res.joint_names, res.times, res.positions, res.velocities)
+        return self._send(g, float(res.times[-1]) if len(res.times) else 0.0)
+
+    def run(self, trajectory):
+        """Run a ``trajectory_msgs/JointTrajectory`` as it is."""
+        g = self._goal(trajectory)
+        pts = trajectory.points
+        return self._send(g, pts[-1].time_from_start.to_sec() if pts else 0.0)
+
+    def _send(self, g, duration: float):
         if not self.client.wait_for_server(rospy.Duration(self.server_timeout)):
             return False, f"{self.name}: no action server within {self.server_timeout:.0f} s"
-        g = self.goal(res.joint_names, res.times, res.positions, res.velocities)
-        duration = float(res.times[-1]) if len(res.times) else 0.0
         self.client.send_goal(g)
         if not self.client.wait_for_result(rospy.Duration(duration + self.goal_time_tolerance + self.result_margin)):
             self.client.cancel_goal()
