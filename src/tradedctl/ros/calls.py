@@ -21,10 +21,12 @@ WALL_FACTOR = 10.0
 class Caller:
     """Service calls with a timeout each; remembers which services did not answer."""
 
-    def __init__(self, timeout: float = 30.0):
+    def __init__(self, timeout: float = 30.0, health=None):
+        """``health``: optional ``NodeDiagnostics`` told after each call whether the service answered."""
         self.timeout = float(timeout)
         self.unavailable = set()
         self._lock = threading.Lock()
+        self.health = health
 
     def __call__(self, name, srv_type, *args, timeout: float = None):
         """(response, '') when it answered with success; else (response or None, why)."""
@@ -54,10 +56,14 @@ class Caller:
             return self._down(name, f"{name}: {box['e']}")
         with self._lock:
             self.unavailable.discard(name)
+        if self.health is not None:
+            self.health.dependency(name, True)
         r = box["r"]
         return r, "" if getattr(r, "success", True) else (r.message or f"{name} failed")
 
     def _down(self, name, why):
         with self._lock:
             self.unavailable.add(name)
+        if self.health is not None:
+            self.health.dependency(name, False, why)
         return None, why

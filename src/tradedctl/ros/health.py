@@ -74,3 +74,18 @@ class NodeDiagnostics:
                 if not rospy.is_shutdown():
                     rospy.logwarn_throttle(10, "diagnostics: %s", e)
             time.sleep(self._period)
+
+
+class Counted:
+    """A publisher whose messages are counted as an output rate in ``/diagnostics``:
+    ``pub = Counted(rospy.Publisher(...), diag, "hand out")``; ``pub.publish(m)``."""
+
+    def __init__(self, publisher, diagnostics: NodeDiagnostics, name: str):
+        self.publisher, self.diag, self.name = publisher, diagnostics, name
+
+    def publish(self, *args, **kwargs):
+        self.publisher.publish(*args, **kwargs)
+        self.diag.tick(self.name)
+
+    def __getattr__(self, attr):       # get_num_connections, name, unregister, ...
+        return getattr(self.publisher, attr)

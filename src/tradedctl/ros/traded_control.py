@@ -160,7 +160,12 @@ class TradedControlNode:
         P = check_params(params, PARAMS, "traded_control")
         self.P = P
         self.lock = threading.RLock()
-        self.call = Caller(float(P["service_timeout"]))
+        from tradedctl.ros.health import NodeDiagnostics
+        self.diag = NodeDiagnostics()
+        self.diag.expect_input("intent", required=False)       # only while the user demonstrates
+        self.diag.expect_input("objects", max_age=5.0)
+        self.diag.expect_input("hand", required=False)
+        self.call = Caller(float(P["service_timeout"]), health=self.diag)
         self.perception = RosPerception(self.call, P["find_objects_service"], P["tracker_ns"])
         self.tc = TradedControl(
             Supervisor(mode=P["mode"], n_picks=int(P["n_picks"]), hand_timeout=float(P["hand_timeout"])),
@@ -181,6 +186,7 @@ class TradedControlNode:
 
     # -- inputs ----------------------------------------------------------------
     def on_hand(self, msg):
+        self.diag.tick("hand")
         v = np.asarray(msg.palm_velocity, dtype=float)
         self.speed = float(np.linalg.norm(v)) if msg.is_present and v.size == 3 and np.all(np.isfinite(v)) else None
 
@@ -205,6 +211,7 @@ class TradedControlNode:
         self.step()
 
     def on_intent(self, msg):
+        self.diag.tick("intent")
         now = rospy.get_time()
         with self.lock:
             if self.in_demo:
@@ -218,6 +225,7 @@ class TradedControlNode:
                 cmd = self.tc.intent(now, est)
             except ValueError as e:
                 rospy.logwarn_throttle(5, "traded_control: intent skipped: %s", e)
+                self.diag.error(f"intent skipped: {e}")
                 return
             self.last_intent = now
         self.dispatch(cmd)
