@@ -6,6 +6,7 @@ import unittest
 
 import rospy
 import rostest
+from diagnostic_msgs.msg import DiagnosticArray
 from std_msgs.msg import String
 from tradedctl.msg import ObjectsState, TradedControlStatus
 
@@ -18,8 +19,13 @@ def watch_episode(timeout: float) -> dict:
     (or ``timeout`` sim seconds): ``user_order`` (the objects of the start key
     presses), ``lifted`` (objects risen LIFT above the table, in order),
     ``status`` (the last TradedControlStatus, as a dict) and ``phases`` (every
-    phase it went through, in order)."""
-    seen = {"user_order": [], "lifted": [], "status": {}, "phases": []}
+    phase it went through, in order) and ``diagnostics`` ({node: (level,
+    message)}, the last /diagnostics status of each node)."""
+    seen = {"user_order": [], "lifted": [], "status": {}, "phases": [], "diagnostics": {}}
+
+    def on_diagnostics(m):
+        for st in m.status:
+            seen["diagnostics"][st.name.split(":")[0]] = (st.level, st.message)
 
     def on_key(m):
         p = m.data.split()
@@ -39,6 +45,7 @@ def watch_episode(timeout: float) -> dict:
     rospy.Subscriber("/hand_replay/key", String, on_key)
     rospy.Subscriber("/sim/objects_state_base", ObjectsState, on_scene)
     rospy.Subscriber("/traded_control/status", TradedControlStatus, on_status)
+    rospy.Subscriber("/diagnostics", DiagnosticArray, on_diagnostics)
     deadline = rospy.get_time() + timeout
     while not rospy.is_shutdown() and seen["status"].get("phase") != "done" and rospy.get_time() < deadline:
         rospy.sleep(0.2)
@@ -56,6 +63,10 @@ class TeleopTest(unittest.TestCase):
         self.assertEqual(lifted, user_order, f"lifted {lifted}, user chose {user_order}")
         self.assertEqual(status.get("picks_total"), 3)
         self.assertIn("executing", seen["phases"], f"phases: {seen['phases']}")
+        # every node of teleop.launch says on /diagnostics that it is alive
+        nodes = {"sim", "object_initializer", "particle_tracker", "intent", "planner", "traded_control",
+                 "hand_replay"}
+        self.assertLessEqual(nodes, set(seen["diagnostics"]), f"diagnostics from {sorted(seen['diagnostics'])}")
 
 
 if __name__ == "__main__":

@@ -8,8 +8,8 @@ on simulated time still reports while ``/clock`` is silent).
     health.error("frame skipped: depth 1e30 beyond far = 10 m")
     health.dependency("/particle_tracker/run_object_tracker", True)
 
-``rostopic echo /diagnostics`` shows one status per node (name = the node's
-name, hardware_id = ``tradedctl``) with the input rates and ages, counters,
+``rostopic echo /diagnostics`` shows one status per node (name ``<node>:
+health``, hardware_id ``tradedctl``) with the input rates and ages, counters,
 the dependencies and the last error.
 """
 from __future__ import annotations
@@ -30,7 +30,7 @@ class NodeDiagnostics:
         self.name = name or rospy.get_name().lstrip("/")
         self.updater = diagnostic_updater.Updater()
         self.updater.setHardwareID("tradedctl")
-        self.updater.add(self.name, self._run)
+        self.updater.add("health", self._run)       # published as "<node>: health"
         self._period = float(period)
         threading.Thread(target=self._loop, daemon=True, name="diagnostics").start()
 

@@ -18,7 +18,10 @@ processed replaces the waiting one (latest wins) and the skip is logged, as
 DBOT's "An Image has been skipped because update was too slow!". A bad frame
 (wrong size or encoding, no valid pixel, no camera_info yet) is logged
 (throttled) and skipped; a bad request answers ``success: false`` and leaves
-the tracked objects as they were.
+the tracked objects as they were; a ``track_objects`` of more than
+``~max_objects`` (7) objects is refused. ``/diagnostics``: the depth and
+camera_info rates and ages, poses out, frames rejected and skipped, the last
+error and the objects lost.
 """
 from __future__ import annotations
 
@@ -32,6 +35,7 @@ from tradedctl.msg import ObjectState, ObjectsState, TrackStatus
 from tradedctl.perception.tracking import MultiObjectTracker
 from tradedctl.ros.convert import camera_from_info
 from tradedctl.ros.tracker import depth_from_msg, request_from_msg, state_to_msg, states_to_msg, track_status_msg
+from tradedctl.ros.health import NodeDiagnostics
 from tradedctl.srv import (RunMultiObjectTracker, RunMultiObjectTrackerResponse, RunObjectTracker,
                            RunObjectTrackerResponse)
 
@@ -50,6 +54,11 @@ class TrackerNode:
         self.pub_one = rospy.Publisher("~object_state", ObjectState, queue_size=100)
         self.pub_all = rospy.Publisher("~objects_state", ObjectsState, queue_size=10)
         self.pub_status = rospy.Publisher("~track_status", TrackStatus, queue_size=10)
+        self.max_objects = int(cfg.get("max_objects", 7))
+        self.diag = NodeDiagnostics()   # /diagnostics: depth in / poses out, frames rejected and skipped, lost
+        self.diag.expect_input("depth", max_age=5.0)
+        self.diag.expect_input("camera_info", required=False)
+        self.diag.expect_input("poses out", required=False)
         self.rejected = 0
         self._slot = None
         self._cv = threading.Condition()
@@ -69,6 +78,7 @@ class TrackerNode:
 
     # -- inputs ------------------------------------------------------------
     def _on_info(self, msg):
+        self.diag.tick("camera_info")
         try:
             cam = camera_from_info(msg)
             self.tracker.set_camera(cam)
@@ -77,9 +87,11 @@ class TrackerNode:
             rospy.logwarn_throttle(5.0, f"{self.kind}_tracker: bad camera_info skipped: {e}")
 
     def _on_depth(self, msg):
+        self.diag.tick("depth")
         with self._cv:
             if self._slot is not None:
                 self.skipped += 1
+                self.diag.count("frames skipped (latest wins)")
                 rospy.logwarn_throttle(5.0, "An Image has been skipped because update was too slow! "
                                             f"({self.skipped} so far; consider fewer particles)")
             self._slot = msg
@@ -105,6 +117,8 @@ class TrackerNode:
             states = self.tracker.update(depth, msg.header.stamp.to_sec())
         except ValueError as e:       # FrameRejected included: nothing changed
             self.rejected += 1
+            self.diag.count("frames rejected")
+            self.diag.error(f"depth frame rejected: {e}")
             rospy.logwarn_throttle(5.0, f"{self.kind}_tracker: depth frame rejected ({self.rejected} so far): {e}")
             skipped = self.tracker.rejected_states(msg.header.stamp.to_sec())
             if skipped:
@@ -112,6 +126,7 @@ class TrackerNode:
             return
         except Exception as e:  # never let one frame kill the node
             rospy.logerr_throttle(5.0, f"{self.kind}_tracker: frame failed: {type(e).__name__}: {e}")
+            self.diag.error(f"frame failed: {type(e).__name__}: {e}")
             return
         self.processed += 1
         if not states:
@@ -119,13 +134,22 @@ class TrackerNode:
         for s in states:
             self.pub_one.publish(state_to_msg(s, frame, msg.header.stamp))
         self.pub_all.publish(states_to_msg(states, frame, msg.header.stamp))
-        self.pub_status.publish(track_status_msg(states, frame, msg.header.stamp))
+        status = track_status_msg(states, frame, msg.header.stamp)
+        self.pub_status.publish(status)
+        self.diag.tick("poses out")
+        lost = [n for n, l in zip(status.names, status.lost) if l]
+        if lost and self.processed % 30 == 0:
+            self.diag.error(f"lost: {', '.join(lost)}")
 
     # -- services ----------------------------------------------------------
     def _requests(self, objects):
         return [request_from_msg(o, self.camera_frame, self.mesh_package, self.mesh_directory) for o in objects]
 
     def _srv_track(self, req):
+        if len(req.objects) > self.max_objects:
+            return RunMultiObjectTrackerResponse(
+                False, f"{len(req.objects)} objects asked, at most ~max_objects = {self.max_objects}; "
+                       f"tracking unchanged")
         try:
             reqs = self._requests(req.objects)
             self.tracker.track(reqs)
@@ -139,6 +163,9 @@ class TrackerNode:
     def _srv_add(self, req):
         try:
             (r,) = self._requests([req.object_state])
+            if r.name not in self.tracker.names and len(self.tracker.names) >= self.max_objects:
+                raise ValueError(f"already tracking {len(self.tracker.names)} objects (~max_objects = "
+                                 f"{self.max_objects}); {r.name} not added")
             self.tracker.add(r)
         except ValueError as e:
             return RunObjectTrackerResponse(False, str(e))
