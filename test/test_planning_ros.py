@@ -3,7 +3,8 @@ import numpy as np
 
 from tradedctl.msg import ObjectOri, ObjectsState, ObjectState
 from tradedctl.ros.convert import pose_stamped
-from tradedctl.ros.planning import PlannerCore, frame_transforms, objects_state_to_poses, trajectory_msg
+from tradedctl.ros.frames import constant_frames as frame_transforms
+from tradedctl.ros.planning import PlannerCore, objects_state_to_poses, trajectory_msg
 from tradedctl.scene.camera import CameraModel
 
 

@@ -50,18 +50,23 @@ def objects_state_stamp(msg) -> float:
     return max([s.pose.header.stamp.to_sec() for s in msg.objects_state] or [0.0])
 
 
-def objects_state_to_positions(msg, T_base_camera=None, base_frame: str = "base") -> dict:
-    """{name: base-frame position} of an ObjectsState. Poses in ``base`` are used as
-    they are; any other frame (the tracker's ``head_camera``) goes through
-    ``T_base_camera`` (default: the camera model's). Bad entries are left out."""
-    T = CameraModel().T_base_camera if T_base_camera is None else np.asarray(T_base_camera)
+def objects_state_to_positions(msg, frames=None) -> dict:
+    """{name: base-frame position} of an ObjectsState; ``frames`` maps each pose's
+    frame id to ``T_base_frame`` (``ros.frames.TfFrames`` in the node; default the
+    built-in ``constant_frames()``). Bad entries and unknown frames are left out."""
+    from tradedctl.ros.frames import constant_frames
+    frames = constant_frames() if frames is None else frames
     out = {}
     for s in msg.objects_state:
         p = s.pose.pose.position
         v = np.array([p.x, p.y, p.z], dtype=float)
         if not s.name or not np.all(np.isfinite(v)):
             continue
-        out[s.name] = v if s.pose.header.frame_id == base_frame else G.transform_points(T, v[None])[0]
+        try:
+            T = frames[s.pose.header.frame_id.lstrip("/") or CameraModel().frame_id]
+        except KeyError:
+            continue
+        out[s.name] = G.transform_points(T, v[None])[0]
     return out
 
 

@@ -3,9 +3,8 @@ and the request handling of ``/planner/plan`` (PlanGrasp) used by ``scripts/plan
 
 Object poses arrive in the ObjectsState header frame of each object's
 PoseStamped (normally ``head_camera``, as the trackers and the sim's ground
-truth publish); they are brought to ``base`` with the camera model's
-``T_base_camera`` (``scene/camera.py``), or with the identity for ``base``
-and the fixed ``world -> base`` transform for ``world``.
+truth publish); they are brought to ``base`` through a frames mapping: in the
+node ``ros.frames.TfFrames`` (tf), in library tests ``constant_frames()``.
 """
 from __future__ import annotations
 
@@ -16,10 +15,7 @@ import numpy as np
 import rospy
 from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 
-from tradedctl.geometry import invert
 from tradedctl.ros.convert import msg_to_pose
-from tradedctl.scene import workspace
-from tradedctl.scene.camera import CameraModel
 from tradedctl.scene.catalogue import OBJECT_NAMES, object_name_from_mesh
 
 
@@ -31,16 +27,10 @@ NODE_PARAMS = {"planner": {}, "objects_topic": "/sim/objects_state", "joint_stat
                "service_timeout": 30.0, "max_pose_age": 0.0, "max_joint_age": 0.0}
 
 
-def frame_transforms(camera: CameraModel | None = None) -> dict:
-    """{frame_id: T_base_frame} of the frames object poses may come in."""
-    cam = camera or CameraModel()
-    return {cam.frame_id: cam.T_base_camera, "base": np.eye(4), "torso": np.eye(4),
-            "world": invert(workspace.WORLD_T_BASE)}
-
-
-def objects_state_to_poses(msg, frames: dict):
-    """({name: T_base_obj}, [problems]) of an ObjectsState; broken entries are skipped
-    and reported, never raised."""
+def objects_state_to_poses(msg, frames):
+    """({name: T_base_obj}, [problems]) of an ObjectsState; ``frames`` maps a frame id to
+    ``T_base_frame`` (``ros.frames.TfFrames`` or ``constant_frames()``). Broken entries
+    are skipped and reported, never raised."""
     poses, problems = {}, []
     for i, s in enumerate(msg.objects_state):
         name = s.name or object_name_from_mesh(s.ori.name)
@@ -48,15 +38,17 @@ def objects_state_to_poses(msg, frames: dict):
             problems.append(f"object {i}: unknown name {name!r}")
             continue
         fid = s.pose.header.frame_id.lstrip("/")
-        if fid not in frames:
-            problems.append(f"{name}: unknown frame {fid!r} (known: {', '.join(sorted(frames))})")
+        try:
+            T_base_frame = frames[fid]
+        except KeyError:
+            problems.append(f"{name}: unknown frame {fid!r} (no tf to base; known: {', '.join(sorted(frames))})")
             continue
         try:
             T = msg_to_pose(s.pose.pose)
         except ValueError as e:
             problems.append(f"{name}: {e}")
             continue
-        poses[name] = frames[fid] @ T
+        poses[name] = T_base_frame @ T
     return poses, problems
 
 

@@ -33,7 +33,8 @@ from tradedctl.control.supervisor import Phase, Supervisor
 from tradedctl.msg import TradedControlStatus
 from tradedctl.params import check_params, strict_json
 from tradedctl.ros.calls import Caller
-from tradedctl.ros.planning import frame_transforms, objects_state_to_poses
+from tradedctl.ros.frames import TfFrames
+from tradedctl.ros.planning import objects_state_to_poses
 from tradedctl.srv import ExecuteTrajectory, FindObjects, PlanGrasp, RunMultiObjectTracker
 
 #: The node's parameters and their defaults; any other private parameter is an error.
@@ -95,7 +96,7 @@ class RosPerception:
     def __init__(self, call: Caller, find_service: str, tracker_ns: str):
         self.call, self.find_name = call, find_service
         self.track_name = tracker_ns.rstrip("/") + "/track_objects"
-        self.frames = frame_transforms()
+        self.frames = TfFrames(node="traded_control")
         self.msg = None
         self._found = {}         # name -> ObjectState of the last find
         self._lock = threading.Lock()
