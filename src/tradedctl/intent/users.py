@@ -62,6 +62,68 @@ BIASED_PALM_SIGMA = 0.020
 BIASED_ANGLE_SIGMA = np.deg2rad(5.0)
 
 
+@dataclass(frozen=True)
+class SensorNoise:
+    """The Leap sensor of one family of simulated users: palm and direction jitter
+    (m, and on the unit vectors), drop-outs up to ``max_drop`` - 1 frames, pinch
+    following grab, and the frames' confidence in ``[confidence_low, 1]``."""
+    palm: float
+    angle: float
+    max_drop: int
+    pinch_gain: float
+    pinch_sigma: float
+    confidence_low: float
+
+
+SENSOR_A = SensorNoise(palm=0.001, angle=0.01, max_drop=16, pinch_gain=0.7, pinch_sigma=0.03, confidence_low=0.85)
+
+
+def apply_user_kind(kind: str, palm, d, nrm, rng):
+    """The paper's virtual user kinds on a clean hand track: Noisy adds jitter to every
+    frame, Biased one offset (palm and rotation) to the whole episode."""
+    if kind == "noisy":
+        palm = palm + rng.normal(0, NOISY_PALM_SIGMA, palm.shape)
+        rv = rng.normal(0, NOISY_ANGLE_SIGMA, (len(palm), 3))
+        d, nrm = Rotation.from_rotvec(rv).apply(d), Rotation.from_rotvec(rv).apply(nrm)
+    elif kind == "biased":
+        palm = palm + rng.normal(0, BIASED_PALM_SIGMA, 3)
+        rot = Rotation.from_rotvec(rng.normal(0, BIASED_ANGLE_SIGMA, 3))
+        d, nrm = rot.apply(d), rot.apply(nrm)
+    return palm, d, nrm
+
+
+def sensor_frames(t, palm, d, nrm, grab, vel, rng, drop_rate: float, noise: SensorNoise) -> list:
+    """HandFrames of a clean track as the sensor gives them: jitter, drop-out runs
+    (the first and last frames always present), pinch from grab."""
+    n = len(t)
+    palm = palm + rng.normal(0, noise.palm, palm.shape)
+    d = d + rng.normal(0, noise.angle, d.shape)
+    nrm = nrm + rng.normal(0, noise.angle, nrm.shape)
+    d /= np.linalg.norm(d, axis=1, keepdims=True)
+    nrm /= np.linalg.norm(nrm, axis=1, keepdims=True)
+    r, pch, yw = rpy_from_vectors(d, nrm)
+    present = np.ones(n, dtype=bool)
+    i = 0
+    while i < n:
+        if rng.random() < drop_rate:
+            k = int(rng.integers(1, noise.max_drop))
+            present[i:i + k] = False
+            i += k
+        i += 1
+    present[0] = present[-1] = True
+    pinch = np.clip(noise.pinch_gain * grab + rng.normal(0, noise.pinch_sigma, n), 0, 1)
+    frames = []
+    for j in range(n):
+        if present[j]:
+            frames.append(HandFrame(t=float(t[j]), is_present=True, palm_center=palm[j], direction=d[j],
+                                    normal=nrm[j], roll=float(r[j]), pitch=float(pch[j]), yaw=float(yw[j]),
+                                    grab_strength=float(np.clip(grab[j], 0, 1)), pinch_strength=float(pinch[j]),
+                                    palm_velocity=vel[j], confidence=float(rng.uniform(noise.confidence_low, 1.0))))
+        else:
+            frames.append(HandFrame(t=float(t[j]), is_present=False, confidence=0.0))
+    return frames
+
+
 @dataclass
 class Person:
     """One simulated person: the parameters that stay the same across episodes."""
@@ -219,44 +281,8 @@ class SimulatedUser:
         d, nrm = _vectors(pitch + wob[:, 0], yaw + wob[:, 1], roll + wob[:, 2])
         grab = rng.uniform(0.0, 0.12) + _smoothstep((tau - 0.72) / 0.25) * (P.grab_final - 0.1)
 
-        # -- the virtual user kind ---------------------------------------------------
-        if self.kind == "noisy":
-            palm = palm + rng.normal(0, NOISY_PALM_SIGMA, palm.shape)
-            rv = rng.normal(0, NOISY_ANGLE_SIGMA, (n, 3))
-            d, nrm = Rotation.from_rotvec(rv).apply(d), Rotation.from_rotvec(rv).apply(nrm)
-        elif self.kind == "biased":
-            palm = palm + rng.normal(0, BIASED_PALM_SIGMA, 3)
-            rot = Rotation.from_rotvec(rng.normal(0, BIASED_ANGLE_SIGMA, 3))
-            d, nrm = rot.apply(d), rot.apply(nrm)
-
-        # -- the sensor --------------------------------------------------------------
-        palm = palm + rng.normal(0, 0.001, palm.shape)
-        d = d + rng.normal(0, 0.01, d.shape)
-        nrm = nrm + rng.normal(0, 0.01, nrm.shape)
-        d /= np.linalg.norm(d, axis=1, keepdims=True)
-        nrm /= np.linalg.norm(nrm, axis=1, keepdims=True)
-        r, pch, yw = rpy_from_vectors(d, nrm)
-        present = np.ones(n, dtype=bool)
-        i = 0
-        while i < n:
-            if rng.random() < P.drop_rate:
-                k = int(rng.integers(1, 16))
-                present[i:i + k] = False
-                i += k
-            i += 1
-        present[0] = present[-1] = True
-        pinch = np.clip(0.7 * grab + rng.normal(0, 0.03, n), 0, 1)
-        frames = []
-        for j in range(n):
-            if present[j]:
-                frames.append(HandFrame(t=float(t[j]), is_present=True, palm_center=palm[j],
-                                        direction=d[j], normal=nrm[j], roll=float(r[j]),
-                                        pitch=float(pch[j]), yaw=float(yw[j]),
-                                        grab_strength=float(np.clip(grab[j], 0, 1)),
-                                        pinch_strength=float(pinch[j]), palm_velocity=vel[j],
-                                        confidence=float(rng.uniform(0.85, 1.0))))
-            else:
-                frames.append(HandFrame(t=float(t[j]), is_present=False, confidence=0.0))
+        palm, d, nrm = apply_user_kind(self.kind, palm, d, nrm, rng)
+        frames = sensor_frames(t, palm, d, nrm, grab, vel, rng, P.drop_rate, SENSOR_A)
         # movement onset as in motor-control studies: speed first above 5 % of its peak
         speed = np.gradient(s, dt)   # the reach itself, without sway and tremor
         moving = np.nonzero(speed > 0.05 * speed.max())[0]

@@ -52,12 +52,13 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.spatial.transform import Rotation
 
-from tradedctl.intent.hand import FRAME_RATE, HandFrame, LeapMapping, rpy_from_vectors
+from tradedctl.intent.hand import FRAME_RATE, LeapMapping
 from tradedctl.intent.layout import DIRECTIONS, Layout
-from tradedctl.intent.users import (BIASED_ANGLE_SIGMA, BIASED_PALM_SIGMA, NOISY_ANGLE_SIGMA, NOISY_PALM_SIGMA,
-                                    USER_KINDS, Episode, _vectors)
+from tradedctl.intent.users import USER_KINDS, Episode, SensorNoise, _vectors, apply_user_kind, sensor_frames
+
+#: Family B's sensor: a little more jitter, longer drop-outs, a looser pinch, lower confidence.
+SENSOR_B = SensorNoise(palm=0.0015, angle=0.014, max_drop=25, pinch_gain=0.6, pinch_sigma=0.04, confidence_low=0.8)
 
 
 def _mj_pos(t, t0, T):
@@ -208,42 +209,8 @@ class SimulatedUserB:
         closing = _mj_pos(tm, t3 + 0.35 * T3, 0.65 * T3 + 0.2)
         grab = g_rest * (1 - opening) + closing * P.grab_final + rng.normal(0, 0.02, n)
 
-        # -- the virtual user kind -----------------------------------------------------
-        if self.kind == "noisy":
-            palm = palm + rng.normal(0, NOISY_PALM_SIGMA, palm.shape)
-            rv = rng.normal(0, NOISY_ANGLE_SIGMA, (n, 3))
-            d, nrm = Rotation.from_rotvec(rv).apply(d), Rotation.from_rotvec(rv).apply(nrm)
-        elif self.kind == "biased":
-            palm = palm + rng.normal(0, BIASED_PALM_SIGMA, 3)
-            rot = Rotation.from_rotvec(rng.normal(0, BIASED_ANGLE_SIGMA, 3))
-            d, nrm = rot.apply(d), rot.apply(nrm)
-
-        # -- the sensor ----------------------------------------------------------------
-        palm = palm + rng.normal(0, 0.0015, palm.shape)
-        d = d + rng.normal(0, 0.014, d.shape)
-        nrm = nrm + rng.normal(0, 0.014, nrm.shape)
-        d /= np.linalg.norm(d, axis=1, keepdims=True)
-        nrm /= np.linalg.norm(nrm, axis=1, keepdims=True)
-        r, pch, yw = rpy_from_vectors(d, nrm)
-        present = np.ones(n, dtype=bool)
-        i = 0
-        while i < n:
-            if rng.random() < P.drop_rate:
-                k = int(rng.integers(1, 25))
-                present[i:i + k] = False
-                i += k
-            i += 1
-        present[0] = present[-1] = True
-        pinch = np.clip(0.6 * grab + rng.normal(0, 0.04, n), 0, 1)
-        frames = []
-        for j in range(n):
-            if present[j]:
-                frames.append(HandFrame(t=float(t[j]), is_present=True, palm_center=palm[j], direction=d[j],
-                                        normal=nrm[j], roll=float(r[j]), pitch=float(pch[j]), yaw=float(yw[j]),
-                                        grab_strength=float(np.clip(grab[j], 0, 1)), pinch_strength=float(pinch[j]),
-                                        palm_velocity=vel[j], confidence=float(rng.uniform(0.8, 1.0))))
-            else:
-                frames.append(HandFrame(t=float(t[j]), is_present=False, confidence=0.0))
+        palm, d, nrm = apply_user_kind(self.kind, palm, d, nrm, rng)
+        frames = sensor_frames(t, palm, d, nrm, grab, vel, rng, P.drop_rate, SENSOR_B)
         # movement onset: speed of the strokes first above 5 % of its peak
         ideal = np.gradient(p0 + s1[:, None] * (via1 - p0) + s2[:, None] * (pre + fix - via1)
                             + s3[:, None] * (grab_pt - pre - fix), dt, axis=0)
