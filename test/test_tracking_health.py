@@ -62,8 +62,7 @@ def test_check_depth_range_and_cleaning(frames):
     g2[:3, :] = 50.0
     d2 = check_depth(g2)
     assert np.isnan(d2[:3]).all() and np.isfinite(d2[3:]).sum() == np.isfinite(good[3:]).sum()
-    assert good[0, 0] != 50.0 or True          # input untouched
-    assert np.all(g2[:3] == 50.0)
+    assert np.all(g2[:3] == 50.0)             # the input is left untouched
 
 
 def test_byte_order_hint_and_jumps(frames):
