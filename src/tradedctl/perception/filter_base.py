@@ -234,19 +234,20 @@ class MultiObjectFilter:
             sd = np.maximum(D[elite].std(axis=0), [0.002] * 3 + [0.02] * 3)
         return best_T
 
-    def _plane(self, ring, depth_flat, pix):
+    def _plane(self, ring, depth_flat, pix, iters: int = 3, outlier: float = 2.0):
         """Depth at ``pix`` of a robust plane fitted (inverse depth, affine in
-        the image) to the observed ``ring`` pixels; None when too few."""
+        the image) to the observed ``ring`` pixels: ``iters`` least-squares fits,
+        each dropping residuals over ``outlier`` x their median; None when too few."""
         g = self.grid
         if len(ring) < 12:
             return None
         A = np.column_stack([g.dirs[ring, 0], g.dirs[ring, 1], np.ones(len(ring))]).astype(np.float64)
         w = 1.0 / depth_flat[ring].astype(np.float64)
         keep = np.ones(len(ring), bool)
-        for _ in range(3):
+        for _ in range(iters):
             coef = np.linalg.lstsq(A[keep], w[keep], rcond=None)[0]
             res = np.abs(A @ coef - w)
-            keep = res <= max(2.0 * np.median(res[keep]), 1e-4)
+            keep = res <= max(outlier * np.median(res[keep]), 1e-4)
             if keep.sum() < 8:
                 return None
         wb = np.column_stack([g.dirs[pix, 0], g.dirs[pix, 1], np.ones(len(pix))]) @ coef
@@ -264,19 +265,8 @@ class MultiObjectFilter:
         rr, cc = np.meshgrid(np.arange(r0, r1), np.arange(c0, c1), indexing="ij")
         box = (rr * g.width + cc).reshape(-1)
         ring = box[~np.isfinite(self._mean_depth[i][box]) & np.isfinite(depth_flat[box])]
-        if len(ring) < 12:
-            return None
-        A = np.column_stack([g.dirs[ring, 0], g.dirs[ring, 1], np.ones(len(ring))]).astype(np.float64)
-        w = 1.0 / depth_flat[ring].astype(np.float64)
-        keep = np.ones(len(ring), bool)
-        for _ in range(2):          # least squares, then once more without the outliers (neighbours)
-            coef = np.linalg.lstsq(A[keep], w[keep], rcond=None)[0]
-            res = np.abs(A @ coef - w)
-            keep = res <= max(3.0 * np.median(res[keep]), 1e-4)
-            if keep.sum() < 8:
-                return None
-        wb = np.column_stack([g.dirs[pix, 0], g.dirs[pix, 1], np.ones(len(pix))]) @ coef
-        return np.where(wb > 1e-3, 1.0 / np.maximum(wb, 1e-3), np.inf)
+        # least squares, then once more without the outliers (neighbours)
+        return self._plane(ring, depth_flat, pix, iters=2, outlier=3.0)
 
     # -- the frame -----------------------------------------------------------
     def update(self, depth_flat: np.ndarray, time: float):
