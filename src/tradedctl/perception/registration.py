@@ -352,6 +352,33 @@ def _fit(name, obs, R, t):
     return _nearest(name, obs, R, t)[0].mean(axis=1)
 
 
+def _clouds(points_cam, name, seed, n_obs, refine_scale, n_model, coarse_model: bool = True):
+    """The point sets of one pose search, subsampled with ``seed`` in one fixed order:
+    the cleaned observation (coarse ``obs_c``, finer ``obs_f``), the model (coarse
+    ``Ym_c`` unless ``coarse_model`` is False, finer ``Ym_f``), the model's centroid,
+    the observation's centroid, and the starting centre (the visible surface is in
+    front: the centroid pushed back along the viewing ray). ValueError for < 10 points."""
+    from types import SimpleNamespace
+    rng = np.random.default_rng(seed)
+    obs_all = clean_cloud(points_cam, name)
+    if obs_all.shape[0] < 10:
+        raise ValueError(f"only {obs_all.shape[0]} depth points for {name}")
+    M_all = model_points(name)
+
+    def sub(A, n):
+        return A if A.shape[0] <= n else A[rng.choice(A.shape[0], n, replace=False)]
+
+    obs_c = sub(obs_all, n_obs)
+    obs_f = sub(obs_all, int(refine_scale * n_obs))
+    Ym_c = sub(M_all, n_model) if coarse_model else None
+    Ym_f = sub(M_all, int(refine_scale * n_model))
+    centroid = obs_all.mean(axis=0)
+    ray = centroid / np.linalg.norm(centroid)
+    radius = 0.25 * float(np.min(spec(name).extents[:2]) + spec(name).extents[2]) / 2
+    return SimpleNamespace(obs_c=obs_c, obs_f=obs_f, Ym_c=Ym_c, Ym_f=Ym_f, c_model=M_all.mean(axis=0),
+                           centroid=centroid, centre=centroid + ray * radius)
+
+
 def mesh_pose_rendered(points_cam, name, up_cam, depth, camera, mask, upright=True, n_obs=100,
                        refine_scale=1.5, n_model=150, refine_iters=15, w=0.1, seed=0,
                        render_weight=RENDER_WEIGHT, polish_deg=(6.0, 3.0),
@@ -360,23 +387,8 @@ def mesh_pose_rendered(points_cam, name, up_cam, depth, camera, mask, upright=Tr
     (:data:`YAW_SEARCH` by ``ObjectSpec.symmetry``), translation-only ICP each, scored by the mean
     distance plus ``render_weight`` x :class:`RenderContext` score; the best three refined by CPD
     (kept upright when ``upright``) and a local yaw polish."""
-    rng = np.random.default_rng(seed)
-    obs_all = clean_cloud(points_cam, name)
-    if obs_all.shape[0] < 10:
-        raise ValueError(f"only {obs_all.shape[0]} depth points for {name}")
-    M_all = model_points(name)
-    c_model = M_all.mean(axis=0)
-
-    def sub(A, n):
-        return A if A.shape[0] <= n else A[rng.choice(A.shape[0], n, replace=False)]
-
-    obs_c = sub(obs_all, n_obs)
-    obs_f = sub(obs_all, int(refine_scale * n_obs))
-    Ym_f = sub(M_all, int(refine_scale * n_model))
-    centroid = obs_all.mean(axis=0)
-    ray = centroid / np.linalg.norm(centroid)
-    radius = 0.25 * float(np.min(spec(name).extents[:2]) + spec(name).extents[2]) / 2
-    centre = centroid + ray * radius
+    c = _clouds(points_cam, name, seed, n_obs, refine_scale, n_model, coarse_model=False)
+    obs_c, obs_f, Ym_f, c_model, centroid, centre = c.obs_c, c.obs_f, c.Ym_f, c.c_model, c.centroid, c.centre
     ctx = RenderContext(name, np.asarray(depth), camera, np.asarray(mask, bool), centroid)
     z = np.asarray(up_cam, float) / np.linalg.norm(up_cam)
     span, step = YAW_SEARCH.get(spec(name).symmetry, YAW_SEARCH["none"])
@@ -456,25 +468,8 @@ def mesh_pose(points_cam, name: str, up_cam=None, depth=None, camera=None, n_yaw
         return mesh_pose_rendered(points_cam, name, up_cam, depth, camera, mask, upright=upright,
                                   n_obs=n_obs, refine_scale=refine_scale, n_model=n_model,
                                   refine_iters=refine_iters, w=w, seed=seed, render_weight=render_weight)
-    rng = np.random.default_rng(seed)
-    obs_all = clean_cloud(points_cam, name)
-    if obs_all.shape[0] < 10:
-        raise ValueError(f"only {obs_all.shape[0]} depth points for {name}")
-    M_all = model_points(name)
-    c_model = M_all.mean(axis=0)
-
-    def sub(A, n):
-        return A if A.shape[0] <= n else A[rng.choice(A.shape[0], n, replace=False)]
-
-    obs_c = sub(obs_all, n_obs)
-    obs_f = sub(obs_all, int(refine_scale * n_obs))
-    Ym_c = sub(M_all, n_model)
-    Ym_f = sub(M_all, int(refine_scale * n_model))
-    centroid = obs_all.mean(axis=0)
-    # the visible surface is in front: push the model centre back a bit
-    ray = centroid / np.linalg.norm(centroid)
-    radius = 0.25 * float(np.min(spec(name).extents[:2]) + spec(name).extents[2]) / 2
-    centre = centroid + ray * radius
+    c = _clouds(points_cam, name, seed, n_obs, refine_scale, n_model)
+    obs_c, obs_f, Ym_c, Ym_f, c_model, centre = c.obs_c, c.obs_f, c.Ym_c, c.Ym_f, c.c_model, c.centre
     rots = _up_rotations(up_cam, n_yaw) if up_cam is not None else _cube_group()
 
     t0 = centre[None, :] - np.einsum("hij,j->hi", rots, c_model)
