@@ -9,28 +9,22 @@ episode — 380 frames, 2.1 s at 180 Hz.
 from __future__ import annotations
 
 
-class GoalRule:
-    def __init__(self, consecutive_frames: int = 80, ignored_frames: int = 300):
-        if consecutive_frames < 1 or ignored_frames < 0:
-            raise ValueError("consecutive_frames must be >= 1 and ignored_frames >= 0")
-        self.t, self.k = int(consecutive_frames), int(ignored_frames)
-        self.reset()
+class _StableRun:
+    """What both rules count: the same arg-max pair for ``t`` consecutive counted
+    frames, after at least ``k`` frames of the episode (each rule says what ``t``
+    and ``k`` are and which frames count)."""
 
-    def reset(self):
+    def _reset_run(self):
         self.frames = 0          # frames of the episode seen so far
         self.pair = None         # the arg-max pair being counted
         self.consecutive = 0
 
-    name = "paper"
+    def _break(self) -> bool:
+        """A frame that does not count: the run starts again."""
+        self.pair, self.consecutive = None, 0
+        return False
 
-    def update(self, pair, p_object=None, p_direction=None, travel=None, direction_ok=None) -> bool:
-        """Feed one frame's arg-max pair (the probabilities and the travel are not
-        read, nor whether the hand shows the direction: the paper's rule counts arg-maxes only);
-        True while the goal is identified."""
-        self.frames += 1
-        if self.frames <= self.k:
-            self.pair, self.consecutive = None, 0
-            return False
+    def _count(self, pair) -> bool:
         if pair == self.pair:
             self.consecutive += 1
         else:
@@ -45,6 +39,28 @@ class GoalRule:
     def earliest_frames(self) -> int:
         """Frames of an episode before the goal can first be identified (k + t)."""
         return self.k + self.t
+
+
+class GoalRule(_StableRun):
+    def __init__(self, consecutive_frames: int = 80, ignored_frames: int = 300):
+        if consecutive_frames < 1 or ignored_frames < 0:
+            raise ValueError("consecutive_frames must be >= 1 and ignored_frames >= 0")
+        self.t, self.k = int(consecutive_frames), int(ignored_frames)
+        self.reset()
+
+    def reset(self):
+        self._reset_run()
+
+    name = "paper"
+
+    def update(self, pair, p_object=None, p_direction=None, travel=None, direction_ok=None) -> bool:
+        """Feed one frame's arg-max pair (the probabilities and the travel are not
+        read, nor whether the hand shows the direction: the paper's rule counts arg-maxes only);
+        True while the goal is identified."""
+        self.frames += 1
+        if self.frames <= self.k:
+            return self._break()
+        return self._count(pair)
 
     def first(self, pairs, p_object=None, p_direction=None, travel=None, direction_ok=None):
         """Index of the frame at which a new episode of per-frame arg-max ``pairs``
@@ -62,7 +78,7 @@ class GoalRule:
 GOAL_RULES = ("calibrated", "paper")
 
 
-class CalibratedGoalRule:
+class CalibratedGoalRule(_StableRun):
     """The default goal rule: it waits for the evidence.
 
     Fed calibrated probabilities (the model's logits divided by temperatures
@@ -106,9 +122,7 @@ class CalibratedGoalRule:
         return self.min_frames
 
     def reset(self):
-        self.frames = 0
-        self.pair = None
-        self.consecutive = 0
+        self._reset_run()
         self.evidence = False     # the minimum evidence has been seen (it stays seen)
 
     def update(self, pair, p_object: float = 1.0, p_direction: float = 1.0, travel=None,
@@ -118,22 +132,8 @@ class CalibratedGoalRule:
             self.evidence = self.frames > self.min_frames and (travel is None or travel >= self.min_travel)
         shown = direction_ok is None or bool(direction_ok) or not self.direction_gate
         if not self.evidence or not shown or p_object < self.p_object or p_direction < self.p_direction:
-            self.pair, self.consecutive = None, 0
-            return False
-        if pair == self.pair:
-            self.consecutive += 1
-        else:
-            self.pair, self.consecutive = pair, 1
-        return self.identified
-
-    @property
-    def identified(self) -> bool:
-        return self.pair is not None and self.consecutive >= self.stable
-
-    @property
-    def earliest_frames(self) -> int:
-        """Frames of an episode before the goal can first be identified."""
-        return self.min_frames + self.stable
+            return self._break()
+        return self._count(pair)
 
     def first(self, pairs, p_object, p_direction, travel=None, direction_ok=None):
         """Index of the first frame with the goal identified (rule reset first), or None."""
