@@ -31,6 +31,16 @@ def episode():
     return SimulatedUser("normal", USER_SEED).episode(layout, "cup", "top", seed=EPISODE_SEED)
 
 
+def _human(bag, f, t, seq: int):
+    """A ``leap_motion/Human`` of one frame: the right hand from ``f``, no left hand."""
+    right = _hand(bag, f, t, True)
+    left = _hand(bag, type(f)(t=f.t, is_present=False, confidence=0.0), t, True)
+    return bag.cls("leap_motion/Human")(
+        header=header(bag.ts, t, "leap_hands", seq), lmc_frame_id=seq, nr_of_hands=int(f.is_present),
+        nr_of_fingers=0, nr_of_gestures=0, current_frames_per_second=180.0, to_string="",
+        right_hand=right, left_hand=left)
+
+
 def _hand(bag, f, t, leap: bool, nan=False):
     V3, P = bag.cls("geometry_msgs/Vector3"), bag.cls("geometry_msgs/Point")
     pc = np.array(f.palm_center, float)
@@ -63,16 +73,9 @@ def main():
     cam = CameraModel()
     T_cam_base = G.invert(cam.T_base_camera)
     with BagWriter(HERE / "intent_cup_top_leap.bag", extra_types=LEAP_MSGS) as bag:
-        absent = bag.cls("leap_motion/Hand")
         for i, f in enumerate(ep.frames):
             t = T0 + f.t
-            right = _hand(bag, f, t, True)
-            left = _hand(bag, type(f)(t=f.t, is_present=False, confidence=0.0), t, True)
-            human = bag.cls("leap_motion/Human")(
-                header=header(bag.ts, t, "leap_hands", i), lmc_frame_id=i, nr_of_hands=int(f.is_present),
-                nr_of_fingers=0, nr_of_gestures=0, current_frames_per_second=180.0, to_string="",
-                right_hand=right, left_hand=left)
-            bag.write("/leap_motion/leap_device", "leap_motion/Human", human, t)
+            bag.write("/leap_motion/leap_device", "leap_motion/Human", _human(bag, f, t, i), t)
             if i % 18 == 0:
                 PS, PoseS, Tw = (bag.cls("geometry_msgs/PoseStamped"), bag.cls("geometry_msgs/Pose"),
                                  bag.cls("geometry_msgs/TwistStamped"))

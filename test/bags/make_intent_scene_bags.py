@@ -41,7 +41,7 @@ def episodes():
 
 
 def main():
-    from make_intent_bags import _hand
+    from make_intent_bags import _human
     cam = CameraModel()
     T_cam_base = G.invert(cam.T_base_camera)
     t_start = T0
@@ -70,14 +70,8 @@ def main():
                     objects(layout, float(t))
             for i, f in enumerate(ep.frames):
                 t = t_start + f.t
-                right = _hand(bag, f, t, True)
-                left = _hand(bag, type(f)(t=f.t, is_present=False, confidence=0.0), t, True)
-                human = bag.cls("leap_motion/Human")(
-                    header=header(bag.ts, t, "leap_hands", seq), lmc_frame_id=seq, nr_of_hands=int(f.is_present),
-                    nr_of_fingers=0, nr_of_gestures=0, current_frames_per_second=180.0, to_string="",
-                    right_hand=right, left_hand=left)
+                bag.write("/leap_motion/leap_device", "leap_motion/Human", _human(bag, f, t, seq), t)
                 seq += 1
-                bag.write("/leap_motion/leap_device", "leap_motion/Human", human, t)
                 if i % 18 == 0:
                     objects(layout, t)
             print(f"scene {k}: {layout.names}, {ep.target}/{ep.direction}, {len(ep.frames)} frames "
