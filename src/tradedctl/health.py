@@ -120,14 +120,16 @@ class Health:
 
     # -- judging ---------------------------------------------------------------
     def unhealthy_inputs(self, now: float) -> List[str]:
-        """Required inputs that are silent past ``max_age`` or below ``min_rate``."""
-        return [n for n, (lvl, _) in self._inputs(now).items() if lvl >= ERROR and self.expect[n].required]
+        """Required inputs never received or silent past ``max_age`` (a slow one only warns;
+        an optional input is never more than WARN)."""
+        return [n for n, (lvl, *_) in self._inputs(now).items() if lvl >= ERROR]
 
     def down(self) -> List[str]:
         """Dependencies last reported not answering."""
         return [n for n, (ok, _, _) in self.deps.items() if not ok]
 
-    def _inputs(self, now: float) -> Dict[str, Tuple[int, str]]:
+    def _inputs(self, now: float) -> Dict[str, Tuple[int, str, float, float]]:
+        """{input: (level, why, rate Hz, age s)}."""
         out = {}
         for name in sorted(set(self.expect) | set(self.inputs.names())):
             e = self.expect.get(name, Expectation(required=False))
@@ -141,14 +143,13 @@ class Health:
                 level, why = WARN, f"{rate:.1f} Hz (expected >= {e.min_rate:g} Hz)"
             if not e.required:
                 level = min(level, WARN)
-            out[name] = (level, why)
+            out[name] = (level, why, rate, age)
         return out
 
     def report(self, now: float) -> Report:
         level, problems, values = OK, [], []
-        for name, (lvl, why) in self._inputs(now).items():
-            age = self.inputs.age(name, now)
-            values.append((f"{name} rate (Hz)", f"{self.inputs.rate(name, now):.2f}"))
+        for name, (lvl, why, rate, age) in self._inputs(now).items():
+            values.append((f"{name} rate (Hz)", f"{rate:.2f}"))
             values.append((f"{name} age (s)", "never" if math.isinf(age) else f"{age:.2f}"))
             if lvl != OK:
                 level = max(level, lvl)
