@@ -23,6 +23,15 @@ def check_params(given: dict | None, known, where: str) -> dict:
     return {**known, **given} if isinstance(known, dict) else given
 
 
+def dataclass_from(cls, given: dict | None):
+    """An instance of the dataclass ``cls`` from a parameter dict: each field from
+    ``given`` when present, cast to the type of its default, else the default.
+    Keys that are not fields are ignored (lenient, unlike ``check_params``)."""
+    given = given or {}
+    d = cls()
+    return cls(**{k: type(getattr(d, k))(given.get(k, getattr(d, k))) for k in d.__dataclass_fields__})
+
+
 def strict_json(x):
     """``x`` as plain JSON values: NaN / inf -> None, numpy scalars and arrays -> Python."""
     if isinstance(x, dict):

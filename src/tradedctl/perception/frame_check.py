@@ -36,6 +36,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from tradedctl.params import dataclass_from
+
 __all__ = ["FrameRejected", "FrameCheckParams", "check_depth", "FrameValidator", "byte_order_hint",
            "pose_in_view"]
 
@@ -57,9 +59,7 @@ class FrameCheckParams:
 
     @classmethod
     def from_params(cls, p: dict | None) -> "FrameCheckParams":
-        p = p or {}
-        d = cls()
-        return cls(**{k: type(getattr(d, k))(p.get(k, getattr(d, k))) for k in d.__dataclass_fields__})
+        return dataclass_from(cls, p)
 
 
 def check_depth(depth, params: FrameCheckParams | None = None, shape=None) -> np.ndarray:

@@ -38,6 +38,7 @@ from pathlib import Path
 import numpy as np
 
 from tradedctl.geometry import invert
+from tradedctl.params import dataclass_from
 from tradedctl.perception.filter_base import FilterError
 from tradedctl.perception.frame_check import FrameCheckParams, FrameRejected, FrameValidator, pose_in_view
 from tradedctl.perception.gaussian_filter import GaussianFilter, GaussianFilterParams
@@ -114,9 +115,7 @@ class StatusParams:
 
     @classmethod
     def from_params(cls, p: dict | None) -> "StatusParams":
-        p = p or {}
-        d = cls()
-        return cls(**{k: type(getattr(d, k))(p.get(k, getattr(d, k))) for k in d.__dataclass_fields__})
+        return dataclass_from(cls, p)
 
 
 @dataclass
