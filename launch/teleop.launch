@@ -37,13 +37,13 @@
     <arg name="names" value="$(arg objects)"/>
   </include>
 
-  <node pkg="tradedctl" type="intent" name="intent" output="screen">
+  <node pkg="tradedctl" type="intent" name="intent" output="screen" respawn="true" respawn_delay="1">
     <rosparam command="load" file="$(find tradedctl)/config/intent.yaml"/>
     <param name="model" value="$(arg model)"/>
     <param name="objects_topic" value="/$(arg tracker)_tracker/objects_state"/>
   </node>
 
-  <node pkg="tradedctl" type="planner" name="planner" output="screen">
+  <node pkg="tradedctl" type="planner" name="planner" output="screen" respawn="true" respawn_delay="1">
     <rosparam command="load" file="$(find tradedctl)/config/planner.yaml"/>
     <param name="objects_topic" value="/$(arg tracker)_tracker/objects_state"/>
     <!-- hand the retrieved object over off the table, to the robot's right (it drops to the floor) -->
@@ -62,7 +62,7 @@
     <param name="seed" value="$(arg seed)"/>
   </node>
 
-  <node pkg="tradedctl" type="hand_replay" name="hand_replay" output="screen">
+  <node pkg="tradedctl" type="hand_replay" name="hand_replay" output="screen" respawn="true" respawn_delay="1">
     <param name="user" value="$(arg user)"/>
     <param name="seed" value="$(arg seed)"/>
     <param name="bag" value="$(arg bag)"/>

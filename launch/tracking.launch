@@ -11,7 +11,8 @@
   <!-- re-find objects a tracker flags lost (track_status) and replace them through run_object_tracker -->
   <arg name="reinit_lost" default="true"/>
 
-  <node pkg="tradedctl" type="object_initializer" name="object_initializer" output="screen">
+  <node pkg="tradedctl" type="object_initializer" name="object_initializer" output="screen"
+        respawn="true" respawn_delay="1">
     <rosparam command="load" file="$(find tradedctl)/config/object_initializer.yaml"/>
     <param name="auto_start" value="$(arg auto_start)"/>
     <param name="reinit_lost" value="$(arg reinit_lost)"/>

@@ -169,3 +169,124 @@ class Health:
                 problems.append(f"last error {now - t:.1f} s ago: {msg}")
         message = "; ".join(problems) if problems else "ok"
         return Report(level, message, tuple(values))
+
+
+# -- which nodes are alive (the supervisor's view) --------------------------------
+
+@dataclass
+class _Node:
+    alive: Optional[bool] = None     # None: never answered yet
+    pid: Optional[int] = None
+    why: str = ""
+    misses: int = 0                  # unanswered pings in a row (a timeout, not a refusal)
+    seen: bool = False               # answered at least once
+
+
+@dataclass(frozen=True)
+class TopicWatch:
+    node: str
+    max_age: float
+    needs: Optional[str] = None      # only judged while this input is fresh (e.g. intent while the hand flows)
+
+
+class Liveness:
+    """Which of the nodes a supervisor depends on are alive, and what each is
+    failing to do. Pure logic, time passed in (ROS time in the node).
+
+    Fed by the driver with ping answers (``answered`` / ``refused`` /
+    ``no_answer``: a refused connection is a dead process at once, an
+    unanswered ping only after ``miss_limit`` in a row, a loaded machine
+    being slow) and with input arrivals (``tick``) of topics watched through
+    ``watch(topic, node, max_age, needs=...)``. A watched topic is judged only
+    while it is expected: while ``enable``d and, with ``needs``, while that
+    input is fresh; its silence counts from the later of its last message
+    and the moment it became expected. ``down(now)`` names each dead or
+    silent node with a truthful reason ("intent node not publishing /intent
+    (silent 1.3 s)", "planner node not running (connection refused)"). A
+    node that answers with another pid (without pids: answers again after
+    being down) has restarted: ``restarts()`` hands each restart out once (a restarted
+    tracker is empty and must be given its objects again).
+    """
+
+    def __init__(self, miss_limit: int = 2):
+        self.nodes: Dict[str, _Node] = {}
+        self.topics: Dict[str, TopicWatch] = {}
+        self.enabled: Dict[str, bool] = {}
+        self.inputs = InputMonitor(window=5.0, max_samples=50)
+        self.miss_limit = int(miss_limit)
+        self._restarted: set = set()
+        self._expected: Dict[str, Optional[float]] = {}    # topic -> since when it is expected
+
+    # -- feeding ---------------------------------------------------------------
+    def depend(self, node: str) -> None:
+        self.nodes.setdefault(node, _Node())
+
+    def watch(self, topic: str, node: str, max_age: float, needs: Optional[str] = None) -> None:
+        self.depend(node)
+        self.topics[topic] = TopicWatch(node, float(max_age), needs)
+        self.enabled.setdefault(topic, True)
+
+    def enable(self, topic: str, on: bool, restart: bool = False) -> None:
+        """Judge ``topic``'s freshness only while it is expected (e.g. objects while any are
+        tracked); ``restart``: expected afresh from now (its earlier messages do not count,
+        e.g. a tracker just given new objects)."""
+        self.enabled[topic] = bool(on)
+        if restart:
+            self._expected[topic] = None
+            self.inputs._t.pop(topic, None)
+
+    def tick(self, topic: str, now: float) -> None:
+        self.inputs.tick(topic, now)
+
+    def answered(self, node: str, now: float, pid: Optional[int] = None) -> None:
+        n = self.nodes.setdefault(node, _Node())
+        if n.seen and ((pid is not None and n.pid is not None and pid != n.pid)
+                       or ((pid is None or n.pid is None) and n.alive is False)):
+            self._restarted.add(node)       # a new process (or, without pids, back after being down)
+        n.alive, n.why, n.misses, n.seen = True, "", 0, True
+        if pid is not None:
+            n.pid = pid
+
+    def refused(self, node: str, now: float, why: str = "connection refused") -> None:
+        n = self.nodes.setdefault(node, _Node())
+        n.alive, n.why = False, why
+
+    def no_answer(self, node: str, now: float, why: str = "did not answer a ping") -> None:
+        n = self.nodes.setdefault(node, _Node())
+        n.misses += 1
+        if n.misses >= self.miss_limit:
+            n.alive, n.why = False, why
+
+    # -- judging ---------------------------------------------------------------
+    def _expected_since(self, topic: str, w: TopicWatch, now: float) -> Optional[float]:
+        on = self.enabled.get(topic, True) and (w.needs is None or self.inputs.age(w.needs, now) <= w.max_age)
+        if not on:
+            self._expected[topic] = None
+        elif self._expected.get(topic) is None:
+            self._expected[topic] = now
+        return self._expected[topic]
+
+    def down(self, now: float) -> Dict[str, str]:
+        """{node: why} of every dependency dead, not started yet, or silent on a watched topic.
+        Call it regularly (each call also notes when a watched topic became expected)."""
+        out: Dict[str, str] = {}
+        for name, n in self.nodes.items():
+            if n.alive is False:
+                out[name] = f"{name} node not running ({n.why})"
+            elif not n.seen:
+                out[name] = f"{name} node not started yet"
+        for topic, w in self.topics.items():
+            since = self._expected_since(topic, w, now)
+            if since is None or w.node in out:
+                continue
+            age = self.inputs.age(topic, now)
+            silent = min(age, now - since)
+            if silent > w.max_age:
+                what = f"silent {silent:.1f} s" if not math.isinf(age) else f"nothing for {silent:.1f} s"
+                out[w.node] = f"{w.node} node not publishing {topic} ({what})"
+        return out
+
+    def restarts(self) -> set:
+        """Nodes that restarted since the last call (each handed out once)."""
+        out, self._restarted = self._restarted, set()
+        return out

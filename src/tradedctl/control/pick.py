@@ -23,12 +23,27 @@ Supervisor events of a pick are stamped with the clock when the step happened;
 the pick's last event (plan failed, or execution finished) is delivered once
 the objects are perceived again, so the supervisor waits for the next
 demonstration only when the system is ready for it.
+
+Faults (issue 15), with a ``recovery`` port (``control/ports.Recovery``: which
+dependencies are down now, and a way to let time pass): a step (plan, find,
+track) that fails while a dependency it needs is down, or with one going
+down within ``fault_grace`` s of the failure, is not a failed pick. The
+machine notes it, waits up to ``resume_timeout`` s for the dependency to come
+back, gives a restarted tracker its objects again (:meth:`resync`: find the
+objects still on the table, track them) and retries the step, up to
+``max_resumes`` times a step; so a pick interrupted while planning or
+executing is finished. Where it cannot be finished (the retrieve cannot be
+planned once the planner is back), it is undone safely: the gripper is
+opened, the arm retracted to a known pose (``Robot.retract``, where the
+robot port has one), and the objects perceived again. Without the port
+(the in-process experiment) a failed step fails the pick, as before.
 """
 from __future__ import annotations
 
 import contextlib
-from dataclasses import dataclass
-from typing import Callable, Optional
+import threading
+from dataclasses import dataclass, field
+from typing import Callable, Dict, List, Optional
 
 import numpy as np
 
@@ -62,6 +77,8 @@ class PickReport:
     refound_on_table: bool = False  # found on the table again after the release
     picked: bool = False
     message: str = ""
+    faults: List[str] = field(default_factory=list)   # steps interrupted by a dead dependency
+    undone: bool = False           # could not be finished: gripper opened, arm retracted
 
 
 class TradedControl:
@@ -70,7 +87,8 @@ class TradedControl:
     def __init__(self, supervisor: Supervisor, goal: RemainingGoal, perception: Perception,
                  planner: Planner, robot: Robot, clock: Clock, lock=None,
                  log: Callable[[str], None] = lambda s: None,
-                 score: Callable[[str], None] = None):
+                 score: Callable[[str], None] = None, recovery=None, resume_timeout: float = 120.0,
+                 fault_grace: float = 2.0, max_resumes: int = 3, not_needed=("intent", "hand_replay")):
         self.sv = supervisor
         self.goal = goal
         self.perception = perception
@@ -82,6 +100,14 @@ class TradedControl:
         self.score = score          # called with the object after the retrieve, before release (scoring only)
         self.stage = ""             # the pick's current step, for the status
         self.reports = []
+        self.recovery = recovery
+        self.resume_timeout, self.fault_grace, self.max_resumes = float(resume_timeout), float(fault_grace), \
+            int(max_resumes)
+        self.not_needed = set(not_needed)      # dependencies a pick does not need (intent: the goal is decided)
+        self.known = set()          # every object perceived in this episode (what a restarted tracker is given)
+        self.resync_needed = False  # the tracker restarted (empty): find and track the remaining objects
+        self.busy = False           # a pick is running (its worker resyncs; else the driver calls resync)
+        self._perceiving = threading.Lock()
 
     # -- decide (events from the user and the intent port) --------------------
     def demo_started(self, t: float, true_object: str = None, true_direction: str = None):
@@ -116,11 +142,20 @@ class TradedControl:
     def run_pick(self, cmd: PlanCommand) -> PickReport:
         """Plan and execute grasp and retrieve, release, re-perceive; feeds the
         supervisor. Call without holding ``lock``."""
+        self.busy = True
+        try:
+            return self._run_pick(cmd)
+        finally:
+            self.busy = False
+
+    def _run_pick(self, cmd: PlanCommand) -> PickReport:
         rep = PickReport(cmd.object_name, cmd.direction)
         self.reports.append(rep)
         obj, d = cmd.object_name, cmd.direction
+        self.remember(self.perception.objects())
         self.stage = "planning the grasp"
-        plan = self.planner.plan(obj, d, "grasp")
+        plan = self._step(rep, "grasp plan", lambda: self.planner.plan(obj, d, "grasp"),
+                          lambda r: (r.success, r.message))
         t = self.clock.now()
         if not plan.success:
             rep.message = f"grasp plan failed: {plan.message}"
@@ -136,8 +171,11 @@ class TradedControl:
         ok, msg = self._execute_grasp(plan, rep)
         if ok:
             self.stage = "planning the retrieve"
-            ret = self.planner.plan(obj, d, "retrieve")
+            ret = self._step(rep, "retrieve plan", lambda: self.planner.plan(obj, d, "retrieve"),
+                             lambda r: (r.success, r.message))
             ok, msg = ret.success, f"retrieve plan failed: {ret.message}"
+            if not ok and rep.faults:
+                self._undo(cmd, rep)
             if ok:
                 self.stage = "retrieving"
                 ok, msg = self.robot.execute(ret)
@@ -163,6 +201,112 @@ class TradedControl:
         self.stage = ""
         return rep
 
+    # -- faults ----------------------------------------------------------------
+    def remember(self, names):
+        """Objects perceived (names): a restarted tracker is given those not picked."""
+        self.known.update(names)
+
+    def _note(self, text: str):
+        self.log(text)
+        with self.lock:
+            self.sv.note(self.clock.now(), text)
+
+    def _needed_down(self) -> Dict[str, str]:
+        if self.recovery is None:
+            return {}
+        return {n: why for n, why in self.recovery.down().items() if n not in self.not_needed}
+
+    def _fault(self) -> Optional[str]:
+        """Why the step that just failed failed for a dead dependency (None: it did not)."""
+        if self.recovery is None:
+            return None
+        deadline = self.clock.now() + self.fault_grace
+        while True:
+            down = self._needed_down()
+            if down:
+                return "; ".join(down[n] for n in sorted(down))
+            if self.resync_needed:
+                return "the tracker restarted (empty)"
+            if self.clock.now() >= deadline:
+                return None
+            self.recovery.wait(0.2)
+
+    def _await_recovery(self) -> bool:
+        """Until every dependency a pick needs is up again (and a restarted tracker is given
+        its objects), at most ``resume_timeout`` s."""
+        deadline = self.clock.now() + self.resume_timeout
+        while self._needed_down() or self.resync_needed:
+            if self.clock.now() >= deadline:
+                return False
+            if not self._needed_down() and self.resync_needed:
+                self.resync()
+                continue
+            self.recovery.wait(0.2)
+        return True
+
+    def _step(self, rep: PickReport, label: str, fn, judge):
+        """``fn()``, retried after a dead dependency came back (module docstring).
+        ``judge(result) -> (ok, message)``."""
+        stage = self.stage
+        r = None
+        for attempt in range(self.max_resumes + 1):
+            if self.resync_needed and self.recovery is not None and not self._needed_down():
+                self.resync()
+            self.stage = stage
+            r = fn()
+            ok, msg = judge(r)
+            if ok or attempt == self.max_resumes:
+                return r
+            why = self._fault()
+            if why is None:
+                return r
+            rep.faults.append(f"{label}: {why}")
+            self.stage = f"recovering ({label} interrupted)"
+            self._note(f"{label} failed ({msg}) while {why}: waiting for it to come back")
+            if not self._await_recovery():
+                self._note(f"{label}: not back within {self.resume_timeout:.0f} s; giving up")
+                return r
+            self._note(f"{label}: dependencies back, retrying")
+        return r
+
+    def resync(self) -> bool:
+        """Give a restarted (empty) tracker the objects still on the table: find them, track
+        them. True when tracking was restarted."""
+        with self._perceiving:
+            names = sorted((self.known | set(self.perception.objects())) - self.goal.picked)
+            if not names:
+                self.resync_needed = False
+                return True
+            stage, self.stage = self.stage, "re-finding the objects for the restarted tracker"
+            found = self.perception.find(names)
+            got = [n for n in names if n in found.poses]
+            if not got:
+                self.log(f"resync: nothing found ({found.message}); will retry")
+                self.stage = stage
+                return False
+            err = self.perception.track(got)
+            self.stage = stage
+            if err:
+                self.log(f"resync: re-tracking failed: {err}; will retry")
+                return False
+            self.resync_needed = False
+            wait = getattr(self.perception, "wait_ready", None)
+            if wait is not None:
+                wait(10.0)
+            self._note(f"tracker given its objects again: {', '.join(got)}"
+                       + (f" (not found: {found.message})" if found.message else ""))
+            return True
+
+    def _undo(self, cmd: PlanCommand, rep: PickReport):
+        """A pick that cannot be finished after a fault: open the gripper, retract to a known pose."""
+        rep.undone = True
+        self.stage = "undoing the pick"
+        g = self.robot.gripper(False)
+        retract = getattr(self.robot, "retract", None)
+        ok, m = retract() if retract is not None else (False, "the robot port has no retract")
+        self._note(f"pick {cmd.pick_index} undone: gripper {'opened' if g.ok else 'not opened: ' + g.message}, "
+                   f"arm {'retracted' if ok else 'not retracted: ' + m}")
+
     def _execute_grasp(self, plan: Plan, rep: PickReport):
         self.stage = "executing the grasp"
         g = self.robot.gripper(False)
@@ -183,16 +327,26 @@ class TradedControl:
         estimate) and track them on. The pick's object is among them: found on
         the table again, it was not picked."""
         self.stage = "finding the objects again"
-        names = sorted(n for n in self.perception.objects() if n not in self.goal.picked)
+        with self._perceiving:
+            self._reperceive_locked(rep)
+
+    def _reperceive_locked(self, rep: PickReport):
+        objs = self.perception.objects()
+        self.remember(objs)
+        names = sorted(n for n in (set(objs) | (self.known if self.recovery is not None else set()))
+                       if n not in self.goal.picked)
         if not names:
             return
-        found = self.perception.find(names)
+        found = self._step(rep, "find", lambda: self.perception.find(names),
+                           lambda f: (bool(f.poses) or not f.message, f.message))
         if found.message:
             self.log(f"find: {found.message}")
         rep.refound_on_table = rep.object_name in found.poses and on_table(found.poses[rep.object_name])
         gone = rep.executed and rep.holding is not False and not rep.refound_on_table
         rest = [n for n in names if not (gone and n == rep.object_name)]
         self.stage = "tracking"
-        err = self.perception.track(rest)
+        err = self._step(rep, "track", lambda: self.perception.track(rest), lambda e: (not e, e))
+        if not err:
+            self.resync_needed = False      # the tracker has its objects
         if err:
             self.log(f"re-tracking failed: {err}")

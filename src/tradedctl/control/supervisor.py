@@ -19,12 +19,24 @@ A wrong prediction is executed as predicted and counted. A failed plan moves
 nothing; the pick is counted as failed and the supervisor goes back to
 waiting. A hand that disappears for ``hand_timeout`` seconds before a goal
 was decided aborts the pick (counted as failed).
+
+Faults (issue 15): the driver reports which dependencies are down
+(``health(t, {node: why})``, from ``tradedctl.health.Liveness``). While any
+is, ``display_phase`` is ``recovering`` and the log names them truthfully;
+the hand-lost timer is suspended (no intent is then no evidence about the
+hand). A demonstration during which a dependency went down, and that ended
+with no prediction made since, is *lost*, not failed: the pick is set aside
+in ``interrupted`` (with why) and the supervisor waits for the demonstration
+again, up to ``max_interruptions`` times an episode (then it counts as a
+failed pick, so that an episode always ends). Picks interrupted after the
+goal was decided are resumed by the pick machine (``control/pick.py``),
+which notes what it did with ``note``.
 """
 from __future__ import annotations
 
 import enum
 from dataclasses import dataclass, field, asdict
-from typing import List, Optional
+from typing import Dict, List, Optional
 
 
 class Mode(str, enum.Enum):
@@ -38,6 +50,10 @@ class Phase(str, enum.Enum):
     PLANNING = "planning"
     EXECUTING = "executing"
     DONE = "done"
+
+
+#: The phase shown while a dependency is down (never a state of the machine itself).
+RECOVERING = "recovering"
 
 
 @dataclass
@@ -65,6 +81,7 @@ class Pick:
     exec_end: Optional[float] = None
     success: Optional[bool] = None
     message: str = ""
+    interruptions: List[str] = field(default_factory=list)   # faults during this pick and what was done
 
     @property
     def end(self) -> Optional[float]:
@@ -97,8 +114,12 @@ class Supervisor:
     phase: Phase = Phase.WAITING
     picks: List[Pick] = field(default_factory=list)
     log: List[str] = field(default_factory=list)
+    max_interruptions: int = 5
+    down: Dict[str, str] = field(default_factory=dict)
+    interrupted: List[Pick] = field(default_factory=list)
     _last_pred: Optional[tuple] = None
     _hand_lost_since: Optional[float] = None
+    _demo_faulted: bool = False
 
     def __post_init__(self):
         self.mode = Mode(self.mode)
@@ -110,6 +131,17 @@ class Supervisor:
 
     def _say(self, t: float, text: str):
         self.log.append(f"[{t:8.3f}] {text}")
+
+    def note(self, t: float, text: str):
+        """A line for the log (and the status message), e.g. what a resumed pick did."""
+        if self.picks and self.phase not in (Phase.WAITING, Phase.DONE):
+            self.picks[-1].interruptions.append(f"[{t:.3f}] {text}")
+        self._say(t, text)
+
+    @property
+    def display_phase(self) -> str:
+        """The phase to show: ``recovering`` while a dependency is down (until the episode is done)."""
+        return RECOVERING if self.down and self.phase != Phase.DONE else self.phase.value
 
     def _decide(self, t: float, identified: bool) -> Optional[PlanCommand]:
         p = self.picks[-1]
@@ -143,12 +175,29 @@ class Supervisor:
                          f"{'episode done' if self.phase == Phase.DONE else 'waiting for the user'}")
 
     # -- events --------------------------------------------------------------
+    def health(self, t: float, down: Dict[str, str]):
+        """The dependencies down now ({node: why}; empty: all up)."""
+        down = dict(down)
+        gone = sorted(set(down) - set(self.down))
+        back = sorted(set(self.down) - set(down))
+        for n in gone:
+            self._say(t, f"recovering: {down[n]}")
+        if gone and self.phase == Phase.DEMONSTRATING:
+            self._demo_faulted, self._last_pred = True, None    # estimates from before the fault are not used
+        if back:
+            self._say(t, f"{', '.join(back)} back" + (f"; still down: {', '.join(sorted(down))}" if down
+                                                     else "; resuming"))
+        self.down = down
+        if not down:
+            self._hand_lost_since = None
+
     def demo_started(self, t: float, true_object: str = None, true_direction: str = None):
         if self.phase != Phase.WAITING:
             self._say(t, f"demonstration start ignored in phase {self.phase.value}")
             return
         self.picks.append(Pick(len(self.picks), t, true_object, true_direction))
         self.phase, self._last_pred, self._hand_lost_since = Phase.DEMONSTRATING, None, None
+        self._demo_faulted = bool(self.down)
         self._say(t, f"pick {len(self.picks) - 1}: demonstration started")
 
     def intent(self, t: float, object_name: str, direction: str, goal_identified: bool,
@@ -156,6 +205,9 @@ class Supervisor:
         if self.phase != Phase.DEMONSTRATING:
             return None
         if not hand_present:
+            if self.down:           # no intent while a dependency is down says nothing about the hand
+                self._hand_lost_since = None
+                return None
             self._hand_lost_since = self._hand_lost_since if self._hand_lost_since is not None else t
             if t - self._hand_lost_since >= self.hand_timeout:
                 self._fail(t, f"hand lost for {self.hand_timeout:.1f} s before a goal was decided")
@@ -174,6 +226,13 @@ class Supervisor:
             p.demo_end = t
             self._say(t, f"pick {p.index}: demonstration ended")
         if self.phase == Phase.DEMONSTRATING:
+            if self._demo_faulted and self._last_pred is None and len(self.interrupted) < self.max_interruptions:
+                why = "; ".join(self.down.values()) or "a dependency was down during it"
+                p.success, p.message = False, f"demonstration lost: {why}"
+                self.interrupted.append(self.picks.pop())
+                self.phase = Phase.WAITING
+                self._say(t, f"pick {p.index}: demonstration ended, but lost ({why}); waiting for it again")
+                return None
             return self._decide(t, False)
         self._maybe_finish_pick(t)
         return None
@@ -221,4 +280,6 @@ class Supervisor:
             "object_accuracy": sum(objs) / len(objs) if objs else float("nan"),
             "direction_accuracy": sum(dirs) / len(dirs) if dirs else float("nan"),
             "picks": len(self.picks), "failed": sum(1 for p in self.picks if p.success is False),
+            "interrupted_demonstrations": len(self.interrupted),
+            "resumed_picks": sum(1 for p in self.picks if p.interruptions),
         }

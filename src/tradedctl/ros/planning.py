@@ -24,7 +24,7 @@ from tradedctl.scene.catalogue import OBJECT_NAMES, object_name_from_mesh
 NODE_PARAMS = {"planner": {}, "objects_topic": "/sim/objects_state", "joint_states_topic": "/joint_states",
                "execute_action": "/robot/limb/right/follow_joint_trajectory", "goal_time_tolerance": 0.5,
                "execute_service": "/sim/execute_trajectory", "gripper_service": "/sim/set_gripper",
-               "service_timeout": 30.0, "max_pose_age": 0.0, "max_joint_age": 0.0}
+               "service_timeout": 30.0, "max_pose_age": 0.5, "max_pose_wait": 1.0, "max_joint_age": 0.0}
 
 
 def objects_state_to_poses(msg, frames):
@@ -71,9 +71,16 @@ class PlannerCore:
     except through the ``execute`` / ``gripper`` callables it is given)."""
 
     def __init__(self, planner, frames: dict, max_pose_age: float = 0.0,
-                 max_joint_age: float = 0.0):
+                 max_joint_age: float = 0.0, clock=None, max_pose_wait: float = 0.0):
+        """``max_pose_age`` (s, 0: any age): poses older are refused. Their age is ``clock()``
+        minus the newest pose stamp of the message (ROS time in the node: simulated
+        time runs as the sim does), or, with no ``clock``, the wall time since the
+        message arrived. A request finding the poses stale waits up to ``max_pose_wait``
+        s for fresher ones first (a tracker publishes a frame interval apart)."""
         self.planner = planner
         self.frames = frames
+        self.clock = clock
+        self.max_pose_wait = float(max_pose_wait)
         self.max_pose_age = max_pose_age
         self.max_joint_age = max_joint_age
         self._lock = threading.Lock()
@@ -87,11 +94,21 @@ class PlannerCore:
     # --- subscribers ----------------------------------------------------
     def on_objects(self, msg):
         poses, problems = objects_state_to_poses(msg, self.frames)
+        stamp = None
+        if self.clock is not None:
+            stamps = [s.pose.header.stamp.to_sec() for s in msg.objects_state]
+            stamp = max(stamps) if stamps and max(stamps) > 0 else self.clock()
         with self._lock:
             self.problems = problems
             if poses:
-                self.poses, self.poses_time = poses, time.monotonic()
+                self.poses, self.poses_time = poses, (stamp if stamp is not None else time.monotonic())
         return problems
+
+    def pose_age(self) -> float:
+        """Seconds since the newest poses were stamped (module-level clock rules in __init__)."""
+        now = self.clock() if self.clock is not None else time.monotonic()
+        with self._lock:
+            return float("inf") if self.poses_time is None else now - self.poses_time
 
     def on_joints(self, msg):
         if len(msg.name) != len(msg.position):
@@ -118,8 +135,15 @@ class PlannerCore:
             if not self.poses:
                 why = "; ".join(self.problems) if self.problems else "none received yet"
                 return None, f"no object poses received ({why})"
-            if self.max_pose_age > 0 and time.monotonic() - self.poses_time > self.max_pose_age:
-                return None, f"object poses are stale (older than {self.max_pose_age:.1f} s)"
+        if self.max_pose_age > 0:
+            end = time.monotonic() + self.max_pose_wait
+            while self.pose_age() > self.max_pose_age and time.monotonic() < end:
+                time.sleep(0.02)
+            age = self.pose_age()
+            if age > self.max_pose_age:
+                return None, (f"object poses are stale: the newest is {age:.2f} s old (max_pose_age "
+                              f"{self.max_pose_age:g} s); is the tracker publishing?")
+        with self._lock:
             return dict(self.poses), None
 
     # --- service --------------------------------------------------------

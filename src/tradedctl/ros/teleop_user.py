@@ -59,7 +59,8 @@ def teleop_users(pub, key):
     user = episode_user(kind, seed)
     order, dirs = user_choices(sorted(first), seed)
     rospy.loginfo("hand_replay: teleop with a %s user, layout %s, order %s", kind, layout.names, order)
-    for k in range(n_eps):
+    extra = int(rospy.get_param("~extra_demonstrations", 5))
+    for k in range(n_eps + extra):      # a demonstration lost to a fault is asked for again
         if not wait_for_turn(status):
             return
         rospy.sleep(float(rospy.get_param("~pause", 0.5)))
@@ -94,10 +95,11 @@ def wait_for_turn(status, timeout: float = 300.0) -> bool:
     """Until traded_control's status says ``waiting``: before that it is still
     initialising (no perceived objects) or busy with the last pick, and a
     demonstration would be lost."""
-    if status.wait(lambda s: s.get("phase") == "waiting", timeout=timeout) is None:
+    s = status.wait(lambda s: s.get("phase") in ("waiting", "done"), timeout=timeout)
+    if s is None:
         rospy.logwarn("hand_replay: traded_control is not waiting for a demonstration; stopping")
         return False
-    return True
+    return s.get("phase") == "waiting"
 
 
 def play_frames(pub, frames):

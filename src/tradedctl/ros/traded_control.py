@@ -12,13 +12,27 @@ which takes the lock only to update the supervisor.
 
 Status: ``/traded_control/status`` (TradedControlStatus, latched). ``message``
 holds the supervisor's log lines of the last event; ``unavailable`` the
-services whose last call did not answer. Result file: strict JSON (``null``
-for a value that is not a number).
+services whose last call did not answer and the nodes that are down.
+Result file: strict JSON (``null`` for a value that is not a number).
+
+Who is alive (issue 15): a monitor thread pings every node of ``~watch_nodes``
+(the master's ``lookupNode``, then the node's own ``getPid``, each with a
+timeout: a refused connection is a dead process, a changed pid a restart)
+and judges the freshness of ``/intent`` (while the user demonstrates and the
+hand is in view), the tracker's ``objects_state`` and ``track_status`` (while
+it tracks something) and ``/joint_states``, all through
+``tradedctl.health.Liveness``. Its verdict goes to the supervisor (phase
+``recovering``, the dead node named) and to the pick machine (the
+``Recovery`` port: interrupted steps wait and are retried). A tracker that
+restarted is given the objects still on the table again.
 """
 from __future__ import annotations
 
 import json
+import socket
 import threading
+import time
+import xmlrpc.client
 from dataclasses import asdict
 
 import numpy as np
@@ -29,7 +43,8 @@ from tradedctl.control.episode import new_timeline, record
 from tradedctl.control.pick import TradedControl
 from tradedctl.control.ports import Found, Gripper, IntentEstimate, Plan
 from tradedctl.control.remaining import RemainingGoal
-from tradedctl.control.supervisor import Phase, Supervisor
+from tradedctl.control.supervisor import RECOVERING, Phase, Supervisor
+from tradedctl.health import Liveness
 from tradedctl.msg import TradedControlStatus
 from tradedctl.params import check_params, strict_json
 from tradedctl.ros.calls import Caller
@@ -46,7 +61,39 @@ PARAMS = {
     "gripper_service": "/sim/set_gripper", "find_objects_service": "/object_initializer/find_objects",
     "tracker_ns": "/particle_tracker", "service_timeout": 30.0, "execute_margin": 30.0,
     "result_file": "", "exit_when_done": False, "user": "", "seed": "",
+    "watch_nodes": ["/intent", "/planner", "/object_initializer"], "joint_states_topic": "/joint_states",
+    "ping_period": 0.3, "ping_timeout": 1.0, "objects_max_age": 3.0, "intent_max_age": 1.5,
+    "joint_states_max_age": 3.0, "resume_timeout": 120.0, "fault_grace": 2.0,
 }
+
+
+class _Transport(xmlrpc.client.Transport):
+    """XML-RPC with a timeout (a hung node must not hang the monitor)."""
+
+    def __init__(self, timeout: float):
+        super().__init__()
+        self.timeout = timeout
+
+    def make_connection(self, host):
+        conn = super().make_connection(host)
+        conn.timeout = self.timeout
+        return conn
+
+
+def ping(master_uri: str, caller: str, node: str, timeout: float):
+    """('ok', pid) | ('refused', why) | ('timeout', why): is ``node`` alive now?"""
+    try:
+        code, msg, uri = xmlrpc.client.ServerProxy(master_uri, transport=_Transport(timeout)).lookupNode(caller, node)
+        if code != 1:
+            return "refused", "not registered with the master"
+        code, msg, pid = xmlrpc.client.ServerProxy(uri, transport=_Transport(timeout)).getPid(caller)
+        return ("ok", int(pid)) if code == 1 else ("refused", msg)
+    except (socket.timeout, TimeoutError):
+        return "timeout", f"no answer to a ping within {timeout:g} s"
+    except (ConnectionError, OSError) as e:
+        return "refused", type(e).__name__.replace("Error", " error").replace("Connection", "connection ").strip()
+    except Exception as e:     # a malformed answer: count it as no answer
+        return "timeout", f"ping failed: {type(e).__name__}"
 
 
 class RosPlanner:
@@ -80,6 +127,24 @@ class RosRobot:
                            timeout=plan.duration + self.margin)
         return not err, err or r.message
 
+    def retract(self, speed: float = 0.4):
+        """To Baxter's ``neutral`` arm pose (the pose an episode starts from) in joint space
+        at ``speed`` rad/s: a known pose to re-perceive from after a pick is undone. Not
+        collision-checked (the planner may be what is down)."""
+        from tradedctl.ros.planning import trajectory_msg
+        from tradedctl.scene import baxter
+        names = baxter.arm_joint_names("right")
+        q = self.joints() if self.joints is not None else {}
+        if any(n not in q for n in names):
+            return False, "no joint state to retract from"
+        cur = np.array([q[n] for n in names])
+        goal = baxter.named_pose("neutral", "right")
+        dur = float(max(2.0, np.max(np.abs(goal - cur)) / speed + 1.0))
+        traj = trajectory_msg(names, [0.0, dur], [cur, goal])
+        return self.execute(Plan(True, "retract", 0.0, traj, dur))
+
+    joints = None      # () -> {joint: position}, set by the node
+
     def gripper(self, closed: bool) -> Gripper:
         r, err = self.call(self.grip_name, SetBool, bool(closed))
         if err:
@@ -100,10 +165,19 @@ class RosPerception:
         self.msg = None
         self._found = {}         # name -> ObjectState of the last find
         self._lock = threading.Lock()
+        self.tracking = True     # the tracker is expected to publish (auto_start tracks the layout)
+        self.on_track = lambda names: None     # told after each successful track_objects
 
     def on_objects(self, msg):
         with self._lock:
             self.msg = msg
+
+    def wait_ready(self, timeout: float) -> bool:
+        """Until the tracker publishes estimates again (after a track_objects), at most ``timeout`` s."""
+        end = time.monotonic() + timeout
+        while not self.ready() and time.monotonic() < end and not rospy.is_shutdown():
+            time.sleep(0.05)
+        return self.ready()
 
     def ready(self) -> bool:
         with self._lock:
@@ -136,12 +210,27 @@ class RosPerception:
         if not err:
             with self._lock:
                 self.msg = None       # wait for the restarted tracker's own estimates
+            self.tracking = bool(names)
+            self.on_track(names)
         return err
 
 
 class RosClock:
     def now(self) -> float:
         return rospy.get_time()
+
+
+class RosRecovery:
+    """The pick machine's Recovery port: the monitor's verdict, and time passing."""
+
+    def __init__(self, node):
+        self.node = node
+
+    def down(self) -> dict:
+        return self.node.down_now()
+
+    def wait(self, seconds: float) -> None:
+        time.sleep(seconds)
 
 
 def status_msg(sv: Supervisor, phase: str, message: str, unavailable, stamp=None) -> TradedControlStatus:
@@ -168,13 +257,33 @@ class TradedControlNode:
         self.diag.expect_input("hand", required=False)
         self.call = Caller(float(P["service_timeout"]), health=self.diag)
         self.perception = RosPerception(self.call, P["find_objects_service"], P["tracker_ns"])
+        self.robot = RosRobot(self.call, P["execute_service"], P["gripper_service"], float(P["execute_margin"]),
+                              P["execute_action"])
+        self.robot.joints = self.joints_now
+        self._joints, self._joints_lock = {}, threading.Lock()
+        self.tracker_node = "/" + P["tracker_ns"].strip("/")
+        self.objects_topic = P["objects_topic"] or self.tracker_node + "/objects_state"
+        self.live = Liveness()
+        self.live_lock = threading.Lock()
+        self._down = {}
+        self._seen_ready = False
+        for n in list(P["watch_nodes"]) + [self.tracker_node]:
+            self.live.depend(n.strip("/"))
+        tracker = self.tracker_node.strip("/")
+        self.live.watch(self.objects_topic, tracker, float(P["objects_max_age"]))
+        self.live.watch(self.tracker_node + "/track_status", tracker, float(P["objects_max_age"]))
+        self.live.watch("/intent", "intent", float(P["intent_max_age"]), needs="hand present")
+        self.live.watch(P["joint_states_topic"], "sim", float(P["joint_states_max_age"]))
+        self.live.answered("sim", 0.0)       # the sim is required: it is not pinged (its topic is watched)
+        self.live.enable("/intent", False)
+        self.perception.on_track = self._on_track
         self.tc = TradedControl(
             Supervisor(mode=P["mode"], n_picks=int(P["n_picks"]), hand_timeout=float(P["hand_timeout"])),
             RemainingGoal(int(P["consecutive_frames"]), int(P["ignored_frames"])), self.perception,
-            RosPlanner(self.call, P["planner_service"]),
-            RosRobot(self.call, P["execute_service"], P["gripper_service"], float(P["execute_margin"]),
-                     P["execute_action"]),
-            RosClock(), lock=self.lock, log=lambda s: rospy.loginfo("traded_control: %s", s))
+            RosPlanner(self.call, P["planner_service"]), self.robot,
+            RosClock(), lock=self.lock, log=lambda s: rospy.loginfo("traded_control: %s", s),
+            recovery=RosRecovery(self), resume_timeout=float(P["resume_timeout"]),
+            fault_grace=float(P["fault_grace"]))
         self.sv = self.tc.sv
         self.timeline = new_timeline()
         self.speed = None
@@ -184,10 +293,107 @@ class TradedControlNode:
         self.written = False       # ... and is written: only now the status says 'done'
         self._logged = 0
         self._message = ""
+        self.last_hand_present = None
+        self._resyncing = False
+
+    # -- who is alive ------------------------------------------------------------
+    def joints_now(self) -> dict:
+        with self._joints_lock:
+            return dict(self._joints)
+
+    def on_joints(self, msg):
+        self.tick(self.P["joint_states_topic"])
+        if len(msg.name) == len(msg.position):
+            with self._joints_lock:
+                self._joints.update(zip(msg.name, map(float, msg.position)))
+
+    def on_objects(self, msg):
+        self.diag.tick("objects")
+        self.tick(self.objects_topic)
+        self.perception.on_objects(msg)
+        self.tc.remember(o.name for o in msg.objects_state if o.name)
+
+    def tick(self, topic: str):
+        with self.live_lock:
+            self.live.tick(topic, rospy.get_time())
+
+    def _on_track(self, names):
+        with self.live_lock:
+            for t in (self.objects_topic, self.tracker_node + "/track_status"):
+                self.live.enable(t, bool(names), restart=True)
+
+    def down_now(self) -> dict:
+        with self.live_lock:
+            return dict(self._down)
+
+    def monitor(self):
+        """The monitor thread: ping the watched nodes, judge the watched topics, tell the
+        supervisor, give a restarted tracker its objects (module docstring)."""
+        import rosgraph
+        master, me = rosgraph.get_master_uri(), rospy.get_name()
+        period, timeout = float(self.P["ping_period"]), float(self.P["ping_timeout"])
+        while not rospy.is_shutdown():
+            t0 = time.monotonic()
+            for node in sorted(self.live.nodes):
+                if node == "sim":
+                    continue
+                kind, v = ping(master, me, "/" + node, timeout)
+                with self.live_lock:
+                    now = rospy.get_time()
+                    if kind == "ok":
+                        self.live.answered(node, now, v)
+                    elif kind == "refused":
+                        self.live.refused(node, now, v)
+                    else:
+                        self.live.no_answer(node, now, v)
+            self.check_health()
+            time.sleep(max(0.0, period - (time.monotonic() - t0)))
+
+    def check_health(self):
+        now = rospy.get_time()
+        with self.lock:
+            demo = self.sv.phase == Phase.DEMONSTRATING
+            done = self.sv.phase == Phase.DONE
+        with self.live_lock:
+            self.live.enable("/intent", demo)
+            down = self.live.down(now)
+            restarted = self.live.restarts()
+        if not self._seen_ready:       # start-up: nodes not started yet are not faults
+            self._seen_ready = self.perception.ready()
+            down = {n: w for n, w in down.items() if "not started yet" not in w}
+        with self.live_lock:
+            self._down = down
+        changed = False
+        with self.lock:
+            if down != self.sv.down and not done:
+                self.sv.health(now, down)
+                changed = True
+        if self.tracker_node.strip("/") in restarted and not done:
+            rospy.logwarn("traded_control: %s restarted (empty): finding and tracking the objects again",
+                          self.tracker_node)
+            self.tc.resync_needed = True
+        if self.tc.resync_needed and not self.tc.busy and not self._resyncing and not done:
+            self._resyncing = True
+            threading.Thread(target=self._resync, daemon=True).start()
+        if changed:
+            self.publish_status()
+
+    def _resync(self):
+        try:
+            if not self.tc._needed_down():
+                self.tc.resync()
+        except Exception as e:
+            rospy.logerr("traded_control: resync raised %s", e)
+        finally:
+            self._resyncing = False
+        self.publish_status()
 
     # -- inputs ----------------------------------------------------------------
     def on_hand(self, msg):
         self.diag.tick("hand")
+        if msg.is_present:
+            self.tick("hand present")
+            self.last_hand_present = rospy.get_time()
         v = np.asarray(msg.palm_velocity, dtype=float)
         self.speed = float(np.linalg.norm(v)) if msg.is_present and v.size == 3 and np.all(np.isfinite(v)) else None
 
@@ -213,6 +419,7 @@ class TradedControlNode:
 
     def on_intent(self, msg):
         self.diag.tick("intent")
+        self.tick("/intent")
         now = rospy.get_time()
         with self.lock:
             if self.in_demo:
@@ -237,8 +444,11 @@ class TradedControlNode:
         now = rospy.get_time()
         with self.lock:
             since = self.last_intent
+            hand = self.last_hand_present
             lost = (self.sv.phase == Phase.DEMONSTRATING and since is not None
-                    and now - since >= self.sv.hand_timeout)
+                    and now - since >= self.sv.hand_timeout
+                    # no intent while hand frames with a hand keep coming is the intent node's fault
+                    and (hand is None or now - hand >= self.sv.hand_timeout))
         if lost:                            # no intent: the hand is gone
             self.tc.hand_absent(since, now)
         self.step()
@@ -283,12 +493,17 @@ class TradedControlNode:
                 rospy.loginfo("traded_control: %s", line)
             if new:
                 self._message = "; ".join(new)
-            phase = self.sv.phase.value
+            phase = self.sv.display_phase
             if self.sv.phase == Phase.DONE and not self.written:
                 phase = Phase.EXECUTING.value      # 'done' only once the result is written
-            if phase == Phase.WAITING.value and not self.perception.ready():
+            if phase == Phase.WAITING.value and (not self.perception.ready() or self.tc.resync_needed):
                 phase = "initialising"             # no perceived objects yet: not ready for the user
-            return status_msg(self.sv, phase, self._message, self.call.unavailable, rospy.Time.now())
+            down = dict(self.sv.down)
+            message = self._message
+            if phase == RECOVERING:
+                message = "recovering: " + "; ".join(down[n] for n in sorted(down)) + \
+                    (f" (pick: {self.tc.stage})" if self.tc.stage else "") + f" | {self._message}"
+            return status_msg(self.sv, phase, message, set(self.call.unavailable) | set(down), rospy.Time.now())
 
     def publish_status(self):
         self.status_pub.publish(self.status())
@@ -300,7 +515,8 @@ class TradedControlNode:
                      user_order=[p.true_object for p in self.sv.picks],
                      picks_ok=[bool(p.success) for p in self.sv.picks])
             return strict_json({"summary": s, "user": self.P["user"], "seed": self.P["seed"], "log": self.sv.log,
-                                "picks": [asdict(p) for p in self.sv.picks], "timeline": self.timeline})
+                                "picks": [asdict(p) for p in self.sv.picks], "timeline": self.timeline,
+                                "interrupted": [asdict(p) for p in self.sv.interrupted]})
 
     def finish(self):
         d = self.result()
