@@ -249,7 +249,8 @@ class Liveness:
 
     def refused(self, node: str, now: float, why: str = "connection refused") -> None:
         n = self.nodes.setdefault(node, _Node())
-        n.alive, n.why = False, why
+        if n.seen:                   # never up yet: still "not started yet"
+            n.alive, n.why = False, why
 
     def no_answer(self, node: str, now: float, why: str = "did not answer a ping") -> None:
         n = self.nodes.setdefault(node, _Node())

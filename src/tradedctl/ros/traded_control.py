@@ -45,6 +45,7 @@ from tradedctl.control.ports import Found, Gripper, IntentEstimate, Plan
 from tradedctl.control.remaining import RemainingGoal
 from tradedctl.control.supervisor import RECOVERING, Phase, Supervisor
 from tradedctl.health import Liveness
+from tradedctl.scene.catalogue import OBJECT_NAMES
 from tradedctl.msg import TradedControlStatus
 from tradedctl.params import check_params, strict_json
 from tradedctl.ros.calls import Caller
@@ -90,8 +91,10 @@ def ping(master_uri: str, caller: str, node: str, timeout: float):
         return ("ok", int(pid)) if code == 1 else ("refused", msg)
     except (socket.timeout, TimeoutError):
         return "timeout", f"no answer to a ping within {timeout:g} s"
+    except ConnectionRefusedError:
+        return "refused", "connection refused: the process is gone"
     except (ConnectionError, OSError) as e:
-        return "refused", type(e).__name__.replace("Error", " error").replace("Connection", "connection ").strip()
+        return "refused", f"{type(e).__name__}: {e}"
     except Exception as e:     # a malformed answer: count it as no answer
         return "timeout", f"ping failed: {type(e).__name__}"
 
@@ -276,6 +279,9 @@ class TradedControlNode:
         self.live.watch(P["joint_states_topic"], "sim", float(P["joint_states_max_age"]))
         self.live.answered("sim", 0.0)       # the sim is required: it is not pinged (its topic is watched)
         self.live.enable("/intent", False)
+        for t in (self.objects_topic, self.tracker_node + "/track_status"):
+            self.live.enable(t, False)      # expected from the first estimates on (auto_start takes a while)
+        self._objects_seen = False
         self.perception.on_track = self._on_track
         self.tc = TradedControl(
             Supervisor(mode=P["mode"], n_picks=int(P["n_picks"]), hand_timeout=float(P["hand_timeout"])),
@@ -309,9 +315,12 @@ class TradedControlNode:
 
     def on_objects(self, msg):
         self.diag.tick("objects")
+        if not self._objects_seen:
+            self._objects_seen = True
+            self._on_track([o.name for o in msg.objects_state])
         self.tick(self.objects_topic)
         self.perception.on_objects(msg)
-        self.tc.remember(o.name for o in msg.objects_state if o.name)
+        self.tc.remember(o.name for o in msg.objects_state if o.name in OBJECT_NAMES)
 
     def tick(self, topic: str):
         with self.live_lock:
