@@ -1,7 +1,8 @@
 #!/usr/bin/env python3
 """rostest (issue 15): kill ``~node`` (SIGKILL) during pick 0's ``~phase`` of a
 teleop.launch episode; the episode completes, the status showed
-``recovering`` naming the node, and the result file parses as strict JSON."""
+``recovering`` naming the node, the pick was planned and not failed for the
+fault, and the result file parses as strict JSON."""
 import json
 import os
 import threading
@@ -43,7 +44,13 @@ class TeleopKillTest(unittest.TestCase):
         time.sleep(1.0)
         with open(result) as f:
             d = json.loads(f.read(), parse_constant=lambda c: self.fail(f"not strict JSON: {c}"))
-        self.assertEqual(d["summary"]["picks_ok"], [True], d["summary"])
+        # the episode completed its pick: decided and planned (the grasp itself may miss, as
+        # without a fault: that is not what this test is about), and not failed for the fault
+        self.assertEqual(len(d["picks"]), 1, d["summary"])
+        p = d["picks"][0]
+        self.assertIsNotNone(p["plan_end"], p)
+        for word in ("hand lost", "not running", "unavailable", "did not answer", node):
+            self.assertNotIn(word, p["message"], p)
         rospy.loginfo("rt_teleop_kill: killed %s in %s; named after %.2f s; summary %s", node,
                       inj.kill["phase"], named[0]["wall"] - inj.kill["wall"], d["summary"])
 

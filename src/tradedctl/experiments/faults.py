@@ -105,6 +105,19 @@ def analyse(inj: dict, result_text) -> dict:
     return out
 
 
+def wait_for_master(uri: str, timeout: float) -> bool:
+    import xmlrpc.client
+    end = time.time() + timeout
+    while time.time() < end:
+        try:
+            xmlrpc.client.ServerProxy(uri).getPid("/faults")
+            time.sleep(2.0)       # roslaunch sets the parameters next
+            return True
+        except OSError:
+            time.sleep(0.5)
+    return False
+
+
 def run_episode(case: str, seed: int, k: int, timeout: float, keep: Path) -> dict:
     plan = fault_plan(case, seed, k)
     ep_seed = seed + k
@@ -121,7 +134,7 @@ def run_episode(case: str, seed: int, k: int, timeout: float, keep: Path) -> dic
                  "exit_when_done:=true"], stdout=f, stderr=subprocess.STDOUT, env=env)
             inj = None
             if plan["nodes"]:
-                time.sleep(3.0)
+                wait_for_master(env["ROS_MASTER_URI"], 120.0)
                 inj = subprocess.Popen(
                     ["rosrun", "tradedctl", "fault_injector", f"_nodes:={','.join(plan['nodes'])}",
                      f"_pick:={plan['pick']}", f"_phase:={plan['phase']}", f"_delay:={plan['delay']}",

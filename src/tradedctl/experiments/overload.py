@@ -30,7 +30,8 @@ def run(tracker: str, rate: float, seconds: float, seed: int, log) -> dict:
     launch = subprocess.Popen(["roslaunch", "-p", str(port), "tradedctl", f"{tracker}_tracker.launch"],
                               stdout=log, stderr=subprocess.STDOUT, env=env)
     try:
-        time.sleep(3.0)
+        from tradedctl.experiments.faults import wait_for_master
+        wait_for_master(env["ROS_MASTER_URI"], 120.0)
         p = subprocess.run([sys.executable, "-m", "tradedctl.ros.overload", f"{tracker}_tracker", str(rate),
                             str(seconds), str(seed)], env=env, capture_output=True, text=True,
                            timeout=seconds + 400)

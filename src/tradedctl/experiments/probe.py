@@ -53,7 +53,8 @@ def main(argv=None):
                               stdout=log, stderr=subprocess.STDOUT, env=env)
     out = a.out / "probe.json"
     try:
-        time.sleep(5.0)
+        from tradedctl.experiments.faults import wait_for_master
+        wait_for_master(env["ROS_MASTER_URI"], 120.0)
         subprocess.run([sys.executable, "-m", "tradedctl.ros.probe", str(out)], env=env, check=False, timeout=3000)
     finally:
         launch.terminate()
