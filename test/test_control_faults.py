@@ -217,3 +217,12 @@ def test_a_genuine_plan_failure_is_not_retried():
     clock.t = t
     rep = tc.run_pick(cmd)
     assert not rep.planned and not rep.faults and ports.calls.count("plan grasp") == 1
+
+
+def test_dead_lists_only_processes_gone_not_silent_topics():
+    lv = Liveness()
+    lv.answered("particle_tracker", 0.0, 1)
+    lv.watch("/particle_tracker/objects_state", "particle_tracker", 1.0)
+    assert "not publishing" in lv.down(5.0)["particle_tracker"] and lv.dead() == {}
+    lv.refused("particle_tracker", 5.0)
+    assert "not running" in lv.dead()["particle_tracker"]

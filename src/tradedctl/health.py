@@ -287,6 +287,11 @@ class Liveness:
                 out[w.node] = f"{w.node} node not publishing {topic} ({what})"
         return out
 
+    def dead(self) -> Dict[str, str]:
+        """{node: why} of the dependencies whose process is gone or not started (pings only)."""
+        return {name: (f"{name} node not running ({n.why})" if n.alive is False else f"{name} node not started yet")
+                for name, n in self.nodes.items() if n.alive is False or not n.seen}
+
     def restarts(self) -> set:
         """Nodes that restarted since the last call (each handed out once)."""
         out, self._restarted = self._restarted, set()

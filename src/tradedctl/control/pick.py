@@ -107,7 +107,7 @@ class TradedControl:
         self.known = set()          # every object perceived in this episode (what a restarted tracker is given)
         self.resync_needed = False  # the tracker restarted (empty): find and track the remaining objects
         self.busy = False           # a pick is running (its worker resyncs; else the driver calls resync)
-        self._perceiving = threading.Lock()
+        self._perceiving = threading.RLock()
 
     # -- decide (events from the user and the intent port) --------------------
     def demo_started(self, t: float, true_object: str = None, true_direction: str = None):
@@ -216,6 +216,14 @@ class TradedControl:
             return {}
         return {n: why for n, why in self.recovery.down().items() if n not in self.not_needed}
 
+    def _needed_dead(self) -> Dict[str, str]:
+        """Needed dependencies whose process is gone (a silent but living tracker is not: a
+        resync is what makes it publish again)."""
+        if self.recovery is None:
+            return {}
+        dead = getattr(self.recovery, "dead", self.recovery.down)
+        return {n: why for n, why in dead().items() if n not in self.not_needed}
+
     def _fault(self) -> Optional[str]:
         """Why the step that just failed failed for a dead dependency (None: it did not)."""
         if self.recovery is None:
@@ -235,14 +243,15 @@ class TradedControl:
         """Until every dependency a pick needs is up again (and a restarted tracker is given
         its objects), at most ``resume_timeout`` s."""
         deadline = self.clock.now() + self.resume_timeout
-        while self._needed_down() or self.resync_needed:
+        while True:
+            if self.resync_needed:
+                if not self._needed_dead() and self.resync():
+                    continue
+            elif not self._needed_down():
+                return True
             if self.clock.now() >= deadline:
                 return False
-            if not self._needed_down() and self.resync_needed:
-                self.resync()
-                continue
             self.recovery.wait(0.2)
-        return True
 
     def _step(self, rep: PickReport, label: str, fn, judge):
         """``fn()``, retried after a dead dependency came back (module docstring).
@@ -250,7 +259,7 @@ class TradedControl:
         stage = self.stage
         r = None
         for attempt in range(self.max_resumes + 1):
-            if self.resync_needed and self.recovery is not None and not self._needed_down():
+            if self.resync_needed and self.recovery is not None and not self._needed_dead():
                 self.resync()
             self.stage = stage
             r = fn()
@@ -273,6 +282,8 @@ class TradedControl:
         """Give a restarted (empty) tracker the objects still on the table: find them, track
         them. True when tracking was restarted."""
         with self._perceiving:
+            if not self.resync_needed:          # done meanwhile (by the pick or the driver)
+                return True
             names = sorted((self.known | set(self.perception.objects())) - self.goal.picked)
             if not names:
                 self.resync_needed = False

@@ -232,6 +232,10 @@ class RosRecovery:
     def down(self) -> dict:
         return self.node.down_now()
 
+    def dead(self) -> dict:
+        with self.node.live_lock:
+            return {n: w for n, w in self.node.live.dead().items() if n in self.node._down}
+
     def wait(self, seconds: float) -> None:
         time.sleep(seconds)
 
@@ -301,6 +305,7 @@ class TradedControlNode:
         self._message = ""
         self.last_hand_present = None
         self._resyncing = False
+        self._silent_resync = -1e9
 
     # -- who is alive ------------------------------------------------------------
     def joints_now(self) -> dict:
@@ -377,11 +382,18 @@ class TradedControlNode:
             if down != self.sv.down and not done:
                 self.sv.health(now, down)
                 changed = True
-        if self.tracker_node.strip("/") in restarted and not done:
+        tracker = self.tracker_node.strip("/")
+        if tracker in restarted and not done:
             rospy.logwarn("traded_control: %s restarted (empty): finding and tracking the objects again",
                           self.tracker_node)
             self.tc.resync_needed = True
-        if self.tc.resync_needed and not self.tc.busy and not self._resyncing and not done:
+        elif (not done and "not publishing" in down.get(tracker, "") and not self.tc.resync_needed
+              and now - self._silent_resync >= 10.0):
+            # alive but silent (e.g. a restart the pings did not see): give it its objects again
+            self._silent_resync = now
+            self.tc.resync_needed = True
+        if (self.tc.resync_needed and not self.tc.busy and not self._resyncing and not done
+                and not self.tc._needed_dead()):
             self._resyncing = True
             threading.Thread(target=self._resync, daemon=True).start()
         if changed:
@@ -389,8 +401,7 @@ class TradedControlNode:
 
     def _resync(self):
         try:
-            if not self.tc._needed_down():
-                self.tc.resync()
+            self.tc.resync()
         except Exception as e:
             rospy.logerr("traded_control: resync raised %s", e)
         finally:
