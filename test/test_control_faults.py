@@ -223,6 +223,7 @@ def test_dead_lists_only_processes_gone_not_silent_topics():
     lv = Liveness()
     lv.answered("particle_tracker", 0.0, 1)
     lv.watch("/particle_tracker/objects_state", "particle_tracker", 1.0)
+    assert lv.down(0.0) == {}                       # expected from now
     assert "not publishing" in lv.down(5.0)["particle_tracker"] and lv.dead() == {}
     lv.refused("particle_tracker", 5.0)
     assert "not running" in lv.dead()["particle_tracker"]
