@@ -260,6 +260,7 @@ class TradedControl:
         r = None
         for attempt in range(self.max_resumes + 1):
             if self.resync_needed and self.recovery is not None and not self._needed_dead():
+                rep.faults.append(f"{label}: the tracker restarted; given its objects first")
                 self.resync()
             self.stage = stage
             r = fn()
@@ -280,7 +281,8 @@ class TradedControl:
 
     def resync(self) -> bool:
         """Give a restarted (empty) tracker the objects still on the table: find them, track
-        them. True when tracking was restarted."""
+        them (those it does not find from their last estimates: the held object is hard to
+        detect in the gripper). True when tracking was restarted."""
         with self._perceiving:
             if not self.resync_needed:          # done meanwhile (by the pick or the driver)
                 return True
@@ -295,7 +297,11 @@ class TradedControl:
                 self.log(f"resync: nothing found ({found.message}); will retry")
                 self.stage = stage
                 return False
-            err = self.perception.track(got)
+            # the ones not found (e.g. the object in the gripper, hard to detect there) from
+            # their last estimates, where there are any
+            err = self.perception.track(names) if len(got) < len(names) else "not tried"
+            if err:
+                err = self.perception.track(got)
             self.stage = stage
             if err:
                 self.log(f"resync: re-tracking failed: {err}; will retry")

@@ -35,6 +35,7 @@ from tradedctl.srv import (ExecuteTrajectory, FindObjects, PlanGrasp, RunMultiOb
                            SetObjectPose)
 
 HANG_S = 20.0
+EXEC_HANG_S = 180.0     # a call that moves the arm (sim time may run at a tenth of real time here)
 NODES = ["sim", "object_initializer", "particle_tracker", "gaussian_tracker", "intent", "planner", "traded_control"]
 ARM = baxter.arm_joint_names("right")
 TRACKERS = ("particle_tracker", "gaussian_tracker")
@@ -62,8 +63,18 @@ class Snapshot:
         with self.lock:
             self.tracked[t] = tuple(sorted(m.names))
 
-    def take(self):
+    def take(self, settle: float = 60.0):
+        """The state, once the arm has been still for 1 s (at most ``settle`` s)."""
+        end = time.time() + settle
         time.sleep(0.3)
+        while time.time() < end:
+            with self.lock:
+                a = dict(self.joints)
+            time.sleep(1.0)
+            with self.lock:
+                b = dict(self.joints)
+            if all(abs(b.get(n, 0.0) - v) < 1e-3 for n, v in a.items()):
+                break
         with self.lock:
             return {"joints": dict(self.joints), "objects": dict(self.objects), "tracked": dict(self.tracked)}
 
@@ -178,17 +189,6 @@ def cases(cur):
     # sim: other services
     add("sim gripper", "set_gripper close then open (valid; not a refusal)",
         lambda: (call("/sim/set_gripper", SetBool, True), call("/sim/set_gripper", SetBool, False))[1], "valid")
-    SP = "/sim/set_object_pose"
-    pose = lambda x, y, z, qw=1.0, qx=0.0: Pose(position=type(Pose().position)(x, y, z),
-                                                orientation=type(Pose().orientation)(qx, 0, 0, qw))
-    add("sim set_object_pose", "unknown object", lambda: call(SP, SetObjectPose, "teapot", pose(0.6, -0.3, -0.1)))
-    add("sim set_object_pose", "empty name", lambda: call(SP, SetObjectPose, "", pose(0.6, -0.3, -0.1)))
-    add("sim set_object_pose", "NaN position", lambda: call(SP, SetObjectPose, "cup", pose(float("nan"), 0, 0)))
-    add("sim set_object_pose", "inf position", lambda: call(SP, SetObjectPose, "cup", pose(float("inf"), 0, 0)))
-    add("sim set_object_pose", "zero quaternion", lambda: call(SP, SetObjectPose, "cup", pose(0.6, -0.3, -0.1, 0.0)))
-    add("sim set_object_pose", "NaN quaternion",
-        lambda: call(SP, SetObjectPose, "cup", pose(0.6, -0.3, -0.1, float("nan"))))
-    add("sim set_object_pose", "1 km away", lambda: call(SP, SetObjectPose, "cup", pose(1000.0, 0, 0)))
     # planner
     P = "/planner/plan"
     for o, d, mo, ex, desc in [("teapot", "top", "grasp", False, "unknown object"),
@@ -205,7 +205,8 @@ def cases(cur):
                                ("teapot", "top", "grasp", True, "unknown object, execute"),
                                ("cup", "left", "grasp", True, "unknown direction, execute"),
                                ("bowl", "top", "throw", True, "unknown motion, execute")]:
-        add("planner", desc, lambda o=o, d=d, mo=mo, ex=ex: call(P, PlanGrasp, o, d, mo, ex))
+        add("planner", desc, lambda o=o, d=d, mo=mo, ex=ex: call(P, PlanGrasp, o, d, mo, ex,
+                                                                 timeout=EXEC_HANG_S if ex else HANG_S))
     # object_initializer
     F = "/object_initializer/find_objects"
     for names, desc in [(["cup", "cup"], "duplicate names"), (["teapot"], "unknown name"), ([""], "empty name"),
@@ -217,7 +218,7 @@ def cases(cur):
     # trackers
     for t in TRACKERS:
         TO, RO = f"/{t}/track_objects", f"/{t}/run_object_tracker"
-        for objs, desc in [([obj_state(mesh="teapot.obj", name="teapot")], "unknown mesh"),
+        for objs, desc in [([obj_state(mesh="nope.obj", name="nope")], "unknown mesh"),
                            ([obj_state(name="")], "empty name"),
                            ([obj_state(pos=(float("nan"), 0, 1))], "NaN position"),
                            ([obj_state(pos=(float("inf"), 0, 1))], "inf position"),
@@ -230,7 +231,7 @@ def cases(cur):
                            ([obj_state(mesh="../../etc/passwd")], "mesh path escaping the package"),
                            ([obj_state(pos=(0.0, 0.0, -1.0))], "behind the camera")]:
             add(f"{t} track_objects", desc, lambda TO=TO, objs=objs: call(TO, RunMultiObjectTracker, objs))
-        for o, desc in [(obj_state(mesh="teapot.obj", name="teapot"), "unknown mesh"),
+        for o, desc in [(obj_state(mesh="nope.obj", name="nope"), "unknown mesh"),
                         (obj_state(pos=(float("nan"), 0, 1)), "NaN position"),
                         (obj_state(quat=(0, 0, 0, 0)), "zero quaternion"),
                         (obj_state(name=""), "empty name")]:
@@ -301,6 +302,21 @@ def cases(cur):
                        ("unknown object", lambda: ObjectsState(objects_state=[obj_state(name="teapot",
                                                                                         mesh="teapot.obj")]))]:
         add("objects_state into planner and intent", desc, burst(OP["particle_tracker"], make), "topic")
+    # last: a set_object_pose the sim accepts would move an object for every case after it
+    late = lambda cat, desc, fn, kind="call": out.append((cat, desc, kind, fn))
+    SP = "/sim/set_object_pose"
+    pose = lambda x, y, z, qw=1.0, qx=0.0: Pose(position=type(Pose().position)(x, y, z),
+                                                orientation=type(Pose().orientation)(qx, 0, 0, qw))
+    late("sim set_object_pose", "unknown object", lambda: call(SP, SetObjectPose, "teapot", pose(0.6, -0.3, -0.1)))
+    late("sim set_object_pose", "empty name", lambda: call(SP, SetObjectPose, "", pose(0.6, -0.3, -0.1)))
+    late("sim set_object_pose", "NaN position", lambda: call(SP, SetObjectPose, "cup", pose(float("nan"), 0, 0)))
+    late("sim set_object_pose", "inf position", lambda: call(SP, SetObjectPose, "cup", pose(float("inf"), 0, 0)))
+    late("sim set_object_pose", "zero quaternion", lambda: call(SP, SetObjectPose, "cup", pose(0.6, -0.3, -0.1, 0.0)))
+    late("sim set_object_pose", "NaN quaternion",
+        lambda: call(SP, SetObjectPose, "cup", pose(0.6, -0.3, -0.1, float("nan"))))
+    late("sim set_object_pose", "position 1e30", lambda: call(SP, SetObjectPose, "cup", pose(1e30, 0, 0)))
+    late("sim set_object_pose", "quaternion of norm 2", lambda: call(SP, SetObjectPose, "cup",
+                                                                   pose(0.6, -0.3, -0.1, 2.0)))
     return out
 
 
