@@ -257,6 +257,10 @@ def test_world_move_object(world):
     for bad, why in [("unicorn", "no object"), ("cube", "finite")]:
         with pytest.raises(ValueError, match=why):
             world.move_object(bad, np.full((4, 4), np.nan) if bad == "cube" else T)
+    far = T.copy()
+    far[0, 3] = 1e30                                    # accepted once; the physics then lost the body
+    with pytest.raises(ValueError, match="from the base"):
+        world.move_object("cube", far)
     assert np.allclose(world.object_poses()["cube"], poses["cube"])
     got = world.move_object("cube", T)
     assert np.allclose(got[:3, 3], T[:3, 3], atol=1e-4)

@@ -280,8 +280,9 @@ def cases(cur):
         for k, v in kw.items():
             setattr(m, k, v)
         return m
-    for desc, make in [("NaN palm position", lambda: hand(palm_position=[float("nan")] * 3)),
-                       ("palm position of length 2", lambda: hand(palm_position=[0.0, 0.1])),
+    from geometry_msgs.msg import Point
+    for desc, make in [("NaN palm centre", lambda: hand(palm_center=Point(float("nan"), 0.0, 0.0))),
+                       ("palm velocity of length 2", lambda: hand(palm_velocity=[0.0, 0.1])),
                        ("inf velocity", lambda: hand(palm_velocity=[float("inf")] * 3)),
                        ("stamp 0", lambda: Hand(is_present=True)),
                        ("stamp in 2100", lambda: (lambda m: (setattr(m.header, "stamp", rospy.Time(4102444800)), m)[1])(

@@ -305,6 +305,9 @@ class World:
                     p.changeDynamics(self.bodies[n], -1, activationState=p.ACTIVATION_STATE_SLEEP, **self._p)
         return self.object_poses()
 
+    #: move_object refuses positions farther from the base (m): pybullet loses such bodies
+    MAX_OBJECT_DISTANCE = 10.0
+
     def move_object(self, name: str, T_base_obj) -> np.ndarray:
         """Teleport one object of the scene to ``T_base_obj`` (at rest; for tests
         of loss and recovery: a kidnap, hiding it, taking it out of view).
@@ -316,6 +319,9 @@ class World:
             raise ValueError("pose is not a finite 4x4 matrix")
         if np.abs(T[:3, :3].T @ T[:3, :3] - np.eye(3)).max() > 1e-3 or np.linalg.det(T[:3, :3]) < 0:
             raise ValueError("pose rotation is not a rotation")
+        if np.linalg.norm(T[:3, 3]) > self.MAX_OBJECT_DISTANCE:
+            raise ValueError(f"position {np.round(T[:3, 3], 3).tolist()} is more than {self.MAX_OBJECT_DISTANCE:g} m "
+                             f"from the base (the physics would lose it)")
         held = [a for a, g in self._grasps.items() if g and g[0] == name]
         if held:
             raise ValueError(f"{name} is held by the {held[0]} gripper")
