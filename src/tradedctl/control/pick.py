@@ -299,8 +299,10 @@ class TradedControl:
                 return False
             # the ones not found (e.g. the object in the gripper, hard to detect there) from
             # their last estimates, where there are any
+            tracked = names
             err = self.perception.track(names) if len(got) < len(names) else "not tried"
             if err:
+                tracked = got
                 err = self.perception.track(got)
             self.stage = stage
             if err:
@@ -310,8 +312,9 @@ class TradedControl:
             wait = getattr(self.perception, "wait_ready", None)
             if wait is not None:
                 wait(10.0)
-            self._note(f"tracker given its objects again: {', '.join(got)}"
-                       + (f" (not found: {found.message})" if found.message else ""))
+            self._note(f"tracker given its objects again: {', '.join(tracked)}"
+                       + (f" ({', '.join(n for n in tracked if n not in got)} from the last estimate: "
+                          f"{found.message})" if len(got) < len(tracked) else ""))
             return True
 
     def _undo(self, cmd: PlanCommand, rep: PickReport):

@@ -41,6 +41,7 @@ def main(tracker: str, rate: float, seconds: float, seed: int = 0):
     rospy.init_node("overload", disable_signals=True)
     from tradedctl.sim.world import World
     w = World(seed=seed, noise=True)
+    w.set_scene(["cup", "cube", "bowl"], seed=seed)
     frame = w.render()
     cam = w.camera
     depth = np.ascontiguousarray(frame.depth, dtype=np.float32)
