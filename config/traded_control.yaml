@@ -16,7 +16,7 @@ execute_margin: 30.0
 watch_nodes: [/intent, /planner, /object_initializer]
 joint_states_topic: /joint_states
 ping_period: 0.3                  # s (wall) between pings of every watched node
-ping_timeout: 1.0                 # s; two unanswered pings in a row = down (a refused connection: at once)
+ping_timeout: 2.0                 # s; three unanswered pings in a row = not answering (a refused connection: at once)
 objects_max_age: 3.0              # s (ROS time): tracker objects_state / track_status silent longer = tracker down
 intent_max_age: 1.5               # s: no /intent while hand frames with a hand arrive = intent node down
 joint_states_max_age: 3.0

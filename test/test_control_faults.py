@@ -37,7 +37,7 @@ def test_one_unanswered_ping_is_not_yet_a_dead_node():
     lv.no_answer("intent", 0.3)
     assert lv.down(0.3) == {}
     lv.no_answer("intent", 0.6)
-    assert "intent node not running" in lv.down(0.6)["intent"]
+    assert "intent node not answering" in lv.down(0.6)["intent"]       # alive perhaps, but not answering
     lv.answered("intent", 0.9, 1)                    # same pid: it was only slow, no restart
     assert lv.down(0.9) == {} and lv.restarts() == set()
 
@@ -159,6 +159,12 @@ class FaultyPorts(Ports):
             return Plan(False, "object poses are stale", 0.0)
         return super().plan(obj, direction, motion)
 
+    def find(self, names):
+        if "object_initializer" in self.faults.down():
+            self._enter("find (dead)", 0.1)
+            return Found({}, "/object_initializer/find_objects unavailable")
+        return super().find(names)
+
 
 def faulty_machine(schedule, **kw):
     lock, clock = threading.Lock(), SimClock()
@@ -227,3 +233,14 @@ def test_dead_lists_only_processes_gone_not_silent_topics():
     assert "not publishing" in lv.down(5.0)["particle_tracker"] and lv.dead() == {}
     lv.refused("particle_tracker", 5.0)
     assert "not running" in lv.dead()["particle_tracker"]
+
+
+def test_a_plan_failing_while_only_the_initialiser_is_down_is_the_plans_own():
+    tc, ports, clock = faulty_machine([(0.0, 100.0, "object_initializer", "object_initializer node not running (x)")],
+                                      plan_ok=False)
+    tc.needs = {"plan": {"planner", "particle_tracker"}, "find": {"object_initializer"}, "track": {"particle_tracker"}}
+    cmd, t = demo(tc, ports, 0.0)
+    clock.t = t
+    rep = tc.run_pick(cmd)
+    assert not rep.planned and ports.calls.count("plan grasp") == 1    # not retried for the initialiser
+    assert any("find" in f for f in rep.faults)                        # ... but the find after it waits for it

@@ -180,6 +180,7 @@ class _Node:
     why: str = ""
     misses: int = 0                  # unanswered pings in a row (a timeout, not a refusal)
     seen: bool = False               # answered at least once
+    gone: bool = False               # refused (the process is gone), not merely slow to answer
 
 
 @dataclass(frozen=True)
@@ -208,7 +209,7 @@ class Liveness:
     tracker is empty and must be given its objects again).
     """
 
-    def __init__(self, miss_limit: int = 2):
+    def __init__(self, miss_limit: int = 3):
         self.nodes: Dict[str, _Node] = {}
         self.topics: Dict[str, TopicWatch] = {}
         self.enabled: Dict[str, bool] = {}
@@ -243,19 +244,19 @@ class Liveness:
         if n.seen and ((pid is not None and n.pid is not None and pid != n.pid)
                        or ((pid is None or n.pid is None) and n.alive is False)):
             self._restarted.add(node)       # a new process (or, without pids, back after being down)
-        n.alive, n.why, n.misses, n.seen = True, "", 0, True
+        n.alive, n.why, n.misses, n.seen, n.gone = True, "", 0, True, False
         if pid is not None:
             n.pid = pid
 
     def refused(self, node: str, now: float, why: str = "connection refused") -> None:
         n = self.nodes.setdefault(node, _Node())
         if n.seen:                   # never up yet: still "not started yet"
-            n.alive, n.why = False, why
+            n.alive, n.why, n.gone = False, why, True
 
     def no_answer(self, node: str, now: float, why: str = "did not answer a ping") -> None:
         n = self.nodes.setdefault(node, _Node())
         n.misses += 1
-        if n.misses >= self.miss_limit:
+        if n.misses >= self.miss_limit and not n.gone:
             n.alive, n.why = False, why
 
     # -- judging ---------------------------------------------------------------
@@ -273,7 +274,7 @@ class Liveness:
         out: Dict[str, str] = {}
         for name, n in self.nodes.items():
             if n.alive is False:
-                out[name] = f"{name} node not running ({n.why})"
+                out[name] = f"{name} node {'not running' if n.gone else 'not answering'} ({n.why})"
             elif not n.seen:
                 out[name] = f"{name} node not started yet"
         for topic, w in self.topics.items():
@@ -289,7 +290,8 @@ class Liveness:
 
     def dead(self) -> Dict[str, str]:
         """{node: why} of the dependencies whose process is gone or not started (pings only)."""
-        return {name: (f"{name} node not running ({n.why})" if n.alive is False else f"{name} node not started yet")
+        return {name: (f"{name} node {'not running' if n.gone else 'not answering'} ({n.why})" if n.alive is False
+                       else f"{name} node not started yet")
                 for name, n in self.nodes.items() if n.alive is False or not n.seen}
 
     def restarts(self) -> set:

@@ -88,7 +88,8 @@ class TradedControl:
                  planner: Planner, robot: Robot, clock: Clock, lock=None,
                  log: Callable[[str], None] = lambda s: None,
                  score: Callable[[str], None] = None, recovery=None, resume_timeout: float = 120.0,
-                 fault_grace: float = 2.0, max_resumes: int = 3, not_needed=("intent", "hand_replay")):
+                 fault_grace: float = 2.0, max_resumes: int = 3, not_needed=("intent", "hand_replay"),
+                 needs: Optional[Dict[str, set]] = None):
         self.sv = supervisor
         self.goal = goal
         self.perception = perception
@@ -104,6 +105,9 @@ class TradedControl:
         self.resume_timeout, self.fault_grace, self.max_resumes = float(resume_timeout), float(fault_grace), \
             int(max_resumes)
         self.not_needed = set(not_needed)      # dependencies a pick does not need (intent: the goal is decided)
+        #: the dependencies each kind of step needs ({"plan": {...}, "find": {...}, "track": {...}});
+        #: a failure while only others are down is the step's own (None: every dependency counts)
+        self.needs = needs
         self.known = set()          # every object perceived in this episode (what a restarted tracker is given)
         self.resync_needed = False  # the tracker restarted (empty): find and track the remaining objects
         self.busy = False           # a pick is running (its worker resyncs; else the driver calls resync)
@@ -224,13 +228,14 @@ class TradedControl:
         dead = getattr(self.recovery, "dead", self.recovery.down)
         return {n: why for n, why in dead().items() if n not in self.not_needed}
 
-    def _fault(self) -> Optional[str]:
-        """Why the step that just failed failed for a dead dependency (None: it did not)."""
+    def _fault(self, kind: str = "") -> Optional[str]:
+        """Why the step that just failed failed for a dead dependency it needs (None: it did not)."""
         if self.recovery is None:
             return None
         deadline = self.clock.now() + self.fault_grace
+        need = self.needs.get(kind) if self.needs and kind else None
         while True:
-            down = self._needed_down()
+            down = {n: w for n, w in self._needed_down().items() if need is None or n in need}
             if down:
                 return "; ".join(down[n] for n in sorted(down))
             if self.resync_needed:
@@ -267,7 +272,7 @@ class TradedControl:
             ok, msg = judge(r)
             if ok or attempt == self.max_resumes:
                 return r
-            why = self._fault()
+            why = self._fault(label.split()[-1])
             if why is None:
                 return r
             rep.faults.append(f"{label}: {why}")

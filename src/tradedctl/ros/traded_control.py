@@ -63,7 +63,7 @@ PARAMS = {
     "tracker_ns": "/particle_tracker", "service_timeout": 30.0, "execute_margin": 30.0,
     "result_file": "", "exit_when_done": False, "user": "", "seed": "",
     "watch_nodes": ["/intent", "/planner", "/object_initializer"], "joint_states_topic": "/joint_states",
-    "ping_period": 0.3, "ping_timeout": 1.0, "objects_max_age": 3.0, "intent_max_age": 1.5,
+    "ping_period": 0.3, "ping_timeout": 2.0, "objects_max_age": 3.0, "intent_max_age": 1.5,
     "joint_states_max_age": 3.0, "resume_timeout": 120.0, "fault_grace": 2.0,
 }
 
@@ -293,7 +293,8 @@ class TradedControlNode:
             RosPlanner(self.call, P["planner_service"]), self.robot,
             RosClock(), lock=self.lock, log=lambda s: rospy.loginfo("traded_control: %s", s),
             recovery=RosRecovery(self), resume_timeout=float(P["resume_timeout"]),
-            fault_grace=float(P["fault_grace"]))
+            fault_grace=float(P["fault_grace"]),
+            needs={"plan": {"planner", tracker}, "find": {"object_initializer"}, "track": {tracker}})
         self.sv = self.tc.sv
         self.timeline = new_timeline()
         self.speed = None
