@@ -10,8 +10,8 @@ max_triangles: 3000         # extension: mesh simplification for ray casting
 camera_info_timeout: 2.0    # DBOT's GF node waits 2 s
 
 gaussian_filter:
-  moving_average_update_rate: 1.0
-  center_object_frame: true
+  # not supported (README, Tracking): use_gpu, gpu/*, moving_average_update_rate
+  # (only 1.0: no smoothing), center_object_frame (only true); other values stop the node
   unscented_transform:
     alpha: 1.0
   # extension: per-object pixel budget (0 = all pixels, DBOT)

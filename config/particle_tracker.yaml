@@ -14,11 +14,10 @@ max_triangles: 3000
 camera_info_timeout: 60.0
 
 particle_filter:
-  use_gpu: false            # DBOT: true; there is no GPU path here
   cpu:
     sample_count: 100       # per object (DBOT: 100 shared by all objects' blocks)
-  moving_average_update_rate: 1.0
-  center_object_frame: true
+  # not supported (README, Tracking): use_gpu, gpu/*, moving_average_update_rate
+  # (only 1.0: no smoothing), center_object_frame (only true); other values stop the node
   max_kl_divergence: 2.0
   # extension: per-object pixel budget; an object that would cover more
   # pixels uses every s-th row/column (0 = all, DBOT)

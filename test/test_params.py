@@ -52,3 +52,20 @@ def test_traded_control_refuses_an_unknown_parameter_and_reports_a_typed_status(
     assert (m.mode, m.phase, m.pick, m.picks_total, m.object_name, m.direction) == \
         ("late", "planning", 0, 3, "cube", "right")
     assert list(m.unavailable) == ["/planner/plan"]
+
+
+def test_unsupported_dbot_tracker_parameters_are_refused_by_name():
+    import yaml
+    from tradedctl import PACKAGE_ROOT
+    from tradedctl.params import DBOT_UNSUPPORTED, check_dbot_unsupported
+    for kind in ("particle", "gaussian"):
+        cfg = yaml.safe_load((PACKAGE_ROOT / "config" / f"{kind}_tracker.yaml").read_text())
+        check_dbot_unsupported(cfg, kind)                  # the shipped configs pass ...
+        ns = cfg[f"{kind}_filter"]
+        assert not set(DBOT_UNSUPPORTED) & (set(cfg) | set(ns))   # ... and do not carry them
+        check_dbot_unsupported({f"{kind}_filter": dict(ns, use_gpu=False, center_object_frame=True)}, kind)
+        for key, bad in (("use_gpu", True), ("moving_average_update_rate", 0.5), ("center_object_frame", False)):
+            with pytest.raises(ValueError, match=f"{kind}_filter/{key}"):
+                check_dbot_unsupported({f"{kind}_filter": dict(ns, **{key: bad})}, kind)
+        with pytest.raises(ValueError, match="gpu"):
+            check_dbot_unsupported({f"{kind}_filter": dict(ns, gpu={"sample_count": 6400})}, kind)

@@ -23,6 +23,30 @@ def check_params(given: dict | None, known, where: str) -> dict:
     return {**known, **given} if isinstance(known, dict) else given
 
 
+#: DBOT tracker parameters this package does not support, with the only value it
+#: implements (DBOT's default); any other value is an error at start-up.
+DBOT_UNSUPPORTED = {
+    "use_gpu": (False, "there is no GPU path: the likelihoods are ray-cast on the CPU"),
+    "moving_average_update_rate": (1.0, "the estimate is not smoothed (DBOT's 1.0)"),
+    "center_object_frame": (True, "objects always rotate around the mean of their vertices (DBOT's true)"),
+}
+
+
+def check_dbot_unsupported(cfg: dict | None, where: str) -> None:
+    """ValueError when a tracker config (the top level or its ``particle_filter`` /
+    ``gaussian_filter`` namespace) sets a DBOT parameter this package does not
+    support to anything but the value it implements, or has DBOT's ``gpu`` block."""
+    cfg = dict(cfg or {})
+    for ns, block in [("", cfg)] + [(k + "/", cfg.get(k) or {}) for k in ("particle_filter", "gaussian_filter")]:
+        if not isinstance(block, dict):
+            continue
+        if "gpu" in block:
+            raise ValueError(f"{where}: {ns}gpu is not supported ({DBOT_UNSUPPORTED['use_gpu'][1]})")
+        for k, (only, why) in DBOT_UNSUPPORTED.items():
+            if k in block and block[k] != only:
+                raise ValueError(f"{where}: {ns}{k} = {block[k]!r} is not supported, only {only!r}: {why}")
+
+
 def dataclass_from(cls, given: dict | None):
     """An instance of the dataclass ``cls`` from a parameter dict: each field from
     ``given`` when present, cast to the type of its default, else the default.

@@ -151,6 +151,8 @@ class MultiObjectTracker:
             raise ValueError(f"unknown tracker kind {kind!r}; known: {TRACKER_KINDS}")
         self.kind = kind
         cfg = params if params is not None else default_params(kind)
+        from tradedctl.params import check_dbot_unsupported
+        check_dbot_unsupported(cfg, f"{kind} tracker")      # use_gpu etc.: only DBOT's defaults
         self.cfg = cfg
         ns = cfg.get(f"{kind}_filter", {}) or {}
         self.fparams = (ParticleFilterParams.from_params(ns) if kind == "particle"
