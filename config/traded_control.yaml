@@ -1,8 +1,7 @@
 # traded_control node (scripts/traded_control)
 mode: early                       # early | late
 n_picks: 3                        # demonstrations (pick attempts) per episode
-consecutive_frames: 80            # goal rule t (paper)
-ignored_frames: 300               # goal rule k (paper)
+# the goal rule is the intent node's (config/intent.yaml); this node acts on Intent.goal_identified
 hand_timeout: 1.0                 # s without intent during a demonstration = hand lost
 key_topic: /hand_replay/key       # "start <object> <direction>" / "end"
 planner_service: /planner/plan

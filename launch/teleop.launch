@@ -9,7 +9,9 @@
          tracker:=particle|gaussian  which tracker perceives the objects
          seed:=0                     scene (sim) and user (hand_replay) seed
          objects:="[cup, cube, bowl]"
-         model:=mlp|gru              intent model
+         model:=mlp|gru|set          intent model
+         goal_rule:=calibrated|paper the intent node's goal rule (default: config/intent.yaml's);
+                                     traded_control acts on its goal_identified
          result_file:=               write the episode's Table III row there (JSON)
          exit_when_done:=true        end the launch when the episode is over -->
   <arg name="mode" default="early"/>
@@ -20,6 +22,7 @@
   <arg name="seed" default="0"/>
   <arg name="objects" default="[cup, cube, bowl]"/>
   <arg name="model" default="gru"/>
+  <arg name="goal_rule" default=""/>
   <arg name="n_picks" default="3"/>
   <arg name="result_file" default=""/>
   <arg name="exit_when_done" default="true"/>
@@ -40,6 +43,7 @@
   <node pkg="tradedctl" type="intent" name="intent" output="screen">
     <rosparam command="load" file="$(find tradedctl)/config/intent.yaml"/>
     <param name="model" value="$(arg model)"/>
+    <param name="goal_rule" value="$(arg goal_rule)" if="$(eval arg('goal_rule') != '')"/>
     <param name="objects_topic" value="/$(arg tracker)_tracker/objects_state"/>
   </node>
 

@@ -42,6 +42,9 @@ def test_run_episode_decides_from_perception_and_scores_from_truth(pipe):
     assert out.decided == (out.target, out.direction)          # a Normal user, the GRU: right goal
     assert out.picked and out.lifted                            # the robot's verdict agrees with the truth
     assert p.success is True and p.goal_identified
+    # the goal rule is the intent node's (config/intent.yaml: the calibrated rule)
+    from tradedctl.intent.goal import CalibratedGoalRule
+    assert isinstance(pipe.predictor.rule, CalibratedGoalRule)
     assert p.demo_start < p.goal_time <= p.plan_start + 1e-9 < p.plan_end <= p.exec_start < p.exec_end
     s = res.summary
     assert s["picks"] == 1 and s["failed"] == 0 and s["lifted"] == 1
@@ -72,10 +75,11 @@ def test_ros_episode_launches_the_seeded_scene_and_reads_the_strict_result(monke
                          "picks": picks, "timeline": {"t": [1.0, None]}, "log": []})
     run, calls = _fake_launch(result)
     monkeypatch.setattr(ros_episode.subprocess, "run", run)
-    r = ros_episode.run_ros_episode(mode="late", user="noisy", seed=5)
+    r = ros_episode.run_ros_episode(mode="late", user="noisy", seed=5, goal_rule="paper")
     (cmd,) = calls
     assert cmd[0] == "roslaunch" and cmd[3:5] == ["tradedctl", "teleop.launch"]
-    assert {"mode:=late", "user:=noisy", "seed:=5", "exit_when_done:=true"} <= set(cmd)
+    assert {"mode:=late", "user:=noisy", "seed:=5", "exit_when_done:=true", "model:=gru",
+            "goal_rule:=paper"} <= set(cmd)
     assert f"objects:=[{', '.join(episode_objects(5))}]" in cmd
     assert r.objects == episode_objects(5) and r.supervisor.picks == picks
     assert r.summary["lifted"] == 1 and r.summary["object_accuracy"] is None

@@ -7,11 +7,11 @@ import numpy as np
 import pytest
 
 from tradedctl.control.adapters import SimClock
-from tradedctl.control.pick import TradedControl, on_table
+from tradedctl.control.pick import TradedControl, on_table, restrict
 from tradedctl.control.ports import Found, Gripper, IntentEstimate, Plan
-from tradedctl.control.remaining import RemainingGoal
 from tradedctl.control.supervisor import Phase, Supervisor
 from tradedctl.geometry import make_pose
+from tradedctl.intent.goal import GoalRule
 
 ON_TABLE = {"cup": make_pose(t=(0.6, -0.3, -0.14)), "cube": make_pose(t=(0.65, -0.1, -0.13)),
             "bowl": make_pose(t=(0.6, -0.5, -0.14))}
@@ -73,23 +73,26 @@ class Ports:
 def machine(mode="early", **kw):
     lock, clock = threading.Lock(), SimClock()
     ports = Ports(lock, clock, **kw)
-    tc = TradedControl(Supervisor(mode=mode, n_picks=2), RemainingGoal(3, 2), ports, ports, ports, clock, lock=lock)
+    tc = TradedControl(Supervisor(mode=mode, n_picks=2), ports, ports, ports, clock, lock=lock)
     ports.sv = tc.sv
     return tc, ports, clock
 
 
-def est(obj="cup", direction="top"):
+def est(obj="cup", direction="top", identified=False):
     names = ("cup", "cube", "bowl")
     return IntentEstimate(names, tuple(0.8 if n == obj else 0.1 for n in names), ("top", "right"),
-                          (0.9, 0.1) if direction == "top" else (0.1, 0.9))
+                          (0.9, 0.1) if direction == "top" else (0.1, 0.9), obj, direction, identified)
 
 
 def demo(tc, ports, t0, obj="cup", direction="top", frames=10, dt=0.1):
-    """Start, then intents at 1/dt Hz; returns (command, time) of the first decision."""
+    """Start, then intents at 1/dt Hz, their goal_identified from the intent side's
+    goal rule (the paper's, t = 3 after k = 2, as the intent node runs it);
+    returns (command, time) of the first decision."""
     ports.target = obj
+    rule = GoalRule(3, 2)
     tc.demo_started(t0, obj, direction)
     for i in range(frames):
-        cmd = tc.intent(t0 + i * dt, est(obj, direction))
+        cmd = tc.intent(t0 + i * dt, est(obj, direction, rule.update((obj, direction))))
         if cmd is not None:
             return cmd, t0 + i * dt
     return None, None
@@ -104,7 +107,7 @@ def test_a_pick_runs_the_ports_in_order_and_removes_what_perception_no_longer_se
     assert ports.calls == ["plan grasp", "open", "execute grasp", "close", "plan retrieve", "execute retrieve",
                            "open", "find", "track"]
     assert rep.picked and rep.executed and rep.holding and not rep.refound_on_table
-    assert tc.goal.picked == {"cup"} and ports.tracked == ["bowl", "cube"]
+    assert tc.picked == {"cup"} and ports.tracked == ["bowl", "cube"]
     p = tc.sv.picks[0]
     assert p.plan_end == pytest.approx(0.4 + 0.25) and p.exec_start == p.plan_end
     # grasp 0.5 + 3 + 0.5, retrieve plan 0.25 + 3, release 0.5; the find after the robot is done
@@ -114,9 +117,12 @@ def test_a_pick_runs_the_ports_in_order_and_removes_what_perception_no_longer_se
     assert tc.sv.phase == Phase.EXECUTING            # the demonstration has not ended yet
     tc.demo_ended(2.0)
     assert tc.sv.phase == Phase.WAITING and p.success
-    # the next goal is among the objects left: the cup's probability no longer counts
+    # the next goal is among the objects left: a goal on the picked cup is not acted on,
+    # and the demonstration's end plans the most probable object left (Late's rule)
     cmd, _ = demo(tc, ports, 10.0, obj="cup")
-    assert cmd.object_name != "cup"
+    assert cmd is None and tc.sv.phase == Phase.DEMONSTRATING
+    cmd = tc.demo_ended(11.0)
+    assert cmd.object_name == "cube" and not tc.sv.picks[-1].goal_identified
 
 
 def test_an_object_found_on_the_table_again_was_not_picked():
@@ -126,7 +132,7 @@ def test_an_object_found_on_the_table_again_was_not_picked():
     rep = tc.run_pick(cmd)
     assert rep.executed and rep.refound_on_table and not rep.picked
     assert "still on the table" in rep.message
-    assert "cup" in ports.tracked and tc.goal.picked == set()
+    assert "cup" in ports.tracked and tc.picked == set()
     tc.demo_ended(2.0)
     assert tc.sv.picks[0].success is False and tc.sv.summary()["failed"] == 1
 
@@ -164,9 +170,12 @@ def test_the_late_plan_starts_at_the_end_of_the_demonstration():
 def test_hand_absent_aborts_and_a_malformed_estimate_changes_nothing():
     tc, ports, _ = machine()
     tc.demo_started(0.0, "cup", "top")
+    log = list(tc.sv.log)
     with pytest.raises(ValueError):
-        tc.intent(0.1, IntentEstimate(("cup", "cube"), (1.0,), ("top",), (1.0,)))
-    assert tc.sv.phase == Phase.DEMONSTRATING and tc.goal.rule.frames == 0
+        tc.intent(0.1, IntentEstimate(("cup", "cube"), (1.0,), ("top",), (1.0,), "cup", "top", True))
+    with pytest.raises(ValueError):      # a goal that is not among the lists
+        tc.intent(0.1, IntentEstimate(("cup",), (1.0,), ("top",), (1.0,), "mug", "top", True))
+    assert tc.sv.phase == Phase.DEMONSTRATING and tc.sv.log == log and tc.sv.picks[0].goal_time is None
     tc.hand_absent(0.1, 1.2)
     assert tc.sv.phase == Phase.WAITING and "hand lost" in tc.sv.picks[0].message
 
@@ -177,20 +186,13 @@ def test_on_table():
     assert not on_table(make_pose(t=(0.6, -0.3, 0.3)))         # held up in the gripper
 
 
-def test_remaining_goal():
-    g = RemainingGoal(consecutive_frames=2, ignored_frames=1)
-    e = est("cup")
-    assert [g.update(*_lists(e))[2] for _ in range(4)] == [False, False, True, True]
-    g.picked.add("cup")
-    g.reset()
-    obj, d, ok = g.update(*_lists(e))
-    assert obj in ("cube", "bowl") and obj != "cup" and d == "top" and not ok
-    g.picked.update({"cube", "bowl"})
+def test_restrict_acts_on_goal_identified_over_the_objects_left():
+    assert restrict(est("cup", "right", True), set()) == ("cup", "right", True)
+    assert restrict(est("cup", "top", False), {"bowl"}) == ("cup", "top", False)
+    # a goal on a picked object is not identified; the prediction is the best object left
+    e = IntentEstimate(("cup", "cube", "bowl"), (0.7, 0.1, 0.2), ("top", "right"), (0.9, 0.1), "cup", "top", True)
+    assert restrict(e, {"cup"}) == ("bowl", "top", False)
     with pytest.raises(ValueError, match="already picked"):
-        g.update(*_lists(e))
+        restrict(e, {"cup", "cube", "bowl"})
     with pytest.raises(ValueError, match="differ in length"):
-        g.update(["cup"], [0.5, 0.5], ["top"], [1.0])
-
-
-def _lists(e):
-    return e.object_names, e.object_probabilities, e.directions, e.direction_probabilities
+        restrict(IntentEstimate(("cup",), (0.5, 0.5), ("top",), (1.0,), "cup", "top", True), set())

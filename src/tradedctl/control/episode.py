@@ -4,8 +4,11 @@ in-process adapters of ``control/adapters.py``.
 
 sim ``World`` (noise on) -> ``ObjectInitializer`` (Mask R-CNN + CPD
 ``mesh_pose``) -> ``MultiObjectTracker`` (particle or Gaussian) -> perceived
-poses; ``SimulatedUser`` hand frames (180 Hz) -> ``IntentPredictor`` ->
-``TradedControl`` (``RemainingGoal``, ``Supervisor``: Early / Late) ->
+poses; ``SimulatedUser`` hand frames (180 Hz) -> ``IntentPredictor`` (the
+intent node's, built from config/intent.yaml: the same goal rule, the
+calibrated one unless ``goal_rule="paper"``, over the objects the tracker
+still reports) -> ``TradedControl`` (``Supervisor``: Early / Late, acting on
+``goal_identified``) ->
 ``GraspPlanner`` (grasp, then retrieve) -> ``World.execute_trajectory`` /
 ``set_gripper`` -> find and track the objects left on the table.
 
@@ -32,7 +35,6 @@ import numpy as np
 from tradedctl.control.adapters import LibraryPerception, LibraryPlanner, SimClock, WorldRobot
 from tradedctl.control.pick import TradedControl, on_table
 from tradedctl.control.ports import IntentEstimate
-from tradedctl.control.remaining import RemainingGoal
 from tradedctl.control.supervisor import Mode, Supervisor
 from tradedctl.scene import catalogue
 from tradedctl.scene.workspace import TABLE_TOP_Z
@@ -59,15 +61,19 @@ class Pipeline:
 
     @classmethod
     def load(cls, tracker: str = "particle", intent_model: str = "gru", planner_config=None,
-             detector_path=None, tracker_frames: int = 15):
-        from tradedctl.intent.predictor import IntentPredictor
+             detector_path=None, tracker_frames: int = 15, goal_rule: str = None, intent_config=None):
+        """``intent_config``: config/intent.yaml's keys (default: that file, as the
+        intent node loads it); ``intent_model`` / ``goal_rule`` override its
+        ``model`` / ``goal_rule`` (teleop.launch's ``model`` arg does the same)."""
+        from tradedctl.intent.predictor import IntentPredictor, load_config
         from tradedctl.perception.detector import Detector
         from tradedctl.perception.initializer import ObjectInitializer
         from tradedctl.planning.planner import GraspPlanner
         cfg = dict(planner_config or {})
         cfg.setdefault("dropoff_position", DROPOFF_POSITION)
-        return cls(ObjectInitializer(Detector.load(detector_path)), IntentPredictor(intent_model),
-                   GraspPlanner(cfg), tracker, tracker_frames)
+        pred = IntentPredictor.from_params(load_config() if intent_config is None else intent_config,
+                                           model=intent_model, goal_rule=goal_rule)
+        return cls(ObjectInitializer(Detector.load(detector_path)), pred, GraspPlanner(cfg), tracker, tracker_frames)
 
 
 @dataclass
@@ -149,8 +155,7 @@ def _record(timeline, t, frame, r):
 
 
 def _estimate(r):
-    return None if r is None else IntentEstimate(tuple(r.object_names), tuple(r.object_probabilities),
-                                                  tuple(r.directions), tuple(r.direction_probabilities))
+    return None if r is None else IntentEstimate.of(r)
 
 
 def run_episode(pipe: Pipeline, mode: str = "early", user: str = "normal", seed: int = 0,
@@ -174,8 +179,7 @@ def run_episode(pipe: Pipeline, mode: str = "early", user: str = "normal", seed:
             T = world.object_poses().get(obj)
             lifted[obj] = bool(T is not None and T[2, 3] > TABLE_TOP_Z + LIFTED_HEIGHT)
 
-        tc = TradedControl(Supervisor(mode=Mode(mode), n_picks=n_picks), RemainingGoal(
-            pipe.predictor.rule.t, pipe.predictor.rule.k), perception,
+        tc = TradedControl(Supervisor(mode=Mode(mode), n_picks=n_picks), perception,
             LibraryPlanner(pipe.planner, world, perception, clock), WorldRobot(world, clock), clock,
             score=score)
         sv, outcomes, timeline = tc.sv, [], new_timeline()
@@ -185,6 +189,9 @@ def run_episode(pipe: Pipeline, mode: str = "early", user: str = "normal", seed:
         init_msg = found.message
         perception.track(sorted(found.poses))
         last_pos = {n: T[:3, 3].copy() for n, T in perception.objects().items()}
+        # as the intent node: a 3-object model keeps a picked object's last position
+        # as input (keep_missing), the set model sees what the tracker reports
+        keep_missing = pipe.predictor.n_objects == 3
 
         # -- the user picks the objects one after another ------------------------------
         person = episode_user(user, seed)
@@ -204,9 +211,10 @@ def run_episode(pipe: Pipeline, mode: str = "early", user: str = "normal", seed:
             t_end = T0 + ep.frames[-1].t
             cmd = None
             positions = dict(last_pos)
+            on_tab = set(perception.objects())      # the goal's candidates: what the tracker reports
             for fr in ep.frames:       # the whole demonstration (plotted); decisions until the goal
                 t = T0 + fr.t
-                r = pipe.predictor.update(fr, positions) if len(positions) == 3 else None
+                r = pipe.predictor.update(fr, positions, on_tab)
                 _record(timeline, t, fr, r)
                 cmd = tc.intent(t, _estimate(r)) or cmd
             _record(timeline, None, None, None)
@@ -224,7 +232,8 @@ def run_episode(pipe: Pipeline, mode: str = "early", user: str = "normal", seed:
             lifted.pop(cmd.object_name, None)
             tc.demo_ended(t_end)
             t_next = max(t_end, clock.now()) + USER_PAUSE
-            last_pos.update({n: T[:3, 3].copy() for n, T in perception.objects().items()})
+            now = {n: T[:3, 3].copy() for n, T in perception.objects().items()}
+            last_pos = dict(last_pos, **now) if keep_missing else now
         return EpisodeResult(mode, user, seed, names, sv, outcomes, init_msg, timeline)
     finally:
         if own_world:

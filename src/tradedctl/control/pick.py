@@ -2,10 +2,13 @@
 plan the retrieve -> execute -> release -> find the remaining objects again ->
 track them on.
 
-:class:`TradedControl` holds the Early / Late :class:`Supervisor` and the goal
-over the objects still on the table (:class:`RemainingGoal`), and runs each
-decided pick through four ports (``control/ports.py``): perception, intent
-(estimates pushed in with :meth:`TradedControl.intent`), planner and robot.
+:class:`TradedControl` holds the Early / Late :class:`Supervisor` and runs
+each decided pick through four ports (``control/ports.py``): perception,
+intent (estimates pushed in with :meth:`TradedControl.intent`), planner and
+robot. The goal rule is the intent side's (``intent.goal``, run by the
+intent node or the in-process predictor, configured in config/intent.yaml):
+the machine acts on an estimate's ``goal_identified``, restricted to the
+objects it has not picked (:func:`restrict`).
 The ``traded_control`` node (ROS adapters) and the in-process experiment
 (library adapters) drive this same machine, so Table III measured either way
 measures the same thing.
@@ -33,7 +36,6 @@ from typing import Callable, Optional
 import numpy as np
 
 from tradedctl.control.ports import Clock, IntentEstimate, Perception, Plan, Planner, Robot
-from tradedctl.control.remaining import RemainingGoal
 from tradedctl.control.supervisor import Phase, PlanCommand, Supervisor
 from tradedctl.scene.workspace import TABLE_CENTER, TABLE_SIZE, TABLE_TOP_Z
 
@@ -49,6 +51,24 @@ def on_table(T_base_obj) -> bool:
     half = TABLE_SIZE[:2] / 2 + ON_TABLE_MARGIN
     return bool(np.all(np.abs(p[:2] - TABLE_CENTER[:2]) <= half)
                 and TABLE_TOP_Z - ON_TABLE_MARGIN <= p[2] <= TABLE_TOP_Z + ON_TABLE_HEIGHT)
+
+
+def restrict(est: IntentEstimate, picked) -> tuple:
+    """(object, direction, goal identified) of an estimate, over the objects not
+    in ``picked``: a goal on a picked object is not identified, and the
+    prediction is then the most probable object left. ValueError for
+    mismatched lists, an unknown predicted name, or no object left."""
+    names, po = list(est.object_names), np.asarray(est.object_probabilities, dtype=float)
+    if len(names) != len(po) or len(est.directions) != len(est.direction_probabilities) or not len(po):
+        raise ValueError("intent lists of names and probabilities differ in length")
+    if est.object_name not in names or est.direction not in est.directions:
+        raise ValueError(f"predicted goal {est.object_name}/{est.direction} is not among the intent's lists")
+    if est.object_name not in picked:
+        return est.object_name, est.direction, bool(est.goal_identified)
+    left = [i for i, n in enumerate(names) if n not in picked]
+    if not left:
+        raise ValueError(f"every object of the intent ({names}) was already picked")
+    return names[max(left, key=lambda i: po[i])], est.direction, False
 
 
 @dataclass
@@ -67,12 +87,12 @@ class PickReport:
 class TradedControl:
     """One episode's traded control: events in, picks out (module docstring)."""
 
-    def __init__(self, supervisor: Supervisor, goal: RemainingGoal, perception: Perception,
+    def __init__(self, supervisor: Supervisor, perception: Perception,
                  planner: Planner, robot: Robot, clock: Clock, lock=None,
                  log: Callable[[str], None] = lambda s: None,
                  score: Callable[[str], None] = None):
         self.sv = supervisor
-        self.goal = goal
+        self.picked = set()         # objects this episode has picked (the robot's verdict)
         self.perception = perception
         self.planner = planner
         self.robot = robot
@@ -86,7 +106,6 @@ class TradedControl:
     # -- decide (events from the user and the intent port) --------------------
     def demo_started(self, t: float, true_object: str = None, true_direction: str = None):
         with self.lock:
-            self.goal.reset()
             self.sv.demo_started(t, true_object, true_direction)
 
     def intent(self, t: float, est: Optional[IntentEstimate]) -> Optional[PlanCommand]:
@@ -97,8 +116,7 @@ class TradedControl:
                 return None
             if est is None:
                 return self.sv.intent(t, None, None, False, hand_present=False)
-            obj, d, ok = self.goal.update(est.object_names, est.object_probabilities, est.directions,
-                                          est.direction_probabilities)
+            obj, d, ok = restrict(est, self.picked)
             return self.sv.intent(t, obj, d, ok)
 
     def hand_absent(self, since: float, t: float):
@@ -157,7 +175,7 @@ class TradedControl:
         rep.message = msg
         if rep.picked:
             with self.lock:
-                self.goal.picked.add(obj)
+                self.picked.add(obj)
         with self.lock:
             self.sv.execution_finished(t_done, rep.picked, msg)
         self.stage = ""
@@ -183,7 +201,7 @@ class TradedControl:
         estimate) and track them on. The pick's object is among them: found on
         the table again, it was not picked."""
         self.stage = "finding the objects again"
-        names = sorted(n for n in self.perception.objects() if n not in self.goal.picked)
+        names = sorted(n for n in self.perception.objects() if n not in self.picked)
         if not names:
             return
         found = self.perception.find(names)

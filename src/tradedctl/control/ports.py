@@ -18,11 +18,23 @@ import numpy as np
 
 @dataclass(frozen=True)
 class IntentEstimate:
-    """One intent estimate (the ``Intent`` message's lists, in the same order)."""
+    """One intent estimate (the ``Intent`` message's fields): the lists in the same
+    order, the predicted goal and whether the goal rule (the intent side's one,
+    ``intent.goal``) has identified it."""
     object_names: Tuple[str, ...]
     object_probabilities: Tuple[float, ...]
     directions: Tuple[str, ...]
     direction_probabilities: Tuple[float, ...]
+    object_name: str
+    direction: str
+    goal_identified: bool
+
+    @classmethod
+    def of(cls, r) -> "IntentEstimate":
+        """From an ``Intent`` message or an ``IntentResult`` (same field names)."""
+        return cls(tuple(r.object_names), tuple(float(p) for p in r.object_probabilities), tuple(r.directions),
+                   tuple(float(p) for p in r.direction_probabilities), str(r.object_name), str(r.direction),
+                   bool(r.goal_identified))
 
 
 @dataclass

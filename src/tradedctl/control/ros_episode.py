@@ -46,7 +46,8 @@ def free_port() -> int:
 
 
 def run_ros_episode(mode: str = "early", user: str = "normal", seed: int = 0, tracker: str = "particle",
-                    timeout: float = 900.0) -> RosEpisodeResult:
+                    timeout: float = 900.0, model: str = "gru", goal_rule: str = None) -> RosEpisodeResult:
+    """``model``: the intent model; ``goal_rule``: override config/intent.yaml's (None: keep it)."""
     objects = episode_objects(seed)
     with tempfile.TemporaryDirectory() as d:
         result = Path(d) / "episode.json"
@@ -55,7 +56,7 @@ def run_ros_episode(mode: str = "early", user: str = "normal", seed: int = 0, tr
         env = dict(os.environ, ROS_MASTER_URI=f"http://localhost:{port}")
         cmd = ["roslaunch", "-p", str(port), "tradedctl", "teleop.launch", f"mode:={mode}", f"user:={user}", f"seed:={seed}",
                f"tracker:={tracker}", f"objects:=[{', '.join(objects)}]", f"result_file:={result}",
-               "exit_when_done:=true"]
+               "exit_when_done:=true", f"model:={model}"] + ([f"goal_rule:={goal_rule}"] if goal_rule else [])
         with open(log, "w") as f:
             try:
                 subprocess.run(cmd, stdout=f, stderr=subprocess.STDOUT, timeout=timeout, check=False, env=env)

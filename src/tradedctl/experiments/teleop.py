@@ -24,7 +24,6 @@ from pathlib import Path
 import numpy as np
 from tqdm import tqdm
 
-from tradedctl.intent.goal import GoalRule
 from tradedctl.intent.hand import FRAME_RATE
 
 PAPER = {  # Table III of the paper: (mean, std) per (criterion, mode, user)
@@ -152,6 +151,8 @@ def main(argv=None):
     ap.add_argument("--modes", nargs="+", default=list(MODES), choices=MODES)
     ap.add_argument("--tracker", default="particle", choices=("particle", "gaussian"))
     ap.add_argument("--intent-model", default="gru", choices=("mlp", "gru", "set"))
+    ap.add_argument("--goal-rule", default=None, choices=("calibrated", "paper"),
+                    help="the intent side's goal rule (default: config/intent.yaml's, as the intent node)")
     ap.add_argument("--out", type=Path, default=Path("results/teleop"))
     ap.add_argument("--quick", action="store_true", help="2 episodes, normal user")
     ap.add_argument("--ros", action="store_true", help="run the episodes through teleop.launch")
@@ -165,13 +166,18 @@ def main(argv=None):
     print(table(paper_rows(), USERS, MODES, "paper (Oh et al., Table III; 12 episodes)"))
 
     if a.ros:
-        from tradedctl.control.ros_episode import run_ros_episode as runner
+        from functools import partial
+        from tradedctl.control.ros_episode import run_ros_episode
+        from tradedctl.intent.predictor import IntentPredictor, load_config
+        runner = partial(run_ros_episode, model=a.intent_model, goal_rule=a.goal_rule)
         pipe = None
+        rule = IntentPredictor.from_params(load_config(), a.intent_model, a.goal_rule).rule   # the node's
     else:
         from functools import partial
         from tradedctl.control.episode import Pipeline, run_episode
         from tradedctl.sim.world import World
-        pipe = Pipeline.load(a.tracker, a.intent_model)
+        pipe = Pipeline.load(a.tracker, a.intent_model, goal_rule=a.goal_rule)
+        rule = pipe.predictor.rule
         runner = partial(run_episode, world=World(seed=a.seed, noise=True))   # one world, reset per episode
     per, budgets = {}, {}
     records, pick_rows = [], []
@@ -220,7 +226,8 @@ def main(argv=None):
             change[u] = 100 * (e - l_) / l_
             print(f"{u:8s}: Early episode duration {change[u]:+.1f} % vs Late")
     print(f"picks physically successful (object lifted): {lifted}/{picks} = {100 * lifted / max(picks, 1):.1f} %")
-    earliest = GoalRule().earliest_frames / FRAME_RATE
+    earliest = rule.earliest_frames / FRAME_RATE
+    print(f"goal rule: {rule.name} {rule.to_dict()} (config/intent.yaml; intent model {a.intent_model})")
     print("time budget per episode (mean s): demonstration / planning / robot motion / duration")
     for (m, u), bs in budgets.items():
         print(f"  {u:8s}{m:6s}" + " / ".join(f"{np.mean([b[k] for b in bs]):5.2f}" for k in

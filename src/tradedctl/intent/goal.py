@@ -19,6 +19,11 @@ class _StableRun:
         self.pair = None         # the arg-max pair being counted
         self.consecutive = 0
 
+    def restart_run(self):
+        """The objects changed: the run of equal pairs starts again (the episode's
+        frames, and the calibrated rule's minimum evidence, stand)."""
+        self._break()
+
     def _break(self) -> bool:
         """A frame that does not count: the run starts again."""
         self.pair, self.consecutive = None, 0

@@ -11,8 +11,19 @@ object positions, no objects (or not exactly three for the paper's 3-object
 ``mlp`` / ``gru``). An episode restarts (model state and goal rule reset)
 when time goes backwards, when no frame came for ``episode_gap`` seconds, or
 on :meth:`reset` (the start key press); when the set of objects changes the
-3-object models restart too, the ``set`` model restarts only its goal rule
-(its hand features do not depend on the objects' history).
+3-object models restart too; for the ``set`` model the goal rule's run of
+equal pairs starts again, while the episode's frames and minimum evidence
+stand (its hand features do not depend on the objects' history, and an
+object dropping out of the tracker mid-demonstration must not delay the goal).
+
+The one goal rule: ``goal_identified`` of the result is what the
+``traded_control`` node acts on (from ``/intent``) and what the in-process
+episode acts on. ``update(frame, positions, candidates)`` restricts it to
+``candidates`` (the objects still on the table; None: all): the others'
+probabilities are set to zero, the rest renormalised, and the arg-max and
+the rule run on that. :meth:`IntentPredictor.from_params` builds the
+predictor from ``config/intent.yaml``'s keys (the node's private parameters,
+or :func:`load_config` in-process): the one place that configures the rule.
 """
 from __future__ import annotations
 
@@ -27,6 +38,18 @@ from tradedctl.intent.goal import make_rule
 from tradedctl.intent.hand import HandFrame, LeapMapping
 from tradedctl.intent.layout import DIRECTIONS
 from tradedctl.intent.setmodel import SetFeaturizer, goal_evidence
+
+#: The keys of config/intent.yaml that configure the predictor and its goal rule.
+CALIBRATED_KEYS = ("stable_frames", "p_object", "p_direction", "min_frames", "min_travel", "direction_gate")
+
+
+def load_config(path=None) -> dict:
+    """``config/intent.yaml`` (or ``path``) as a dict: what the intent node loads
+    into its private namespace, for the in-process episode."""
+    import yaml
+    from tradedctl import PACKAGE_ROOT
+    with open(path or PACKAGE_ROOT / "config" / "intent.yaml") as f:
+        return yaml.safe_load(f) or {}
 
 
 @dataclass
@@ -71,10 +94,9 @@ class IntentPredictor:
     three). ``goal_rule``: ``calibrated`` (the intent node's default,
     config/intent.yaml; thresholds from the model's metadata unless given in
     ``rule_params``) or ``paper`` (``consecutive_frames`` after
-    ``ignored_frames``; the library's default, because ``control.episode``
-    builds its own paper rule from ``predictor.rule.t`` / ``.k``). Published
-    probabilities are the calibrated ones (the model's temperatures; 1 when it
-    has none)."""
+    ``ignored_frames``; the library's default). Published probabilities are the
+    calibrated ones (the model's temperatures; 1 when it has none), restricted
+    to the candidates when :meth:`update` is given them."""
 
     def __init__(self, model: str = "set", consecutive_frames: int = 80, ignored_frames: int = 300,
                  mapping: LeapMapping | None = None, episode_gap: float = 0.5, model_dir=None,
@@ -91,6 +113,25 @@ class IntentPredictor:
         self._feat = SetFeaturizer(self.mapping) if model == "set" else None
         self.reset()
 
+    @classmethod
+    def from_params(cls, params: dict, model: str | None = None, goal_rule: str | None = None):
+        """The predictor config/intent.yaml describes (``params``: its keys, e.g. the
+        intent node's private parameters; ``model`` / ``goal_rule`` override theirs).
+        ValueError for a malformed ``calibrated`` block or mapping."""
+        over = params.get("calibrated") or {}
+        if not isinstance(over, dict):
+            raise ValueError(f"calibrated must be a dict of {CALIBRATED_KEYS}, got {over!r}")
+        bad = sorted(set(over) - set(CALIBRATED_KEYS))
+        if bad:
+            raise ValueError(f"unknown calibrated goal-rule parameter(s) {bad}; known: {list(CALIBRATED_KEYS)}")
+        mapping = LeapMapping.from_dict(params["mapping"]) if params.get("mapping") else None
+        return cls(model=model or params.get("model", "set"),
+                   consecutive_frames=int(params.get("consecutive_frames", 80)),
+                   ignored_frames=int(params.get("ignored_frames", 300)), mapping=mapping,
+                   episode_gap=float(params.get("episode_gap", 0.5)),
+                   model_dir=params.get("model_dir") or None,
+                   goal_rule=goal_rule or params.get("goal_rule", "calibrated"), rule_params=dict(over))
+
     @property
     def n_objects(self):
         """Objects the model takes: None (any number) or 3."""
@@ -105,8 +146,11 @@ class IntentPredictor:
         if self._feat is not None:
             self._feat.reset()
 
-    def update(self, frame: HandFrame, object_positions: dict):
-        """One frame -> :class:`IntentResult`, or None (skipped; see ``last_skip``)."""
+    def update(self, frame: HandFrame, object_positions: dict, candidates=None):
+        """One frame -> :class:`IntentResult`, or None (skipped; see ``last_skip``).
+        ``candidates``: the objects the goal may be (those still on the table);
+        None: every object of ``object_positions``. A frame with no candidate among
+        the objects is skipped."""
         if not frame.is_present:
             self.last_skip = "no hand in the frame (is_present false)"
             return None
@@ -129,9 +173,13 @@ class IntentPredictor:
         names = order_objects(pos)
         if self._t is not None and (frame.t < self._t or frame.t - self._t > self.episode_gap):
             self.reset()
+        keep = np.ones(len(names), bool) if candidates is None else np.array([n in candidates for n in names])
+        if not keep.any():
+            self.last_skip = f"none of the objects {names} is a candidate (still on the table)"
+            return None
         if self._names is not None and names != self._names:
-            if self.kind == "set":       # the hand's history holds; only the goal starts over
-                self.rule.reset()
+            if self.kind == "set":       # the hand's history holds; only the run of equal pairs starts over
+                self.rule.restart_run()
             else:
                 self.reset()
         self._t, self._names = frame.t, names
@@ -151,6 +199,9 @@ class IntentPredictor:
                     lo, ld = self.model(xt)
             po = torch.softmax(lo.double() / self.T_object, -1)[0].numpy()
             pd = torch.softmax(ld.double() / self.T_direction, -1)[0].numpy()
+        if not keep.all():               # the goal is among the candidates only
+            po = np.where(keep, po, 0.0)
+            po = po / po.sum() if po.sum() > 0 else keep / keep.sum()
         oi, di = int(np.argmax(po)), int(np.argmax(pd))
         if h is not None:
             shown = bool(goal_evidence(h, o, oi, di)[0])

@@ -114,5 +114,13 @@ class TrackedObjects:
         node lagging behind its input) still gets the scene it was recorded in."""
         if self.keep_missing:
             return {n: v[0] for n, v in self.seen.items()}
+        return self._fresh(now)
+
+    def _fresh(self, now: float) -> dict:
         src = self.previous if now < self.scene_start else self.seen
         return {n: v[0] for n, v in src.items() if now - v[1] <= self.timeout}
+
+    def on_table(self, now: float) -> set:
+        """Names the tracker reported within ``timeout`` s of ``now`` (kept or
+        not): the objects still on the table, the goal's candidates."""
+        return set(self._fresh(now))

@@ -10,6 +10,11 @@ duration plus ``execute_margin``), and none is made while the node's lock is
 held: the pick runs in a worker thread through ``TradedControl.run_pick``,
 which takes the lock only to update the supervisor.
 
+Intent: ``/intent``; the goal is its ``goal_identified`` (the intent node's
+goal rule, config/intent.yaml), restricted to the objects not yet picked
+(``control.pick.restrict``); an estimate stamped before the demonstration's
+start key (a lagging intent node) is skipped.
+
 Status: ``/traded_control/status`` (TradedControlStatus, latched). ``message``
 holds the supervisor's log lines of the last event; ``unavailable`` the
 services whose last call did not answer. Result file: strict JSON (``null``
@@ -28,7 +33,6 @@ from std_srvs.srv import SetBool
 from tradedctl.control.episode import new_timeline, record
 from tradedctl.control.pick import TradedControl
 from tradedctl.control.ports import Found, Gripper, IntentEstimate, Plan
-from tradedctl.control.remaining import RemainingGoal
 from tradedctl.control.supervisor import Phase, Supervisor
 from tradedctl.msg import TradedControlStatus
 from tradedctl.params import check_params, strict_json
@@ -39,7 +43,7 @@ from tradedctl.srv import ExecuteTrajectory, FindObjects, PlanGrasp, RunMultiObj
 
 #: The node's parameters and their defaults; any other private parameter is an error.
 PARAMS = {
-    "mode": "early", "n_picks": 3, "consecutive_frames": 80, "ignored_frames": 300, "hand_timeout": 1.0,
+    "mode": "early", "n_picks": 3, "hand_timeout": 1.0,
     "key_topic": "/hand_replay/key", "hand_topic": "/hand", "objects_topic": "",
     "planner_service": "/planner/plan", "execute_service": "/sim/execute_trajectory",
     "execute_action": "/robot/limb/right/follow_joint_trajectory",
@@ -47,6 +51,11 @@ PARAMS = {
     "tracker_ns": "/particle_tracker", "service_timeout": 30.0, "execute_margin": 30.0,
     "result_file": "", "exit_when_done": False, "user": "", "seed": "",
 }
+
+
+#: s: an /intent stamped this long before the demonstration's start key is the last
+#: demonstration's (a lagging intent node), never this one's goal.
+STALE_INTENT = 0.25
 
 
 class RosPlanner:
@@ -170,7 +179,7 @@ class TradedControlNode:
         self.perception = RosPerception(self.call, P["find_objects_service"], P["tracker_ns"])
         self.tc = TradedControl(
             Supervisor(mode=P["mode"], n_picks=int(P["n_picks"]), hand_timeout=float(P["hand_timeout"])),
-            RemainingGoal(int(P["consecutive_frames"]), int(P["ignored_frames"])), self.perception,
+            self.perception,
             RosPlanner(self.call, P["planner_service"]),
             RosRobot(self.call, P["execute_service"], P["gripper_service"], float(P["execute_margin"]),
                      P["execute_action"]),
@@ -179,6 +188,7 @@ class TradedControlNode:
         self.timeline = new_timeline()
         self.speed = None
         self.in_demo = False
+        self.demo_start = None     # when the demonstration began: older /intent belongs to the last one
         self.last_intent = None
         self.finished = False      # the result is being (or has been) written
         self.written = False       # ... and is written: only now the status says 'done'
@@ -198,6 +208,7 @@ class TradedControlNode:
         if parts and parts[0] == "start":
             with self.lock:
                 self.in_demo = True
+                self.demo_start = now
                 self.last_intent = now
             self.tc.demo_started(now, *(parts[1:3] if len(parts) >= 3 else (None, None)))
         elif parts and parts[0] == "end":
@@ -220,10 +231,12 @@ class TradedControlNode:
                        msg.direction_probabilities)
             if self.sv.phase != Phase.DEMONSTRATING:
                 return
-            est = IntentEstimate(tuple(msg.object_names), tuple(msg.object_probabilities), tuple(msg.directions),
-                                 tuple(msg.direction_probabilities))
+            stamp = msg.header.stamp.to_sec()
+            if stamp and self.demo_start is not None and stamp < self.demo_start - STALE_INTENT:
+                self.diag.count("intent of the last demonstration skipped")
+                return             # a lagging intent node's estimate of the demonstration before
             try:
-                cmd = self.tc.intent(now, est)
+                cmd = self.tc.intent(now, IntentEstimate.of(msg))
             except ValueError as e:
                 rospy.logwarn_throttle(5, "traded_control: intent skipped: %s", e)
                 self.diag.error(f"intent skipped: {e}")
