@@ -69,7 +69,9 @@ def test_an_object_dropping_out_keeps_the_episodes_evidence():
 def test_tracked_objects_on_table_drops_what_the_tracker_no_longer_reports():
     t = TrackedObjects(timeout=1.0, keep_missing=True)
     t.update({"cup": [0.6, -0.3, -0.15], "cube": [0.6, -0.1, -0.15]}, 0.0)
-    t.update({"cube": [0.6, -0.1, -0.15]}, 1.5)
-    assert set(t.current(2.0)) == {"cup", "cube"}          # a 3-object model keeps its input
+    t.update({"cup": [0.6, -0.3, 0.10], "cube": [0.6, -0.1, -0.15]}, 0.5)     # lifted in the gripper
+    t.update({"cube": [0.61, -0.1, -0.15]}, 1.6)
+    assert set(t.current(2.0)) == {"cup", "cube"}          # a 3-object model keeps its input ...
     assert t.on_table(2.0) == {"cube"}                      # but the goal is not the cup
-    assert np.allclose(t.current(2.0)["cup"], [0.6, -0.3, -0.15])
+    assert np.allclose(t.current(2.0)["cup"], [0.6, -0.3, -0.15])    # ... where it stood on the table
+    assert np.allclose(t.current(2.0)["cube"], [0.61, -0.1, -0.15])  # a tracked one where it is now

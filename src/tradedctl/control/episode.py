@@ -189,9 +189,9 @@ def run_episode(pipe: Pipeline, mode: str = "early", user: str = "normal", seed:
         init_msg = found.message
         perception.track(sorted(found.poses))
         last_pos = {n: T[:3, 3].copy() for n, T in perception.objects().items()}
-        # as the intent node: a 3-object model keeps a picked object's last position
-        # as input (keep_missing), the set model sees what the tracker reports
-        keep_missing = pipe.predictor.n_objects == 3
+        # as the intent node: a 3-object model keeps a picked object as input, where it
+        # was first seen (keep_missing), the set model sees what the tracker reports
+        keep_missing, first_pos = pipe.predictor.n_objects == 3, dict(last_pos)
 
         # -- the user picks the objects one after another ------------------------------
         person = episode_user(user, seed)
@@ -233,7 +233,7 @@ def run_episode(pipe: Pipeline, mode: str = "early", user: str = "normal", seed:
             tc.demo_ended(t_end)
             t_next = max(t_end, clock.now()) + USER_PAUSE
             now = {n: T[:3, 3].copy() for n, T in perception.objects().items()}
-            last_pos = dict(last_pos, **now) if keep_missing else now
+            last_pos = dict(first_pos, **now) if keep_missing else now
         return EpisodeResult(mode, user, seed, names, sv, outcomes, init_msg, timeline)
     finally:
         if own_world:

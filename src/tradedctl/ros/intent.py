@@ -92,12 +92,15 @@ class TrackedObjects:
     hand frame's stamp), so a node that lags behind its input drops nothing
     it should keep. A message that shares no name with the objects held is a new scene and
     replaces them; ``keep_missing`` keeps every object ever seen instead
-    (the old behaviour).
+    (the old behaviour): one the tracker no longer reports (picked) at the place
+    it was first seen, where it stood on the table (not where the tracker last
+    followed it, in the gripper), as the in-process episode keeps it.
     """
 
     def __init__(self, timeout: float = 1.0, keep_missing: bool = False):
         self.timeout, self.keep_missing = float(timeout), bool(keep_missing)
         self.seen = {}          # name -> (position, last time seen)
+        self.first = {}         # name -> position when first seen (keep_missing)
         self.previous, self.scene_start = {}, -np.inf    # the scene before, for frames older than this one
 
     def update(self, positions: dict, now: float):
@@ -108,12 +111,14 @@ class TrackedObjects:
             self.seen = {}
         for n, p in positions.items():
             self.seen[n] = (np.asarray(p, dtype=float).reshape(3), float(now))
+            self.first.setdefault(n, self.seen[n][0])
 
     def current(self, now: float) -> dict:
         """Objects at time ``now``; a frame stamped before the current scene began (a
         node lagging behind its input) still gets the scene it was recorded in."""
         if self.keep_missing:
-            return {n: v[0] for n, v in self.seen.items()}
+            fresh = self._fresh(now)
+            return {n: fresh[n] if n in fresh else self.first[n] for n in self.seen}
         return self._fresh(now)
 
     def _fresh(self, now: float) -> dict:
