@@ -16,25 +16,19 @@ by the ``sim`` node. pybullet's world frame is tradedctl's ``world`` frame
 * Physics: 240 Hz, 30 solver iterations, pyramid friction; objects at rest
   sleep (Bullet deactivation; they wake when touched), which makes a scene
   of seven ~3x cheaper; a grasped object never sleeps.
-* Grasp: closing a gripper drives the fingers shut; when both fingers
-  touch the same object a fixed constraint between the gripper base link and
-  the object is added (friction alone is unreliable in pybullet), so the
-  object follows the hand when lifted; opening removes it.
-* Camera: ``scene.camera.CameraModel``; the OpenGL view and projection
-  matrices are built from its ``K`` and ``T_base_camera`` so that a point
-  projected with camera_info + tf lands on the pixel where it is rendered
-  (checked against the analytic table-plane depth to < 0.2 mm). Rendering
-  uses pybullet's EGL plugin (mesa llvmpipe, no GPU needed) when it loads,
-  else TinyRenderer (whose half-pixel sampling offset is compensated);
-  ``renderer=`` / env ``TRADEDCTL_RENDERER`` pick one.
-  Depth is the z-buffer linearised to metres (distance along the optical
-  axis, as a Kinect reports), NaN where nothing is seen or outside
-  ``[near, far]``; optional Kinect noise (``CameraModel.add_noise``).
+* Grasp: ``sim.gripper`` (closing on an object both fingers touch adds a
+  fixed constraint, so it follows the hand; opening removes it).
+* Camera: ``sim.gl_camera`` (pybullet's EGL or TinyRenderer, view and
+  projection from ``scene.camera.CameraModel``, metric depth, optional noise).
+* Trajectories: ``sim.trajectory`` validates them and gives the set point
+  (pure numpy); this class feeds the set points to the motors each step.
+
+The modules of ``sim/``: ``world`` (this: the scene, the robot, the objects,
+physics time), ``gl_camera``, ``trajectory``, ``gripper``, ``raycast`` (the
+ray-cast depth camera), ``renderer`` (rendering in a second process) and
+``scheduler`` (the sim node's loop timing and command queue).
 """
 from __future__ import annotations
-
-import os
-from dataclasses import dataclass
 
 import numpy as np
 import pybullet as p
@@ -44,6 +38,12 @@ from tradedctl.scene import baxter, workspace
 from tradedctl.scene.camera import CameraModel
 from tradedctl.scene.catalogue import CATALOGUE, OBJECT_NAMES, spec
 from tradedctl.scene.scenes import place
+from tradedctl.sim import gl_camera
+from tradedctl.sim.gl_camera import (RENDER_FAR, RENDER_NEAR, RENDERER, TINY_DU, TINY_DV, Frame,  # noqa: F401
+                                     projection_matrix, view_matrix)
+from tradedctl.sim.gripper import FINGER_CLOSED, FINGER_OPEN, GRIPPER_FORCE, GRIPPER_TIME, Grippers  # noqa: F401
+from tradedctl.sim.trajectory import JointLimits, TrajectoryFollower, check_joint_values
+from tradedctl.sim.trajectory import check_trajectory as _check_trajectory
 
 #: Start pose of each arm [s0, s1, e0, e1, w0, w1, w2]: arms held out to the
 #: sides, grippers down, out of the head camera's view of the placement
@@ -58,23 +58,7 @@ SOLVER_ITERATIONS = 30
 FORCE_SCALE = 4.0
 POSITION_GAIN = 0.3
 VELOCITY_GAIN = 1.0
-#: Gripper: opening of the l finger joint (r = minus it) when open / closed.
-FINGER_OPEN = 0.020833
-FINGER_CLOSED = 0.0
-GRIPPER_FORCE = 20.0
-GRIPPER_TIME = 0.6
-#: Rendering z-buffer planes (the valid depth range is the camera's near/far).
-RENDER_NEAR = 0.05
-RENDER_FAR = 8.0
 PARK_Z = -5.0
-#: TinyRenderer's sampling offset (pixels), measured against the analytic table plane
-#: (the EGL renderer needs none).
-TINY_DU = float(os.environ.get("TRADEDCTL_TINY_DU", -0.5))
-TINY_DV = float(os.environ.get("TRADEDCTL_TINY_DV", 0.5))
-#: Default renderer: "auto" = pybullet's EGL plugin (mesa llvmpipe, ~5x faster than TinyRenderer
-#: on this CPU) when it loads, else TinyRenderer. Env TRADEDCTL_RENDERER overrides.
-RENDERER = os.environ.get("TRADEDCTL_RENDERER", "auto")
-_EGL_CLIENTS = set()   # pybullet clients of this process that render with EGL
 #: Default light direction of the renders, and the static bodies' colours (see set_appearance).
 LIGHT_DIRECTION = (0.4, -0.3, 1.0)
 FLOOR_RGBA = (0.55, 0.55, 0.55, 1)
@@ -86,43 +70,6 @@ def start_joint_positions() -> dict:
     """Both arms' joint positions at :data:`START_POSE`."""
     return {n: q for arm in baxter.ARMS for n, q in
             zip(baxter.arm_joint_names(arm), baxter.named_pose(START_POSE, arm))}
-
-
-@dataclass
-class Frame:
-    rgb: np.ndarray      # (H, W, 3) uint8
-    depth: np.ndarray    # (H, W) float32 metres, NaN = no return
-    seg: np.ndarray      # (H, W) int32 catalogue class id, 0 = other
-    camera: CameraModel
-    time: float
-
-
-def projection_matrix(cam: CameraModel, near: float = RENDER_NEAR, far: float = RENDER_FAR,
-                      dv: float = 0.0, du: float = 0.0) -> np.ndarray:
-    """4x4 OpenGL projection reproducing the pinhole ``K`` (pixel (u, v) centre at integer u, v).
-
-    ``du, dv`` shift the principal point (pixels) to undo a renderer's own
-    sampling offset (TinyRenderer samples rows half a pixel off)."""
-    W, H = cam.width, cam.height
-    cx, cy = cam.cx + du, cam.cy + dv
-    P = np.zeros((4, 4))
-    P[0, 0] = 2 * cam.fx / W
-    P[0, 2] = 1 - 2 * (cx + 0.5) / W
-    P[1, 1] = 2 * cam.fy / H
-    P[1, 2] = 2 * (cy + 0.5) / H - 1
-    P[2, 2] = -(far + near) / (far - near)
-    P[2, 3] = -2 * far * near / (far - near)
-    P[3, 2] = -1
-    return P
-
-
-def view_matrix(T_world_camera: np.ndarray) -> np.ndarray:
-    """4x4 OpenGL view (world -> GL camera: x right, y up, looking along -z) of an optical frame."""
-    return np.diag([1.0, -1.0, -1.0, 1.0]) @ invert(T_world_camera)
-
-
-def _gl(M):
-    return [float(v) for v in np.asarray(M).T.reshape(-1)]  # column-major
 
 
 class World:
@@ -147,10 +94,9 @@ class World:
         self._shapes = {}
         self.bodies = {}           # name -> body id of the current scene
         self._class_of_body = {}   # body id -> class id
-        self._grasps = {}          # arm -> (object name, constraint id)
-        self._traj = None          # the active trajectory (see start_trajectory)
+        self.grippers = Grippers(self)
+        self._traj = None          # the active TrajectoryFollower (see start_trajectory)
         self._traj_duration = 0.0
-        self._gripper_cmd = {a: (False, 0.0) for a in baxter.ARMS}  # arm -> (closed, busy until)
         self.light_direction = list(LIGHT_DIRECTION)
         self.object_rgba = {}      # name -> rgba override (set_appearance); else the catalogue's
         self._build_static()
@@ -158,38 +104,7 @@ class World:
 
     # ------------------------------------------------------------------ build
     def _load_renderer(self, which: str) -> str:
-        """``egl`` (pybullet's EGL plugin, mesa llvmpipe on a CPU), ``tiny`` (TinyRenderer) or
-        ``auto`` (EGL when it loads, else tiny). Must run before any body is created."""
-        if which not in ("auto", "egl", "tiny"):
-            raise ValueError(f"unknown renderer {which!r}; known: auto, egl, tiny")
-        if which == "tiny":
-            return "tiny"
-        if _EGL_CLIENTS:
-            # pybullet's EGL plugin shares one context per process: a second World closing it
-            # would crash the first, so only one World per process renders with EGL
-            if which == "egl":
-                raise RuntimeError("the EGL renderer is in use by another World in this process")
-            return "tiny"
-        try:
-            # Mesa's llvmpipe (loaded by the EGL plugin) and triton (imported by
-            # torch._dynamo, e.g. via torchvision) carry clashing LLVMs: importing
-            # triton after the plugin segfaults, before it is fine. So load it first.
-            try:
-                import triton  # noqa: F401
-            except Exception:
-                pass
-            import pkgutil
-            egl = pkgutil.get_loader("eglRenderer")
-            if egl is None:
-                raise RuntimeError("pybullet's eglRenderer plugin is not installed")
-            if p.loadPlugin(egl.get_filename(), "_eglRendererPlugin", **self._p) < 0:
-                raise RuntimeError("the EGL plugin did not load")
-            _EGL_CLIENTS.add(self.cid)
-            return "egl"
-        except Exception:
-            if which == "egl":
-                raise
-            return "tiny"
+        return gl_camera.load_renderer(self.cid, which)
 
     def _build_static(self):
         # the floor: a 10 m x 10 m slab (a GEOM_PLANE without a visual crashes the EGL renderer)
@@ -235,6 +150,7 @@ class World:
         self.lower = {n: lims[n].lower for n in self.movable}
         self.upper = {n: lims[n].upper for n in self.movable}
         self.vmax = {n: lims[n].velocity for n in self.movable}
+        self.limits = JointLimits(self.lower, self.upper, self.vmax)
         self.effort = {n: lims[n].effort for n in self.movable}
         q0 = start_joint_positions()
         for arm in baxter.ARMS:
@@ -280,7 +196,7 @@ class World:
         """Replace the objects by the given ones at ``{name: T_base_obj}`` and let them settle."""
         for n in poses:
             spec(n)
-        self._release_all()
+        self.grippers.release_all()
         for b in self.bodies.values():
             p.removeBody(b, **self._p)
         self.bodies, self._class_of_body = {}, {}
@@ -291,7 +207,7 @@ class World:
             pos = pos + [0, 0, 0.001]
             b = p.createMultiBody(spec(n).mass, col, vis, basePosition=list(pos), baseOrientation=list(quat),
                                   **self._p)
-            # resting objects may sleep (5x cheaper physics); grasped ones never do (see _try_grasp)
+            # resting objects may sleep (5x cheaper physics); grasped ones never do (sim.gripper)
             p.changeDynamics(b, -1, lateralFriction=1.0, spinningFriction=0.001, rollingFriction=0.0005,
                              activationState=p.ACTIVATION_STATE_ENABLE_SLEEPING, **self._p)
             self.bodies[n] = b
@@ -316,9 +232,9 @@ class World:
             raise ValueError("pose is not a finite 4x4 matrix")
         if np.abs(T[:3, :3].T @ T[:3, :3] - np.eye(3)).max() > 1e-3 or np.linalg.det(T[:3, :3]) < 0:
             raise ValueError("pose rotation is not a rotation")
-        held = [a for a, g in self._grasps.items() if g and g[0] == name]
+        held = self.grippers.holder(name)
         if held:
-            raise ValueError(f"{name} is held by the {held[0]} gripper")
+            raise ValueError(f"{name} is held by the {held} gripper")
         b = self.bodies[name]
         pos, quat = pq_from_pose(self.T_world_base @ T)
         p.resetBasePositionAndOrientation(b, list(pos), list(quat), **self._p)
@@ -381,27 +297,8 @@ class World:
 
     def render(self, noise: bool | None = None, rgb_only_light: bool = False) -> Frame:
         """RGB-D + segmentation frame of the head camera at the current sim time."""
-        cam = self.camera
-        view = view_matrix(self.T_world_camera())
-        proj = projection_matrix(cam, dv=TINY_DV if self.renderer == "tiny" else 0.0,
-                                 du=TINY_DU if self.renderer == "tiny" else 0.0)
-        _, _, rgba, zbuf, segbuf = p.getCameraImage(
-            cam.width, cam.height, _gl(view), _gl(proj), renderer=p.ER_TINY_RENDERER, shadow=0,
-            lightDirection=[float(v) for v in self.light_direction], flags=p.ER_NO_SEGMENTATION_MASK * 0, **self._p)
-        rgba = np.asarray(rgba, dtype=np.uint8).reshape(cam.height, cam.width, 4)
-        zbuf = np.asarray(zbuf, dtype=np.float64).reshape(cam.height, cam.width)
-        segbuf = np.asarray(segbuf, dtype=np.int64).reshape(cam.height, cam.width)
-        n, f = RENDER_NEAR, RENDER_FAR
-        depth = (f * n / (f - (f - n) * zbuf)).astype(np.float32)
-        body = np.where(segbuf >= 0, segbuf & ((1 << 24) - 1), -1)
-        depth[(body < 0) | ~(depth >= cam.near) | ~(depth <= cam.far)] = np.nan
-        seg = np.zeros(body.shape, dtype=np.int32)
-        for b, cid in self._class_of_body.items():
-            seg[body == b] = cid
-        if self.noise if noise is None else noise:
-            depth = cam.add_noise(depth, self.rng)
-            depth[~((depth >= cam.near) & (depth <= cam.far))] = np.nan
-        return Frame(rgba[..., :3].copy(), depth, seg, cam, self.time)
+        return gl_camera.render(self.cid, self.renderer, self.camera, self.T_world_camera(), self._class_of_body,
+                                self.light_direction, self.noise if noise is None else noise, self.rng, self.time)
 
     # ------------------------------------------------------------------ joints
     def joint_positions(self) -> dict:
@@ -416,21 +313,7 @@ class World:
         return {n: s[1] for n, s in zip(self.movable, st)}
 
     def _check_joints(self, names, values=None, tol=1e-6):
-        unknown = [n for n in names if n not in self.joint_index]
-        if unknown:
-            raise ValueError(f"unknown joints {unknown}")
-        if len(set(names)) != len(names):
-            raise ValueError(f"repeated joint names in {list(names)}")
-        if values is not None:
-            v = np.asarray(values, dtype=float)
-            if not np.all(np.isfinite(v)):
-                raise ValueError("joint positions contain NaN or inf")
-            lo = np.array([self.lower[n] for n in names]) - tol
-            hi = np.array([self.upper[n] for n in names]) + tol
-            bad = np.nonzero(np.any((v < lo) | (v > hi), axis=0) if v.ndim == 2 else ((v < lo) | (v > hi)))[0]
-            if len(bad):
-                raise ValueError("joint limits exceeded: " + ", ".join(
-                    f"{names[i]} in [{lo[i] + tol:.4f}, {hi[i] - tol:.4f}]" for i in bad))
+        check_joint_values(names, self.limits, values, tol)
 
     def reset_robot(self, arm: str = "right"):
         """The robot back at its start: ``arm``'s gripper opened (what it held let go),
@@ -480,9 +363,15 @@ class World:
 
     def inverse_kinematics(self, arm: str, T_base_tcp, iterations: int = 200) -> dict:
         """Arm joint positions putting the TCP at ``T_base_tcp`` (pybullet's damped IK, from the
-        current state, within the joint limits). A convenience for tests and scripted demos; the
-        planner has its own kinematics. Returns {joint: position}; check the result with
-        ``tcp_pose`` after setting it."""
+        current state, within the joint limits). Returns {joint: position}; check the result with
+        ``tcp_pose`` after setting it.
+
+        Why a second IK beside the planner's (``planning.kinematics.solve_ik_batch``): this one
+        is the simulator's own, computed by pybullet on the bodies it simulates, with no
+        collision model, no grasp candidates and no seeds. Tests and scripted set-ups (moving
+        an arm into the camera's view, occluding an object) use it to place the arm in the
+        sim independently of the planner, so that the planner's kinematics are checked against
+        the simulator (``test_planning_kinematics``) and never against themselves."""
         pos, quat = pq_from_pose(self.T_world_base @ np.asarray(T_base_tcp, dtype=float))
         lo = [self.lower[n] for n in self.movable]
         hi = [self.upper[n] for n in self.movable]
@@ -496,37 +385,10 @@ class World:
 
     # ------------------------------------------------------------------ trajectories
     def check_trajectory(self, joint_names, times, positions, speed_tolerance: float = 1.1):
-        """Validate a trajectory; returns (names, times (N,), positions (N, J)); ValueError says why."""
-        names = list(joint_names)
-        if not names:
-            raise ValueError("trajectory has no joint names")
-        t = np.asarray(times, dtype=float).reshape(-1)
-        Q = np.asarray(positions, dtype=float)
-        if len(t) == 0:
-            raise ValueError("trajectory has no points")
-        if Q.ndim != 2 or Q.shape != (len(t), len(names)):
-            raise ValueError(f"positions have shape {Q.shape}, expected ({len(t)}, {len(names)})")
-        if not np.all(np.isfinite(t)):
-            raise ValueError("time_from_start contains NaN or inf")
-        if t[0] < 0 or np.any(np.diff(t) <= 0):
-            raise ValueError("time_from_start must be non-negative and strictly increasing")
-        self._check_joints(names, Q)
-        q_now = self.joint_positions()
-        q0 = np.array([q_now[n] for n in names])
-        if t[0] == 0 and np.max(np.abs(Q[0] - q0)) > 0.05:
-            j = int(np.argmax(np.abs(Q[0] - q0)))
-            raise ValueError(f"first point at t=0 is {abs(Q[0, j] - q0[j]):.3f} rad away from the current "
-                             f"{names[j]}; start at the current position or give it time")
-        tt = np.r_[0.0, t] if t[0] > 0 else t
-        QQ = np.vstack([q0, Q]) if t[0] > 0 else Q
-        if len(tt) > 1:
-            v = np.abs(np.diff(QQ, axis=0)) / np.diff(tt)[:, None]
-            vmax = np.array([self.vmax[n] for n in names]) * speed_tolerance
-            bad = np.nonzero(np.any(v > vmax, axis=0))[0]
-            if len(bad):
-                raise ValueError("velocity limits exceeded: " + ", ".join(
-                    f"{names[i]} {v[:, i].max():.2f} > {vmax[i] / speed_tolerance:.2f} rad/s" for i in bad))
-        return names, tt, QQ
+        """Validate a trajectory (``sim.trajectory.check_trajectory`` against this robot's
+        joints, limits and current position); returns (names, times (N,), positions (N, J));
+        ValueError says why."""
+        return _check_trajectory(joint_names, times, positions, self.joint_positions(), self.limits, speed_tolerance)
 
     def start_trajectory(self, joint_names, times, positions):
         """Start following a trajectory (position control, sim time); ``step`` advances it.
@@ -534,7 +396,7 @@ class World:
         ValueError (and nothing changes) on unknown joints, NaN, limits exceeded.
         """
         names, t, Q = self.check_trajectory(joint_names, times, positions)
-        self._traj = dict(names=names, t=t, Q=Q, t0=self.time)
+        self._traj = TrajectoryFollower(names, t, Q, self.time)
 
     def trajectory_active(self) -> bool:
         return self._traj is not None
@@ -554,7 +416,7 @@ class World:
             self.start_trajectory(joint_names, times, positions)
         except ValueError as e:
             return False, str(e)
-        names, Q = self._traj["names"], self._traj["Q"]
+        names, Q = self._traj.names, self._traj.Q
         while self._traj is not None:
             self.step(self.time_step)
         self.step(settle)
@@ -566,49 +428,18 @@ class World:
         tr = self._traj
         if tr is None:
             return
-        t = self.time - tr["t0"]
-        T, Q = tr["t"], tr["Q"]
-        if t >= T[-1]:
-            q = Q[-1]
-            v = np.zeros(len(tr["names"]))
-            self._traj_duration = float(T[-1])
+        q, v, finished = tr.setpoint(self.time)
+        if finished:
+            self._traj_duration = tr.duration
             self._traj = None
-        else:
-            k = int(np.clip(np.searchsorted(T, t, side="right") - 1, 0, len(T) - 2))
-            a = (t - T[k]) / (T[k + 1] - T[k])
-            q = Q[k] + a * (Q[k + 1] - Q[k])
-            v = (Q[k + 1] - Q[k]) / (T[k + 1] - T[k])
-        self._hold(dict(zip(tr["names"], q)), dict(zip(tr["names"], v)))
+        self._hold(dict(zip(tr.names, q)), dict(zip(tr.names, v)))
 
-    # ------------------------------------------------------------------ gripper
-    def _finger_links(self, arm):
-        pre = "r" if arm == "right" else "l"
-        return {self.link_index[f"{pre}_gripper_{s}"] for s in ("l_finger", "r_finger", "l_finger_tip",
-                                                                 "r_finger_tip")}
-
-    def _touching(self, arm):
-        """Name of the object touched by both fingers of ``arm`` (or None)."""
-        pre = "r" if arm == "right" else "l"
-        left = {self.link_index[f"{pre}_gripper_l_finger"], self.link_index[f"{pre}_gripper_l_finger_tip"]}
-        right = {self.link_index[f"{pre}_gripper_r_finger"], self.link_index[f"{pre}_gripper_r_finger_tip"]}
-        for n, b in self.bodies.items():
-            links = {c[3] for c in p.getContactPoints(self.robot, b, **self._p)}
-            if links & left and links & right:
-                return n
-        return None
-
+    # ------------------------------------------------------------------ gripper (sim.gripper)
     def start_gripper(self, arm: str, closed: bool):
-        if arm not in baxter.ARMS:
-            raise ValueError(f"unknown arm {arm!r}; known: {baxter.ARMS}")
-        l, r = self.finger_joints[arm]
-        target = FINGER_CLOSED if closed else FINGER_OPEN
-        if not closed:
-            self._release(arm)
-        self._hold({l: target, r: -target})
-        self._gripper_cmd[arm] = (bool(closed), self.time + GRIPPER_TIME)
+        self.grippers.start(arm, closed)
 
     def gripper_busy(self, arm: str) -> bool:
-        return self.time < self._gripper_cmd.get(arm, (False, 0.0))[1]
+        return self.grippers.busy(arm)
 
     def set_gripper(self, arm: str = "right", closed: bool = True):
         """Close (grasp what both fingers touch) or open (release) a gripper; returns (ok, message)."""
@@ -624,42 +455,7 @@ class World:
         return True, f"{arm} gripper open"
 
     def held_object(self, arm: str = "right"):
-        g = self._grasps.get(arm)
-        return g[0] if g else None
-
-    def _try_grasp(self, arm):
-        if arm in self._grasps:
-            return
-        n = self._touching(arm)
-        if n is None:
-            return
-        link = self.link_index[f"{arm}_gripper_base_link"]
-        ls = p.getLinkState(self.robot, link, computeForwardKinematics=True, **self._p)
-        T_w_link = pose_from_pq(ls[0], ls[1])   # constraint frames are relative to the link's inertial frame
-        pos, quat = p.getBasePositionAndOrientation(self.bodies[n], **self._p)
-        T_link_obj = invert(T_w_link) @ pose_from_pq(pos, quat)
-        pp, qq = pq_from_pose(T_link_obj)
-        p.changeDynamics(self.bodies[n], -1, activationState=p.ACTIVATION_STATE_WAKE_UP, **self._p)
-        p.changeDynamics(self.bodies[n], -1, activationState=p.ACTIVATION_STATE_DISABLE_SLEEPING, **self._p)
-        c = p.createConstraint(self.robot, link, self.bodies[n], -1, p.JOINT_FIXED, [0, 0, 0],
-                               list(pp), [0, 0, 0], list(qq), [0, 0, 0, 1], **self._p)
-        p.changeConstraint(c, maxForce=200, **self._p)
-        self._grasps[arm] = (n, c)
-        # the fingers stay where they touched: no fight between the motors and the constraint
-        q = self.joint_positions()
-        self._hold({j: q[j] for j in self.finger_joints[arm]})
-
-    def _release(self, arm):
-        g = self._grasps.pop(arm, None)
-        if g:
-            p.removeConstraint(g[1], **self._p)
-            if g[0] in self.bodies:
-                p.changeDynamics(self.bodies[g[0]], -1, activationState=p.ACTIVATION_STATE_ENABLE_SLEEPING,
-                                 **self._p)
-
-    def _release_all(self):
-        for arm in list(self._grasps):
-            self._release(arm)
+        return self.grippers.held(arm)
 
     # ------------------------------------------------------------------ time
     def step(self, seconds: float = TIME_STEP):
@@ -667,16 +463,14 @@ class World:
         n = max(1, int(round(seconds / self.time_step)))
         for _ in range(n):
             self._advance_trajectory()
-            for arm, (closed, _) in self._gripper_cmd.items():
-                if closed:
-                    self._try_grasp(arm)
+            self.grippers.step()
             p.stepSimulation(**self._p)
             self.time += self.time_step
 
     def close(self):
         if self.cid is not None and p.isConnected(self.cid):
             p.disconnect(self.cid)
-        _EGL_CLIENTS.discard(self.cid)
+        gl_camera.release_renderer(self.cid)
         self.cid = None
 
     def __del__(self):
