@@ -144,6 +144,9 @@ def test_a_gripper_that_closed_on_nothing_did_not_pick():
     rep = tc.run_pick(cmd)
     assert not rep.picked and rep.holding is False and "nothing grasped" in rep.message
     assert "cup" in ports.tracked
+    # a retrieve needs a held object: the arm does not carry nothing to the drop-off
+    assert "plan retrieve" not in ports.calls and "execute retrieve" not in ports.calls
+    assert ports.calls[-3:] == ["open", "find", "track"] and not rep.executed
 
 
 def test_a_failed_plan_moves_nothing_and_reperceives_before_waiting():

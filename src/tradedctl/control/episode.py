@@ -193,18 +193,16 @@ def run_episode(pipe: Pipeline, mode: str = "early", user: str = "normal", seed:
         # was first seen (keep_missing), the set model sees what the tracker reports
         keep_missing, first_pos = pipe.predictor.n_objects == 3, dict(last_pos)
 
-        # -- the user picks the objects one after another ------------------------------
-        person = episode_user(user, seed)
-        layout = Layout.from_dict({n: T[:3, 3] for n, T in truth.items()})
-        order, dirs = user_choices(names, seed, n_picks)
+        # -- the user picks the objects one after another (hand_replay's teleop user) --
+        from tradedctl.intent.sources import TeleopUserSource
+        person = TeleopUserSource(user, seed, Layout.from_dict({n: T[:3, 3] for n, T in truth.items()}), n_picks)
         t_next = 0.0
         for k in range(n_picks):
             real = world.object_poses()            # the person looks at the table
-            remaining = [n for n in order if n in real and on_table(real[n])]
-            if not remaining:
+            demo = person.next(k, [n for n in real if on_table(real[n])])
+            if demo is None:
                 break
-            target, direction = remaining[0], str(dirs[k])
-            ep = person.episode(layout, target, direction)
+            (target, direction), ep = demo.target, demo
             pipe.predictor.reset()
             T0 = t_next
             tc.demo_started(T0, target, direction)
@@ -221,14 +219,15 @@ def run_episode(pipe: Pipeline, mode: str = "early", user: str = "normal", seed:
             cmd = cmd or tc.demo_ended(t_end)
             if cmd is None:                     # aborted (hand lost, no prediction)
                 tc.demo_ended(t_end)
-                outcomes.append(PickOutcome(target, direction, None, False, False, sv.picks[-1].message))
+                outcomes.append(PickOutcome(target, direction, message=sv.picks[-1].message))
                 t_next = t_end + USER_PAUSE
                 continue
             clock.t = sv.picks[-1].goal_time
             rep = tc.run_pick(cmd)
-            outcomes.append(PickOutcome(target, direction, (cmd.object_name, cmd.direction),
-                                        lifted.get(cmd.object_name, False) if rep.executed else False,
-                                        rep.picked, rep.message))
+            outcomes.append(PickOutcome(
+                target, direction, decided=(cmd.object_name, cmd.direction),
+                lifted=lifted.get(cmd.object_name, False) if rep.executed else False,
+                picked=rep.picked, message=rep.message))
             lifted.pop(cmd.object_name, None)
             tc.demo_ended(t_end)
             t_next = max(t_end, clock.now()) + USER_PAUSE

@@ -152,6 +152,8 @@ class TradedControl:
         with self.lock:
             self.sv.plan_finished(t, True)
         ok, msg = self._execute_grasp(plan, rep)
+        if ok and rep.holding is False:       # a retrieve needs a held object: do not carry nothing away
+            ok, msg = False, "nothing grasped; retrieve not run"
         if ok:
             self.stage = "planning the retrieve"
             ret = self.planner.plan(obj, d, "retrieve")

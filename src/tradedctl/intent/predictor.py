@@ -207,5 +207,7 @@ class IntentPredictor:
             shown = bool(goal_evidence(h, o, oi, di)[0])
         ok = self.rule.update((names[oi], DIRECTIONS[di]), float(po[oi]), float(pd[di]), travel, shown)
         self.last_skip = ""
-        return IntentResult(frame.t, names, po, DIRECTIONS, pd, names[oi], DIRECTIONS[di],
-                            self.rule.consecutive, ok, self.rule.frames, travel)
+        return IntentResult(t=frame.t, object_names=names, object_probabilities=po, directions=DIRECTIONS,
+                            direction_probabilities=pd, object_name=names[oi], direction=DIRECTIONS[di],
+                            consecutive=self.rule.consecutive, goal_identified=ok, frame=self.rule.frames,
+                            travel=travel)

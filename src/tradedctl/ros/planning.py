@@ -66,6 +66,10 @@ def trajectory_msg(joint_names, times, positions, velocities=None, stamp=None) -
     return m
 
 
+#: m: a finger joint this close to one of its limits is at that limit (open, or shut on nothing).
+GRIPPER_LIMIT_TOL = 0.001
+
+
 class PlannerCore:
     """State and request handling of the planner node (no rospy calls to the graph here
     except through the ``execute`` / ``gripper`` callables it is given)."""
@@ -122,10 +126,31 @@ class PlannerCore:
                 return None, f"object poses are stale (older than {self.max_pose_age:.1f} s)"
             return dict(self.poses), None
 
+    def gripper_empty(self, arm: str = "right") -> str:
+        """Why the gripper holds nothing ('' = it holds something, or cannot tell), from
+        its finger joints: both at a limit (open, or closed on nothing) is empty; fingers
+        stopped between the limits hold an object. No finger state: cannot tell."""
+        from tradedctl.scene import baxter
+        lims = baxter.joints()
+        with self._lock:
+            q = {n: self.joints.get(n) for n in baxter.GRIPPER_JOINTS[arm]}
+        if any(v is None for v in q.values()):
+            return ""
+        at_limit = [min(abs(v - lims[n].lower), abs(v - lims[n].upper)) < GRIPPER_LIMIT_TOL for n, v in q.items()]
+        if all(at_limit):
+            return (f"retrieve refused: the {arm} gripper holds nothing (fingers at "
+                    + ", ".join(f"{v:.4f}" for v in q.values()) + "); grasp an object first")
+        return ""
+
     # --- service --------------------------------------------------------
     def handle(self, object_name, direction, motion, execute, execute_fn=None, gripper_fn=None):
         """(success, message, PlanResult or None). ``execute_fn(result) -> (ok, msg)`` runs
-        the trajectory, ``gripper_fn(closed) -> (ok, msg)`` drives the gripper."""
+        the trajectory, ``gripper_fn(closed) -> (ok, msg)`` drives the gripper. A retrieve
+        needs a held object (:meth:`gripper_empty`): refused with a message otherwise."""
+        if motion == "retrieve":
+            why = self.gripper_empty()
+            if why:
+                return False, why, None
         if not self._busy.acquire(blocking=False):
             return False, "planner busy with another request", None
         try:

@@ -1,0 +1,157 @@
+"""The sim node's core (ros/sim_node.py) and the loop's timing and queue
+(sim/scheduler.py), stepped in-process with recorded outputs: no master."""
+import threading
+
+import numpy as np
+import pytest
+
+from tradedctl.scene import baxter
+from tradedctl.sim.scheduler import CommandQueue, MultiRate, Pacer
+
+
+def test_multirate_falls_due_at_each_rate_and_skips_what_it_missed():
+    r = MultiRate({"a": 10.0, "b": 2.0, "off": 0.0})
+    due = [r.due(k / 100.0) for k in range(101)]
+    assert sum("a" in d for d in due) == 11 and sum("b" in d for d in due) == 3
+    assert not any("off" in d for d in due)
+    r = MultiRate({"a": 10.0})
+    assert r.due(0.0) == {"a"} and r.due(0.55) == {"a"} and r.due(0.58) == set() and r.due(0.6) == {"a"}
+
+
+def test_pacer_keeps_the_real_time_factor():
+    wall = [0.0]
+    p = Pacer(0.5, clock=lambda: wall[0])
+    p.restart(10.0)
+    assert p.ahead(11.0) == pytest.approx(2.0)        # 1 sim s at 0.5x takes 2 wall s
+    wall[0] = 2.5
+    assert p.ahead(11.0) == pytest.approx(-0.5)
+    assert Pacer(0.0).ahead(1e6) == 0.0
+
+
+def test_command_queue_answers_from_the_owner_thread_and_cancels_pending():
+    q = CommandQueue()
+    answers = []
+
+    def client(fn):
+        answers.append(q.call(fn, timeout=5.0))
+    flag = {"done": False}
+    t = threading.Thread(target=client, args=(lambda done: q.add_pending("trajectory", lambda: flag["done"],
+                                                                      lambda: done(True, "at the end"), done),))
+    t.start()
+    while not q.pending:
+        q.run_queued()
+    q.poll()
+    assert answers == []                  # not done yet
+    flag["done"] = True
+    q.poll()
+    t.join()
+    assert answers == [(True, "at the end")]
+    t = threading.Thread(target=client, args=(lambda done: q.add_pending("trajectory", lambda: False,
+                                                                      lambda: None, done),))
+    t.start()
+    while not q.pending:
+        q.run_queued()
+    q.cancel("trajectory", "cancelled by reset")
+    t.join()
+    assert answers[-1] == (False, "cancelled by reset")
+    t = threading.Thread(target=client, args=(lambda done: 1 / 0,))
+    t.start()
+    while t.is_alive():
+        q.run_queued()
+    assert answers[-1][0] is False and "internal error" in answers[-1][1]
+
+
+class Outputs:
+    def __init__(self):
+        self.n = {}
+        self.last = {}
+
+    def __getattr__(self, name):
+        def rec(*args, **kw):
+            self.n[name] = self.n.get(name, 0) + 1
+            self.last[name] = args
+        return rec
+
+
+@pytest.fixture(scope="module")
+def core():
+    from tradedctl.ros.sim_node import SimCore
+    params = {"async_render": False, "depth_source": "render", "camera_rate": 2.0, "real_time_factor": 0.0,
+              "noise": False}
+    c = SimCore(lambda k, d: params.get(k, d), Outputs())
+    c.params = params
+    c.start()
+    yield c
+    c.close()
+
+
+def _serve(core, fn, *args):
+    """Call a service of the core from a thread while stepping its loop here."""
+    out = []
+    t = threading.Thread(target=lambda: out.append(fn(*args)))
+    t.start()
+    while t.is_alive():
+        core.step()
+    return out[0]
+
+
+def test_the_loop_publishes_at_its_rates(core):
+    out = core.out
+    n0 = dict(out.n)
+    t0 = core.world.time
+    for _ in range(240):                  # one sim second
+        core.step()
+    assert core.world.time - t0 == pytest.approx(1.0, abs=1e-6)
+    got = {k: out.n.get(k, 0) - n0.get(k, 0) for k in ("clock", "joint_state", "tf", "objects", "frame")}
+    assert got["clock"] in (239, 240, 241) and got["joint_state"] in (49, 50, 51)
+    assert got["tf"] in (29, 30, 31) and got["objects"] in (29, 30, 31) and got["frame"] in (1, 2, 3)
+    assert out.n["static"] == 1 and [c for _, _, c in out.last["static"][0]] == ["base", core.cam.frame_id]
+
+
+def test_a_trajectory_runs_to_its_end_and_refusals_move_nothing(core):
+    names = baxter.arm_joint_names("right")
+    q0 = core.world.joint_positions()
+    start = np.array([q0[n] for n in names])
+    Q = np.stack([start, start + 0.05])
+    ok, msg = _serve(core, core.execute, names, np.array([0.0, 0.5]), Q)
+    assert ok and "executed 2 points" in msg
+    q1 = core.world.joint_positions()
+    assert abs(q1[names[0]] - (start[0] + 0.05)) < 0.01
+    ok, msg = core.execute(names, np.array([0.0, 1e5]), Q)            # refused before the queue
+    assert not ok and "max_trajectory_duration" in msg
+    ok, msg = core.execute(["head_pan"], np.array([0.0, 1.0]), np.array([[0.0], [0.5]]))
+    assert not ok and "head" in msg and core.world.joint_positions()["head_pan"] == pytest.approx(q0["head_pan"])
+
+
+def test_reset_restores_every_joint_and_cancels_a_running_trajectory(core):
+    names = baxter.arm_joint_names("right")
+    q = core.world.joint_positions()
+    start = np.array([q[n] for n in names])
+    core.params["allow_head"] = True
+    ok, _ = _serve(core, core.execute, ["head_pan"], np.array([0.0, 0.3]), np.array([[q["head_pan"]], [0.4]]))
+    core.params["allow_head"] = False
+    assert ok and core.world.joint_positions()["head_pan"] == pytest.approx(0.4, abs=0.02)
+    answers = []
+    t = threading.Thread(target=lambda: answers.append(core.execute(names, np.array([0.0, 20.0]),
+                                                                    np.stack([start, start + 0.3]))))
+    t.start()
+    while not core.commands.pending:
+        core.step()
+    ok, msg = _serve(core, core.reset)
+    t.join(10)
+    assert ok and answers == [(False, "trajectory cancelled by /sim/reset")]
+    q2 = core.world.joint_positions()
+    assert q2["head_pan"] == pytest.approx(core.home["head_pan"], abs=1e-6)
+    assert max(abs(q2[n] - core.home[n]) for n in names) < 0.01, {n: q2[n] - core.home[n] for n in names}
+    core.params["objects"] = "cup"                                   # not a list: refused, world unchanged
+    poses = core.world.object_poses()
+    ok, msg = core.reset()
+    assert not ok and "refused" in msg and set(core.world.object_poses()) == set(poses)
+    del core.params["objects"]
+
+
+def test_gripper_says_what_it_holds(core):
+    ok, msg = _serve(core, core.gripper, True)
+    assert ok and "nothing grasped" in msg
+    ok, msg = _serve(core, core.gripper, False)
+    assert ok and msg.endswith("open")
