@@ -140,3 +140,14 @@ def test_a_bag_is_one_recorded_demonstration(bag, topic):
     assert t[0] == 0.0 and np.all(np.diff(t) >= 0) and 1.0 < t[-1] < 30.0
     with pytest.raises(ValueError, match="no messages"):
         bag_demonstration(str(BAGS / bag), "/nothing")
+
+
+def test_run_picks_the_mode_from_the_parameters():
+    f = Fake()
+    names = random_layout(21).names
+    params = {"delay": 0.5, "episodes": 2, "targets": [f"{names[1]}:right"], "pause": 0.7}
+    assert HandReplay(f.io).run(lambda k, d=None: params.get(k, d)) == 2
+    assert [k for _, k in f.keys] == [f"start {names[1]} right", "end"] * 2 and f.keys[0][0] == pytest.approx(100.5)
+    f2 = Fake()
+    bag = {"bag": str(BAGS / "intent_cup_top_hand.bag"), "delay": 0.0}
+    assert HandReplay(f2.io).run(lambda k, d=None: bag.get(k, d)) is True and len(f2.hands) > 100 and f2.keys == []

@@ -124,8 +124,7 @@ class HandReplay:
         ``~``): a bag, a teleop user, or simulated users. ValueError for bad ones."""
         self.io.sleep(float(g("delay", 1.0)))
         teleop = bool(g("teleop", False))
-        if not teleop:
-            self.wait_listeners(hand_listeners, float(g("wait_for_subscribers", 0.0)))
+        self.wait_listeners(hand_listeners, float(g("wait_for_subscribers", 0.0)))
         if g("bag", ""):
             demo = bag_demonstration(g("bag", ""), g("bag_topic", "/hand"), float(g("rate", 1.0)))
             return self.teleop_once(demo) if teleop else self.play(demo)
