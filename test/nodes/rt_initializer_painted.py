@@ -22,7 +22,7 @@ from tradedctl.scene.catalogue import OBJECT_NAMES
 from tradedctl.srv import FindObjects
 
 SERVICE = "/object_initializer/find_objects"
-MIN_FOUND = 5
+MIN_FOUND = 7
 
 
 class PaintedTest(unittest.TestCase):

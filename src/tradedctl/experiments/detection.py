@@ -32,7 +32,11 @@ highest mask IoU >= 0.5.
   parts count as hidden) that the segmentation shows; detection rate per
   visible-share bucket (``visible_share.png``, the 50-90 % bucket printed).
 
-The ``new`` rows are the RGB-D, colour-randomised weights
+The ``+shape`` rows name the objects as the initializer does
+(``perception.shape_labels``: the detector's scores of every class combined
+with the depth's shape evidence, top height, extent and roundness, against
+the catalogue; each object once); ``--noise-seed`` adds Kinect noise to the
+depth. The ``new`` rows are the RGB-D, colour-randomised weights
 (``models/maskrcnn_rgbd.pt``), the baseline rows the first weights (the
 default ``models/maskrcnn_tiny.pt``, trained on the catalogue colours from
 the head camera only), the chance row
@@ -55,6 +59,7 @@ from tqdm import tqdm
 from tradedctl import PACKAGE_ROOT
 from tradedctl.perception.dataset import generate, load_shards
 from tradedctl.perception.detector import Detector, detection_rates, match_detections
+from tradedctl.perception.shape_labels import label_by_shape
 from tradedctl.scene.camera import CameraModel
 from tradedctl.scene.catalogue import OBJECT_NAMES
 
@@ -105,14 +110,23 @@ def visible_shares(seg, T_base_camera, poses, camera: CameraModel, pad: int = 16
     return out
 
 
-def evaluate(det: Detector, data, n: int, progress=True) -> dict:
+def evaluate(det: Detector, data, n: int, progress=True, shape: bool = False, noise_seed=None) -> dict:
+    """Counts of one detector on the first ``n`` renders of ``data``. ``shape``: name the
+    objects as the initializer does (``shape_labels``: detector scores and the depth's shape
+    evidence, with the render's camera pose); ``noise_seed``: add Kinect noise to the depth."""
     rgb, seg, depth, Tc, poses = load_shards(data, ("rgb", "seg", "depth", "T_base_camera", "poses"))
     rgb, seg, depth, Tc, poses = rgb[:n], seg[:n], depth[:n], Tc[:n], poses[:n]
     h, w = seg.shape[1:]
     cam0 = CameraModel().scaled(CameraModel().width // w)
     counts, per_class, vis = [], {c: {"gt": 0, "classified": 0, "wrong": 0} for c in OBJECT_NAMES}, []
+    rng = np.random.default_rng(noise_seed) if noise_seed is not None else None
     for i in tqdm(range(len(rgb)), desc="detection", disable=not progress):
-        dets = det.detect(rgb[i], depth[i])
+        d = depth[i] if rng is None else cam0.add_noise(depth[i], rng)
+        if shape:
+            up = np.asarray(Tc[i])[:3, :3].T @ np.array([0.0, 0.0, 1.0])
+            dets = label_by_shape(det.raw(rgb[i], d), d, cam0, up, det.score_threshold)
+        else:
+            dets = det.detect(rgb[i], d)
         c = match_detections(dets, seg[i])
         counts.append(c)
         shares = visible_shares(seg[i], Tc[i], poses[i], cam0.with_pose(Tc[i]))
@@ -155,23 +169,29 @@ def main(argv=None):
     ap.add_argument("--baseline", default=str(BASELINE), help="'' for none")
     ap.add_argument("--score", type=float, default=0.5)
     ap.add_argument("--quick", action="store_true")
+    ap.add_argument("--noise-seed", type=int, default=None, help="add Kinect depth noise (this seed)")
+    ap.add_argument("--no-shape", action="store_true", help="leave out the '+shape' rows")
     a = ap.parse_args(argv)
     torch.set_num_threads(1)
     n = 20 if a.quick else a.n
     conds = [c for c in a.conditions.split(",") if c]
-    models = [("new", a.weights)] + ([("baseline", a.baseline)] if a.baseline else [])
+    models = [("new", a.weights, False)] + ([] if a.no_shape else [("new+shape", a.weights, True)])
+    if a.baseline:
+        models += [("baseline", a.baseline, False)] + ([] if a.no_shape else [("base+shape", a.baseline, True)])
     out = Path(a.out)
     out.mkdir(parents=True, exist_ok=True)
     res = {}
+    main_tag = "new" if a.no_shape else "new+shape"
     for c in conds:
         app, cam, seed = CONDITIONS[c]
         data = Path(f"datasets/det_test_{c}")
         if not (data / "meta.json").is_file():
             generate(data, max(n, a.n), seed, appearance=app, camera=cam)
-        for tag, wpath in models:
+        for tag, wpath, shape in models:
             det = Detector.load(wpath or None, score_threshold=a.score)
-            res[(c, tag)] = evaluate(det, data, n)
-    print(f"detection: {n} test renders per condition (own seeds), score >= {a.score}; "
+            res[(c, tag)] = evaluate(det, data, n, shape=shape, noise_seed=a.noise_seed)
+    print(f"detection: {n} test renders per condition (own seeds), score >= {a.score}, depth noise "
+          f"{'Kinect, seed %d' % a.noise_seed if a.noise_seed is not None else 'none'}; "
           f"new = {a.weights}, baseline = {a.baseline or '-'}")
     head = f"{'condition':20s}{'model':>10s}{'detection %':>13s}{'wrong %':>9s}{'wrong':>7s}{'fp/img':>8s}" \
            f"{'vis50-90 %':>12s}{'objects':>9s}"
@@ -179,7 +199,7 @@ def main(argv=None):
     print(f"{'paper':20s}{'':>10s}{PAPER['detection_rate']:13.2f}{PAPER['error_rate']:9.2f}")
     rows = []
     for c in conds:
-        for tag, _ in models:
+        for tag, *_ in models:
             t = res[(c, tag)]
             sr, sn = share_rate(t["visible"])
             fp = t["false_pos"] / max(1, t["images"])
@@ -187,10 +207,10 @@ def main(argv=None):
             print(f"{c:20s}{tag:>10s}{t['detection_rate']:13.2f}{t['error_rate']:9.2f}{t['wrong']:7d}{fp:8.3f}"
                   f"{sr:8.1f} ({sn:3d}){t['gt']:7d}")
         print(f"{c:20s}{'chance':>10s}{'':>13s}{100 * 6 / 7:9.2f}")
-    print("per object (new model): detection % / wrong %")
+    print(f"per object ({main_tag}): detection % / wrong %")
     print(f"{'':20s}" + "".join(f"{n_[:9]:>10s}" for n_ in OBJECT_NAMES))
     for c in conds:
-        pc = res[(c, "new")]["per_class"]
+        pc = res[(c, main_tag)]["per_class"]
         cells = []
         for name in OBJECT_NAMES:
             p = pc[name]
@@ -198,9 +218,9 @@ def main(argv=None):
             er = 100.0 * p["wrong"] / p["classified"] if p["classified"] else 0.0
             cells.append(f"{dr:5.1f}/{er:<4.1f}")
         print(f"{c:20s}" + "".join(f"{x:>10s}" for x in cells))
-    allv = {tag: sum((res[(c, tag)]["visible"] for c in conds), []) for tag, _ in models}
+    allv = {tag: sum((res[(c, tag)]["visible"] for c in conds), []) for tag, *_ in models}
     print("detection % against the visible share (all conditions):")
-    for tag, _ in models:
+    for tag, *_ in models:
         print(f"  {tag:9s}" + "  ".join(f"[{lo:.1f},{hi:.1f}): {r:5.1f} (n={k})"
                                          for lo, hi, k, r in bucket_rates(allv[tag])))
     with open(out / "detection.csv", "w", newline="") as fh:
@@ -212,7 +232,7 @@ def main(argv=None):
     with open(out / "visible_share.csv", "w", newline="") as fh:
         wr = csv.writer(fh)
         wr.writerow(["model", "share_lo", "share_hi", "objects", "detection_rate"])
-        for tag, _ in models:
+        for tag, *_ in models:
             for lo, hi, k, r in bucket_rates(allv[tag]):
                 wr.writerow([tag, lo, hi, k, f"{r:.2f}"])
     (out / "detection.json").write_text(json.dumps(
@@ -222,7 +242,7 @@ def main(argv=None):
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
     fig, ax = plt.subplots(figsize=(6.5, 3.8))
-    for tag, _ in models:
+    for tag, *_ in models:
         b = bucket_rates(allv[tag])
         ax.plot([(lo + hi) / 2 * 100 for lo, hi, _, _ in b], [r for *_, r in b], "o-", label=tag)
     ax.axvspan(50, 90, color="0.9", zorder=0)
@@ -236,8 +256,8 @@ def main(argv=None):
     fig.savefig(out / "visible_share.png", dpi=120)
     plt.close(fig)
     for c in conds:
-        t = res[(c, "new")]
-        print(f"RESULT {c} detection_rate={t['detection_rate']:.2f} error_rate={t['error_rate']:.2f} "
+        t = res[(c, main_tag)]
+        print(f"RESULT {main_tag} {c} detection_rate={t['detection_rate']:.2f} error_rate={t['error_rate']:.2f} "
               f"wrong={t['wrong']} objects={t['gt']} images={t['images']}")
 
 

@@ -239,11 +239,10 @@ class Detector:
         return self.in_channels > 3
 
     @torch.no_grad()
-    def detect(self, rgb, depth=None, one_per_class: bool = True) -> list:
-        """Detections above the score threshold, best first. With
-        ``one_per_class`` (every catalogue object exists once) only the best
-        detection of each class is kept. ``depth`` (H, W) metres, registered
-        to ``rgb``: required by an RGB-D model, ignored by an RGB one."""
+    def raw(self, rgb, depth=None) -> list:
+        """Every detection the network returns (each class's boxes above Mask R-CNN's own
+        0.05 score floor, up to 20), best first, masks thresholded. ``depth`` (H, W) metres,
+        registered to ``rgb``: required by an RGB-D model, ignored by an RGB one."""
         rgb = np.asarray(rgb)
         if rgb.ndim != 3 or rgb.shape[2] != 3:
             raise ValueError(f"expected an (H, W, 3) RGB image, got shape {rgb.shape}")
@@ -256,17 +255,28 @@ class Detector:
                 raise ValueError(f"depth {depth.shape} and rgb {rgb.shape[:2]} differ in size")
             x = torch.cat([x, torch.from_numpy(depth_features(depth))])
         out = self.model([x])[0]
-        dets, seen = [], set()
+        dets = []
         for i in torch.argsort(out["scores"], descending=True).tolist():
-            s = float(out["scores"][i])
             lab = int(out["labels"][i])
-            if s < self.score_threshold or lab < 1 or lab >= NUM_CLASSES:
+            if lab < 1 or lab >= NUM_CLASSES:
                 continue
-            if one_per_class and lab in seen:
-                continue
-            seen.add(lab)
             m = (out["masks"][i, 0] >= self.mask_threshold).numpy()
-            dets.append(Detection(lab, name_of_class(lab), s, out["boxes"][i].numpy().astype(float), m))
+            dets.append(Detection(lab, name_of_class(lab), float(out["scores"][i]),
+                                  out["boxes"][i].numpy().astype(float), m))
+        return dets
+
+    def detect(self, rgb, depth=None, one_per_class: bool = True) -> list:
+        """Detections above the score threshold, best first. With
+        ``one_per_class`` (every catalogue object exists once) only the best
+        detection of each class is kept. ``depth``: as for :meth:`raw`."""
+        dets, seen = [], set()
+        for d in self.raw(rgb, depth):
+            if d.score < self.score_threshold:
+                continue
+            if one_per_class and d.label in seen:
+                continue
+            seen.add(d.label)
+            dets.append(d)
         return dets
 
 

@@ -5,7 +5,11 @@ Mask R-CNN (``perception.detector``) gives a label and a mask per object;
 the mask cuts the object's points out of the depth image (the mask is
 eroded by one pixel so that mixed edge pixels do not drag the cloud toward
 the background), ``registration.mask_pose`` gives the centroid baseline and
-``registration.mesh_pose`` the CPD pose against the labelled mesh. Poses are
+``registration.mesh_pose`` the CPD pose against the labelled mesh. When the
+table's up axis is known (the camera pose), the names come from the detector's
+scores *and* the objects' shapes in the depth image (``shape_labels``: top
+height, extent, roundness against the catalogue), so that a repainted object
+keeps its name; ``shape_labels=False`` keeps the detector's own labels. Poses are
 ``T_camera_object`` in the depth image's (optical) frame, as the trackers
 expect. If the camera pose in the base frame is known (``CameraModel.
 T_base_camera``, fixed on Baxter's head), the table's up axis seeds the
@@ -23,7 +27,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from scipy.ndimage import binary_erosion
 
-from tradedctl.perception import registration
+from tradedctl.perception import registration, shape_labels
 from tradedctl.scene.camera import CameraModel
 from tradedctl.scene.catalogue import CATALOGUE, OBJECT_NAMES
 
@@ -85,8 +89,10 @@ class GroundTruthDetector:
 
 class ObjectInitializer:
     def __init__(self, detector, camera: CameraModel | None = None, use_up: bool = True,
-                 min_points: int = 30, erode: int = 1, mesh_kwargs: dict | None = None):
+                 min_points: int = 30, erode: int = 1, mesh_kwargs: dict | None = None,
+                 shape_labels: bool = True):
         self.detector = detector
+        self.shape_labels = bool(shape_labels)
         self.camera = camera or CameraModel()
         self.use_up = use_up
         self.min_points = int(min_points)
@@ -117,9 +123,13 @@ class ObjectInitializer:
                              "differ in size")
         t0 = time.perf_counter()
         c0 = time.process_time()
-        dets = self.detector.detect(rgb, depth)
-        t1 = time.perf_counter()
         up = self.up_cam(cam)
+        if self.shape_labels and up is not None and hasattr(self.detector, "raw"):
+            dets = shape_labels.label_by_shape(self.detector.raw(rgb, depth), depth, cam, up,
+                                               self.detector.score_threshold)
+        else:
+            dets = self.detector.detect(rgb, depth)
+        t1 = time.perf_counter()
         found, missing = [], {}
         best = {}
         for d in dets:

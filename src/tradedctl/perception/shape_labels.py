@@ -1,0 +1,328 @@
+"""Name the detected objects by their shape as well as their paint.
+
+Mask R-CNN's class scores come mostly from colour: an object painted in a
+colour it never saw in training gets the label of whatever shares that
+colour, or the label of the nearest look-alike (on the test renders, a cube
+is called a sphere, a jug a cup). The depth image says what the object's
+*shape* is, independently of its paint and of the renderer: how high its
+top stands above the table, how wide it is, and whether its surface is
+round. This module combines the two.
+
+1. **Regions.** The detector's raw output (every class with score >= 0.05,
+   not just the best per class) is grouped into class-agnostic regions:
+   detections whose masks overlap (IoU >= 0.5) are one object seen under
+   several names; a region needs one detection above the detector's score
+   threshold. Each region keeps the best score per class (0 where the
+   detector did not propose that class) and the mask of its best detection.
+2. **Shape evidence** (:func:`describe`), from the region's depth points in
+   the camera frame and the table's up axis (the camera pose from tf):
+   * the table height under the object: the mode of the heights of the
+     depth pixels in a ring around the mask (other regions excluded), in
+     front of the object (the rows below its centre) where there are enough;
+     a top height no object could have is not used (the table was misread);
+   * the height of the object's top above it (97th percentile of the
+     points' heights), which a camera above the table sees whatever the
+     object's colour;
+   * the horizontal extent (major-axis spread of the points projected on
+     the table plane, 3rd-97th percentile), which can only be *smaller*
+     than the object's (hidden parts), never much larger, and not much
+     below half its largest dimension unless most of it is hidden;
+   * the roundness: the RMS residual of a sphere of the catalogue sphere's
+     radius fitted to the points, against the same fit of the cube's own
+     mesh seen from the camera (computed from the catalogue meshes, not
+     hand-set), with the depth noise measured on the table ring.
+3. **Class log-likelihoods** (:func:`shape_loglik`) from the catalogue's
+   dimensions: a Gaussian on the top height around each resting height of
+   the object (an upright object, the lego brick on its sides, any face of
+   the cube), a one-sided penalty for an extent beyond the object's
+   largest horizontal diagonal, and the roundness term between cube and
+   sphere (both simulated on their meshes with the measured point count
+   and depth noise). Each term is capped so that a strong detector score can still
+   win where the depth is poor.
+4. **Assignment** (:func:`assign`): total score = log(detector score,
+   floored at ``floor``) + shape log-likelihood, and each catalogue object
+   exists once, so regions and classes are matched by the Hungarian method
+   (scipy's ``linear_sum_assignment``); a region whose total is below
+   ``min_total`` (default: none) is dropped, as is any region beyond the
+   seventh.
+
+Written here because it is a few lines of geometry on the catalogue's own
+dimensions and meshes; no library classifies point clouds by them.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+from functools import lru_cache
+from typing import Dict, List, Optional, Sequence
+
+import numpy as np
+from scipy.ndimage import binary_dilation, binary_erosion
+from scipy.optimize import linear_sum_assignment
+
+from tradedctl.scene.catalogue import CATALOGUE, OBJECT_NAMES
+
+#: detections of different classes with at least this mask IoU are one object
+REGION_IOU = 0.5
+#: the ring around a mask where the table height is read, in pixels of a 640-wide image
+RING_PX = 14
+#: height terms: sigma = HEIGHT_SIGMA + HEIGHT_REL * resting height; log-likelihood capped at -CAP
+HEIGHT_SIGMA = 0.005
+HEIGHT_REL = 0.06
+#: a visible extent below EXTENT_LOW x the object's largest dimension (less the tolerance) is
+#: penalised too: more than half of the object would have to be hidden
+EXTENT_LOW = 0.5
+#: a top height more than HEIGHT_NONE sigmas from every object's is not used (table misread)
+HEIGHT_NONE = 4.0
+EXTENT_TOL = 0.015
+EXTENT_SIGMA = 0.01
+CAP = 6.0
+ROUND_CAP = 6.0
+#: the roundness log-likelihood reaches -0.5 * ROUND_SPREAD**2 at the other shape's expected
+#: residual (a decision half-way between them); at most ROUND_POINTS points are fitted
+ROUND_SPREAD = 4.0
+ROUND_POINTS = 300
+
+
+@dataclass
+class Region:
+    mask: np.ndarray            # (H, W) bool: the best detection's mask
+    box: np.ndarray             # (4,) of the best detection
+    scores: np.ndarray          # (7,) best detector score per catalogue class (0: not proposed)
+    best: float                 # the best score of any class
+
+
+@dataclass
+class ShapeEvidence:
+    n_points: int
+    top: float                  # top of the object above the table, m (nan: unknown)
+    extent: float               # horizontal major-axis extent, m
+    roundness: float            # RMS residual of the sphere fit, m (nan: too few points)
+    noise: float                # depth noise on the table ring, m
+    view: Optional[np.ndarray] = None   # unit ray to the points' centroid, camera frame
+    up: Optional[np.ndarray] = None     # the table's up axis, camera frame
+
+
+def _iou(a, b) -> float:
+    inter = np.count_nonzero(a & b)
+    union = np.count_nonzero(a | b)
+    return inter / union if union else 0.0
+
+
+def regions(dets: Sequence, score_threshold: float) -> List[Region]:
+    """Class-agnostic regions of raw detections (objects with ``label`` 1..7, ``score``,
+    ``mask``, ``box``), best score first; a region needs one member >= ``score_threshold``."""
+    out: List[Region] = []
+    for d in sorted(dets, key=lambda d: -d.score):
+        for r in out:
+            if _iou(r.mask, d.mask) >= REGION_IOU:
+                r.scores[d.label - 1] = max(r.scores[d.label - 1], d.score)
+                break
+        else:
+            if d.score < score_threshold:
+                continue
+            s = np.zeros(len(OBJECT_NAMES))
+            s[d.label - 1] = d.score
+            out.append(Region(d.mask, np.asarray(d.box, float), s, float(d.score)))
+    return out
+
+
+def _heights(points, up):
+    return points @ up
+
+
+def _sphere_rms(points, radius: float, iterations: int = 8, keep: float = 0.8) -> float:
+    """Trimmed RMS radial residual (the best ``keep`` share of the points: mixed edge pixels
+    of a detector's mask do not count) of the best sphere of fixed ``radius`` (Gauss-Newton on
+    the centre, the trimmed points re-chosen each step), started behind the visible surface's
+    centroid."""
+    if len(points) < 12:
+        return float("nan")
+    c = points.mean(0)
+    view = c / (np.linalg.norm(c) + 1e-12)
+    c = c + radius * view
+    k = max(8, int(keep * len(points)))
+    for _ in range(iterations):
+        d = points - c
+        n = np.linalg.norm(d, axis=1) + 1e-12
+        r = n - radius
+        sel = np.argsort(np.abs(r))[:k]
+        J = -d[sel] / n[sel, None]
+        step, *_ = np.linalg.lstsq(J, -r[sel], rcond=None)
+        c = c + step
+        if np.linalg.norm(step) < 1e-5:
+            break
+    r = np.sort(np.abs(np.linalg.norm(points - c, axis=1) - radius))[:k]
+    return float(np.sqrt(np.mean(r * r)))
+
+
+def _mode(x, bin_m: float = 0.004) -> float:
+    if len(x) == 0:
+        return float("nan")
+    lo = float(np.min(x))
+    h = np.bincount(((x - lo) / bin_m).astype(int))
+    k = int(np.argmax(h))
+    sel = x[(x >= lo + (k - 1) * bin_m) & (x < lo + (k + 2) * bin_m)]
+    return float(np.median(sel))
+
+
+def describe(region_mask, depth, camera, up_cam, others: Optional[np.ndarray] = None,
+             points=None) -> ShapeEvidence:
+    """Shape evidence of one region (see module doc). ``others``: a bool image of the other
+    regions' masks (kept out of the ring); ``points``: the region's depth points in the camera
+    frame if the caller has them (else back-projected from the mask)."""
+    up = np.asarray(up_cam, float)
+    up = up / np.linalg.norm(up)
+    if points is None:
+        core = binary_erosion(region_mask)
+        pts = camera.backproject(depth, core if core.sum() >= 20 else region_mask)
+    else:
+        pts = np.asarray(points, float)
+    if len(pts) < 8:
+        return ShapeEvidence(len(pts), float("nan"), float("nan"), float("nan"), float("nan"))
+    ring_px = max(3, int(round(RING_PX * depth.shape[1] / 640.0)))
+    ring = binary_dilation(region_mask, iterations=ring_px) & ~binary_dilation(region_mask, iterations=2)
+    if others is not None:
+        ring &= ~others
+    # the table in front of the object (image rows below its centre), where a camera above the
+    # table sees table rather than the background behind it; the whole ring if that is too small
+    rows = np.nonzero(region_mask)[0]
+    front = ring.copy()
+    front[: int(rows.mean()) + 1] = False
+    rp = camera.backproject(depth, front)
+    if len(rp) < 20:
+        rp = camera.backproject(depth, ring)
+    h = _heights(pts, up)
+    top = float("nan")
+    noise = float("nan")
+    if len(rp) >= 20:
+        rh = _heights(rp, up)
+        table = _mode(rh)
+        near = rh[np.abs(rh - table) < 0.01]
+        noise = float(np.std(near)) if len(near) >= 5 else float("nan")
+        top = float(np.percentile(h, 97) - table)
+    flat = pts - np.outer(h, up)
+    flat = flat - flat.mean(0)
+    # major axis of the horizontal spread
+    cov = flat.T @ flat / len(flat)
+    w, v = np.linalg.eigh(cov)
+    proj = flat @ v[:, -1]
+    extent = float(np.percentile(proj, 97) - np.percentile(proj, 3))
+    rad = 0.5 * CATALOGUE["sphere"].extents[0]
+    sub = pts if len(pts) <= ROUND_POINTS else pts[np.random.default_rng(0).choice(len(pts), ROUND_POINTS,
+                                                                                    replace=False)]
+    c = pts.mean(0)
+    return ShapeEvidence(len(pts), top, extent, _sphere_rms(sub, rad), noise, c / np.linalg.norm(c), up)
+
+
+def _resting_heights(name: str) -> List[float]:
+    dx, dy, dz = CATALOGUE[name].extents
+    sym = CATALOGUE[name].symmetry
+    if name == "lego_toy" or sym == "cube":
+        return sorted({dx, dy, dz})
+    return [dz]
+
+
+def _max_extent(name: str) -> float:
+    d = sorted(CATALOGUE[name].extents)
+    return float(np.hypot(d[-1], d[-2]))   # the largest diagonal of any resting pose
+
+
+def _frame(up_cam, yaw: float) -> np.ndarray:
+    """R (camera <- object) of an object resting upright (its z along ``up_cam``) at ``yaw``."""
+    z = np.asarray(up_cam, float) / np.linalg.norm(up_cam)
+    x = np.cross([0.0, 1.0, 0.0], z) if abs(z[1]) < 0.9 else np.cross([1.0, 0.0, 0.0], z)
+    x /= np.linalg.norm(x)
+    y = np.cross(z, x)
+    c, s_ = np.cos(yaw), np.sin(yaw)
+    return np.column_stack([c * x + s_ * y, -s_ * x + c * y, z])
+
+
+def expected_roundness(name: str, n: int, sigma: float, view, up_cam, seed: int = 0) -> float:
+    """The sphere-fit residual (:func:`_sphere_rms`) that catalogue object ``name`` would give
+    seen along ``view`` (camera frame, towards the object) with ``n`` points and depth noise
+    ``sigma`` along the rays: simulated on the catalogue mesh, the roundest of a few yaws."""
+    from tradedctl.perception.registration import model_normals, model_points
+    p, nrm = model_points(name), model_normals(name)
+    rng = np.random.default_rng(seed)
+    view = np.asarray(view, float) / np.linalg.norm(view)
+    rad = 0.5 * CATALOGUE["sphere"].extents[0]
+    out = []
+    for yaw in (0.0, np.pi / 8, np.pi / 4):
+        R = _frame(up_cam, yaw)
+        pc, nc = p @ R.T, nrm @ R.T
+        vis = pc[(nc @ view) < -0.1]
+        if len(vis) < 8:
+            continue
+        k = min(n, len(vis))
+        sel = vis[rng.choice(len(vis), k, replace=False)] + view * 1.0
+        sel = sel + np.outer(sigma * rng.standard_normal(k), view)
+        out.append(_sphere_rms(sel, rad))
+    return float(min(out)) if out else float("nan")
+
+
+def shape_loglik(ev: ShapeEvidence) -> np.ndarray:
+    """(7,) log-likelihood of each catalogue class given the shape evidence; 0 where the
+    evidence is missing."""
+    ll = np.zeros(len(OBJECT_NAMES))
+    z2 = np.array([min(((ev.top - H) / (HEIGHT_SIGMA + HEIGHT_REL * H)) ** 2 for H in _resting_heights(n))
+                   for n in OBJECT_NAMES]) if np.isfinite(ev.top) else None
+    if z2 is not None and z2.min() > HEIGHT_NONE ** 2:
+        z2 = None            # no object stands this high: the table under it was misread
+    for i, name in enumerate(OBJECT_NAMES):
+        if z2 is not None:
+            ll[i] -= min(CAP, 0.5 * z2[i])
+        if np.isfinite(ev.extent):
+            over = ev.extent - _max_extent(name) - EXTENT_TOL
+            under = EXTENT_LOW * max(CATALOGUE[name].extents) - EXTENT_TOL - ev.extent
+            miss = max(over, under, 0.0)
+            if miss > 0:
+                ll[i] -= min(CAP, 0.5 * (miss / EXTENT_SIGMA) ** 2)
+    if np.isfinite(ev.roundness) and ev.view is not None:
+        # what the sphere and the cube would give here (same point count, the measured noise),
+        # simulated on their meshes; the evidence is where the measured residual falls between
+        sig = ev.noise if np.isfinite(ev.noise) else 0.002
+        n = min(ev.n_points, ROUND_POINTS)
+        r_s = expected_roundness("sphere", n, sig, ev.view, ev.up)
+        r_c = expected_roundness("cube", n, sig, ev.view, ev.up)
+        tau = max((r_c - r_s) / ROUND_SPREAD, 1e-4)
+        ll[OBJECT_NAMES.index("sphere")] -= min(ROUND_CAP, 0.5 * (max(0.0, ev.roundness - r_s) / tau) ** 2)
+        ll[OBJECT_NAMES.index("cube")] -= min(ROUND_CAP, 0.5 * (max(0.0, r_c - ev.roundness) / tau) ** 2)
+    return ll
+
+
+def assign(regs: Sequence[Region], logliks: Sequence[np.ndarray], floor: float = 0.02,
+           min_total: float = -np.inf) -> Dict[int, int]:
+    """{region index: class id 1..7}, each class at most once (Hungarian), maximising
+    log(max(score, floor)) + shape log-likelihood; a region whose total is below ``min_total``
+    is left out."""
+    if not regs:
+        return {}
+    tot = np.array([np.log(np.maximum(r.scores, floor)) + ll for r, ll in zip(regs, logliks)])
+    rows, cols = linear_sum_assignment(-tot)
+    return {int(r): int(c) + 1 for r, c in zip(rows, cols) if tot[r, c] >= min_total}
+
+
+def label_by_shape(raw_dets: Sequence, depth, camera, up_cam, score_threshold: float = 0.5,
+                   floor: float = 0.02, min_total: float = -np.inf) -> list:
+    """The detector's raw output relabelled by shape (module doc): one detection per region
+    that keeps a class, as ``Detection`` records (``score``: the region's best detector score),
+    best first. Without a known up axis (``up_cam`` None) the detector's own best-per-class
+    labels are returned."""
+    from tradedctl.perception.detector import Detection
+    from tradedctl.scene.catalogue import name_of_class
+    regs = regions(raw_dets, score_threshold)
+    if up_cam is None or not regs:
+        seen, out = set(), []
+        for r in regs:
+            c = int(np.argmax(r.scores)) + 1
+            if c not in seen:
+                seen.add(c)
+                out.append(Detection(c, name_of_class(c), r.best, r.box, r.mask))
+        return out
+    union = np.zeros(depth.shape, bool)
+    for r in regs:
+        union |= r.mask
+    lls = [shape_loglik(describe(r.mask, depth, camera, up_cam, others=union & ~r.mask)) for r in regs]
+    lab = assign(regs, lls, floor=floor, min_total=min_total)
+    out = [Detection(c, name_of_class(c), regs[i].best, regs[i].box, regs[i].mask) for i, c in lab.items()]
+    return sorted(out, key=lambda d: -d.score)

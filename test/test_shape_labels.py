@@ -1,0 +1,101 @@
+"""Shape evidence names the objects when the paint lies (perception.shape_labels)."""
+import numpy as np
+import open3d as o3d
+import pytest
+import trimesh
+
+from tradedctl import geometry as G
+from tradedctl.perception import shape_labels as S
+from tradedctl.perception.detector import Detection
+from tradedctl.scene.camera import CameraModel, camera_pose, HEAD_CAMERA_TARGET
+from tradedctl.scene.catalogue import OBJECT_NAMES, load_mesh
+
+# the seven objects upright on a table, apart, around the head camera's target
+SPOTS = [(-0.20, -0.18), (0.0, -0.18), (0.20, -0.18), (-0.22, 0.10), (0.02, 0.12), (0.24, 0.12),
+         (0.0, 0.36)]
+
+
+def _scene(pitch_deg, yaw_seed=0, noise_seed=None):
+    cam = CameraModel().scaled(2)
+    T_bc = camera_pose(pitch_deg, 1.1)
+    cam = cam.with_pose(T_bc)
+    rng = np.random.default_rng(yaw_seed)
+    scene = o3d.t.geometry.RaycastingScene()
+    tgt = np.asarray(HEAD_CAMERA_TARGET, float)
+    table = trimesh.creation.box((1.6, 1.6, 0.02))
+    table.apply_translation([tgt[0], tgt[1], tgt[2] - 0.01])
+    ids = {scene.add_triangles(np.asarray(table.vertices, np.float32), np.asarray(table.faces, np.uint32)): 0}
+    for k, name in enumerate(OBJECT_NAMES):
+        m = load_mesh(name).copy()
+        m.apply_transform(G.make_pose(G.rot_z(rng.uniform(0, 2 * np.pi))))
+        m.apply_translation([tgt[0] + SPOTS[k][0], tgt[1] + SPOTS[k][1], tgt[2] - m.bounds[0, 2]])
+        ids[scene.add_triangles(np.asarray(m.vertices, np.float32), np.asarray(m.faces, np.uint32))] = k + 1
+    d = cam.rays().reshape(-1, 3)
+    d_base = d @ T_bc[:3, :3].T
+    o = np.broadcast_to(T_bc[:3, 3], d_base.shape)
+    hit = scene.cast_rays(o3d.core.Tensor(np.hstack([o, d_base]).astype(np.float32)))
+    t = hit["t_hit"].numpy()
+    gid = hit["geometry_ids"].numpy()
+    depth = np.where(np.isfinite(t), t, np.nan).reshape(cam.height, cam.width).astype(np.float32)
+    seg = np.array([ids.get(int(g), 0) if np.isfinite(tt) else 0 for g, tt in zip(gid, t)]).reshape(depth.shape)
+    if noise_seed is not None:
+        depth = cam.add_noise(depth, np.random.default_rng(noise_seed))
+    up = T_bc[:3, :3].T @ np.array([0.0, 0.0, 1.0])
+    return cam, depth, seg, up
+
+
+def _lying_detections(seg):
+    """Every object detected with its true mask but confidently named as the next object in the
+    catalogue (score 0.9), its own name a weak second guess (0.1)."""
+    out = []
+    for c in range(1, 8):
+        m = seg == c
+        ys, xs = np.nonzero(m)
+        box = np.array([xs.min(), ys.min(), xs.max() + 1, ys.max() + 1], float)
+        wrong = c % 7 + 1
+        out.append(Detection(wrong, OBJECT_NAMES[wrong - 1], 0.9, box, m))
+        out.append(Detection(c, OBJECT_NAMES[c - 1], 0.1, box, m))
+    return out
+
+
+@pytest.mark.parametrize("pitch,noise", [(58.5, None), (35.0, 3), (60.0, 4)])
+def test_shape_overrules_a_confident_wrong_name(pitch, noise):
+    cam, depth, seg, up = _scene(pitch, yaw_seed=int(pitch), noise_seed=noise)
+    assert all((seg == c).sum() > 30 for c in range(1, 8))
+    dets = S.label_by_shape(_lying_detections(seg), depth, cam, up, score_threshold=0.5)
+    named = {d.name: d for d in dets}
+    assert sorted(named) == sorted(OBJECT_NAMES)
+    for c, name in enumerate(OBJECT_NAMES, 1):
+        assert S._iou(named[name].mask, seg == c) > 0.99, f"{name} given to another object"
+
+
+def test_without_the_up_axis_the_detector_names_stand():
+    cam, depth, seg, up = _scene(58.5)
+    dets = S.label_by_shape(_lying_detections(seg), depth, cam, None, score_threshold=0.5)
+    for d in dets:
+        true = int(np.bincount(seg[d.mask]).argmax())
+        assert d.label == true % 7 + 1
+
+
+def test_shape_evidence_of_sphere_and_cube():
+    cam, depth, seg, up = _scene(58.5, noise_seed=1)
+    other = seg > 0
+    ev = {n: S.describe(seg == c, depth, cam, up, others=other & (seg != c))
+          for c, n in enumerate(OBJECT_NAMES, 1)}
+    for n in ("cube", "sphere"):
+        assert abs(ev[n].top - 0.04) < 0.01
+    assert abs(ev["jug"].top - 0.18) < 0.02 and abs(ev["cup"].top - 0.10) < 0.02
+    assert ev["sphere"].roundness < ev["cube"].roundness
+    ll_s, ll_c = S.shape_loglik(ev["sphere"]), S.shape_loglik(ev["cube"])
+    i_s, i_c = OBJECT_NAMES.index("sphere"), OBJECT_NAMES.index("cube")
+    assert ll_s[i_s] > ll_s[i_c] + 2 and ll_c[i_c] > ll_c[i_s] + 2
+
+
+def test_regions_merge_names_of_one_object_and_need_one_confident():
+    m = np.zeros((20, 20), bool)
+    m[5:10, 5:10] = True
+    box = np.array([5, 5, 10, 10], float)
+    regs = S.regions([Detection(1, "cube", 0.8, box, m), Detection(2, "sphere", 0.3, box, m),
+                      Detection(3, "lego_toy", 0.3, box, np.roll(m, 8, axis=1))], 0.5)
+    assert len(regs) == 1
+    assert regs[0].scores[0] == pytest.approx(0.8) and regs[0].scores[1] == pytest.approx(0.3)
