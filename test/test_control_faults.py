@@ -8,7 +8,6 @@ import pytest
 from tradedctl.control.adapters import SimClock
 from tradedctl.control.pick import TradedControl
 from tradedctl.control.ports import Found, Gripper, Plan
-from tradedctl.control.remaining import RemainingGoal
 from tradedctl.control.supervisor import RECOVERING, Phase, Supervisor
 from tradedctl.health import Liveness
 
@@ -170,7 +169,7 @@ def faulty_machine(schedule, **kw):
     lock, clock = threading.Lock(), SimClock()
     ports = FaultyPorts(lock, clock, **kw)
     ports.faults = Faults(clock, schedule)
-    tc = TradedControl(Supervisor(mode="early", n_picks=2), RemainingGoal(3, 2), ports, ports, ports, clock,
+    tc = TradedControl(Supervisor(mode="early", n_picks=2), ports, ports, ports, clock,
                        lock=lock, recovery=ports.faults, resume_timeout=30.0, fault_grace=1.0)
     ports.sv = tc.sv
     return tc, ports, clock
