@@ -74,3 +74,18 @@ def test_bad_input_is_skipped_and_counted_once_per_reason():
     assert len(core.tracked.current(1.0)) == 2
     with pytest.raises(ValueError):
         IntentCore(dict(load_config(), calibrated={"stable": 3}), constant_frames(), out.append)
+
+
+def test_a_respawned_3_object_core_starts_with_the_layout_it_kept():
+    layout = random_layout(4, n=3)
+    kept = []
+    core = IntentCore(dict(load_config(), model="mlp"), constant_frames(), lambda m: None,
+                      keep_layout=kept.append)
+    core.on_objects(_objects(layout, layout.names, 100.0))
+    assert kept and sorted(kept[-1]) == sorted(layout.names)
+    core.on_objects(_objects(layout, layout.names[1:], 101.0))      # nothing new: not told again
+    assert len(kept) == 1
+    # the respawned node: the tracker reports only the two left, the kept layout gives the third
+    again = IntentCore(dict(load_config(), model="mlp", known_objects=kept[-1]), constant_frames(), lambda m: None)
+    again.on_objects(_objects(layout, layout.names[1:], 200.0))
+    assert sorted(again.tracked.current(200.0)) == sorted(layout.names)
