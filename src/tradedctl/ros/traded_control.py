@@ -29,7 +29,8 @@ it tracks something) and ``/joint_states``, all through
 ``tradedctl.health.Liveness``. Its verdict goes to the supervisor (phase
 ``recovering``, the dead node named) and to the pick machine (the
 ``Recovery`` port: interrupted steps wait and are retried). A tracker that
-restarted is given the objects still on the table again.
+restarted (another pid) is given the objects still on the table again; one
+alive but silent is only reported (it may be rejecting bad frames).
 """
 from __future__ import annotations
 
@@ -316,7 +317,6 @@ class TradedControlNode:
         self._message = ""
         self.last_hand_present = None
         self._resyncing = False
-        self._silent_resync = -1e9
 
     # -- who is alive ------------------------------------------------------------
     def joints_now(self) -> dict:
@@ -398,11 +398,8 @@ class TradedControlNode:
             rospy.logwarn("traded_control: %s restarted (empty): finding and tracking the objects again",
                           self.tracker_node)
             self.tc.resync_needed = True
-        elif (not done and "not publishing" in down.get(tracker, "") and not self.tc.resync_needed
-              and now - self._silent_resync >= 10.0):
-            # alive but silent (e.g. a restart the pings did not see): give it its objects again
-            self._silent_resync = now
-            self.tc.resync_needed = True
+        # a tracker alive but silent is not re-initialised: it may be rejecting bad frames (the
+        # probe's), and tracking it anew from what a find sees could drop objects it still tracks
         if (self.tc.resync_needed and not self.tc.busy and not self._resyncing and not done
                 and not self.tc._needed_dead()):
             self._resyncing = True
