@@ -6,8 +6,9 @@ traded_control; no user).
 Each case is one bad call (a service request, an action goal) or a burst of
 bad messages on a topic. For each it records the answer (``success`` and
 ``message``, or the exception), whether the call hung (no answer within
-``HANG_S`` wall s), whether any node died or restarted (pings: a pid that
-changed is a crash hidden by respawn), and, for a call that was refused,
+``HANG_S`` wall s), whether any node died or restarted (pings: a refused
+connection, or a pid that changed, a crash hidden by respawn; a ping that
+timed out is not counted), and, for a call that was refused,
 whether the state it was refused from changed: the arm's, the head's and
 the gripper's joints (``/joint_states``), the sim objects' poses, and the
 trackers' tracked objects (``track_status`` names). Writes ``~out`` (JSON).
@@ -326,16 +327,23 @@ def pids():
     master = rosgraph.get_master_uri()
     out = {}
     for n in NODES:
-        kind, v = ping(master, rospy.get_name(), "/" + n, 2.0)
-        out[n] = v if kind == "ok" else None
+        kind, v = ping(master, rospy.get_name(), "/" + n, 5.0)
+        out[n] = v if kind == "ok" else ("dead" if kind == "refused" else "no answer")
     return out
+
+
+def crashed_nodes(before: dict, now: dict) -> list:
+    """Nodes whose process died (refused) or was replaced (another pid: respawned); a ping
+    that timed out on a loaded machine is not a crash (the pid is compared next time)."""
+    return [n for n in NODES if now.get(n) == "dead"
+            or (isinstance(now.get(n), int) and isinstance(before.get(n), int) and now[n] != before[n])]
 
 
 def main(out_path: str):
     rospy.init_node("probe", disable_signals=True)
     snap = Snapshot()
     deadline = time.time() + 300
-    while time.time() < deadline and (not snap.joints or any(v is None for v in pids().values())):
+    while time.time() < deadline and (not snap.joints or not all(isinstance(v, int) for v in pids().values())):
         time.sleep(1.0)
     time.sleep(5.0)
     results = []
@@ -349,8 +357,8 @@ def main(out_path: str):
             r = {"hang": False, "answer": f"probe error: {type(e).__name__}: {e}", "refused": True, "s": 0.0}
         s1 = snap.take()
         now = pids()
-        crashed = [n for n in NODES if now.get(n) != before_pids.get(n)]
-        before_pids = now
+        crashed = crashed_nodes(before_pids, now)
+        before_pids = {n: (now[n] if isinstance(now.get(n), int) else before_pids.get(n)) for n in NODES}
         ch = changed(s0, s1) if r["refused"] and kind != "valid" else []
         results.append({"category": cat, "case": desc, "kind": kind, **r, "crashed": crashed, "state_changed": ch})
         print(f"[{i + 1}/{len(cs)}] {cat}: {desc}: {r['answer'][:120]}"
