@@ -140,9 +140,9 @@ class RosRobot:
                            timeout=plan.duration + self.margin)
         return not err, err or r.message
 
-    def retract(self, speed: float = 0.4):
-        """To Baxter's ``neutral`` arm pose (the pose an episode starts from) in joint space
-        at ``speed`` rad/s: a known pose to re-perceive from after a pick is undone. Not
+    def retract(self, speed: float = 0.3):
+        """To Baxter's ``neutral`` arm pose (the pose an episode starts from) in joint space,
+        at most ``speed`` rad/s: a known pose to re-perceive from after a pick is undone. Not
         collision-checked (the planner may be what is down)."""
         from tradedctl.ros.planning import trajectory_msg
         from tradedctl.scene import baxter
@@ -152,8 +152,13 @@ class RosRobot:
             return False, "no joint state to retract from"
         cur = np.array([q[n] for n in names])
         goal = baxter.named_pose("neutral", "right")
-        dur = float(max(2.0, np.max(np.abs(goal - cur)) / speed + 1.0))
-        traj = trajectory_msg(names, [0.0, dur], [cur, goal])
+        # a smooth (cosine) profile, sampled densely with its velocities, so the robot follows it
+        # within the action's path tolerance; peak speed ``speed`` rad/s on the joint moving most
+        dur = float(max(2.0, np.pi / 2 * np.max(np.abs(goal - cur)) / speed))
+        t = np.linspace(0.0, dur, 40)
+        s = (1 - np.cos(np.pi * t / dur)) / 2
+        ds = np.pi / (2 * dur) * np.sin(np.pi * t / dur)
+        traj = trajectory_msg(names, t, cur + s[:, None] * (goal - cur), ds[:, None] * (goal - cur)[None, :])
         return self.execute(Plan(True, "retract", 0.0, traj, dur))
 
     joints = None      # () -> {joint: position}, set by the node
