@@ -26,10 +26,13 @@ from tradedctl.ros.leap import LeapDecoder, human_to_frame
 class IntentCore:
     def __init__(self, params: dict, frames, publish: Callable, diag=None,
                  log: Callable[[str], None] = lambda s: None, debug: Callable[[str], None] = lambda s: None,
-                 now: Callable[[], float] = lambda: 0.0):
+                 now: Callable[[], float] = lambda: 0.0, keep_layout: Callable[[dict], None] = None):
         """``publish(Intent)``; ``diag``: a ``ros.health.NodeDiagnostics`` (or None);
         ``log`` warns once per reason, ``debug`` gets the repeats; ``now()`` is the
-        fallback time of a frame without a stamp. ValueError for a bad predictor config."""
+        fallback time of a frame without a stamp; ``keep_layout({name: [x, y, z]})`` is told the
+        objects kept (``keep_missing``) whenever a new one appears, and ``params['known_objects']``
+        seeds them, so that a respawned node has the layout's objects after a pick (the node
+        keeps them in its ``~known_objects`` parameter). ValueError for a bad predictor config."""
         self.params, self.frames, self.publish, self.diag = dict(params or {}), frames, publish, diag
         self.log, self.debug, self.now = log, debug, now
         self.lock = threading.Lock()
@@ -38,6 +41,12 @@ class IntentCore:
         keep = self.params.get("keep_missing", None)
         keep = self.pred.n_objects == 3 if keep is None or keep == "" else bool(keep)
         self.tracked = TrackedObjects(float(self.params.get("object_timeout", 1.0)), keep)
+        self.keep_layout = keep_layout
+        if keep and self.params.get("known_objects"):
+            try:
+                self.tracked.update(positions_from_param(self.params["known_objects"]), 0.0)
+            except ValueError as e:
+                self.warn(f"known_objects ignored: {e}")
         self.positions, self.fixed = {}, False
         if self.params.get("object_positions") is not None:
             try:
@@ -75,7 +84,11 @@ class IntentCore:
             return
         stamp = objects_state_stamp(msg) or self.now()
         with self.lock:
+            new = set(pos) - set(self.tracked.seen)
             self.tracked.update(pos, stamp)
+            layout = {n: [float(x) for x in v[0]] for n, v in self.tracked.seen.items()}
+        if new and self.tracked.keep_missing and self.keep_layout is not None:
+            self.keep_layout(layout)
 
     def on_hand(self, msg):
         self._tick("hand")
