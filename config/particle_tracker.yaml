@@ -52,6 +52,22 @@ particle_filter:
     angular_sigma_z: 0.02
     velocity_factor: 0.8
 
+# extension: the start-up (and re-lock) search both trackers share
+# (perception/startup.py): on the first frame of a (re)started object, a
+# translation grid (step, within radius of the given pose) x yaw candidates
+# about the support plane's normal, the best `keep` refined by point-to-plane
+# ICP on the object's standing points (the other objects' footprints masked),
+# scored by the rendered depth; the filter starts from the winner.
+initial_search:
+  enabled: true
+  radius: 0.06              # m
+  step: 0.02                # m
+  yaw: 25.0                 # deg between yaw candidates
+  yaw_steps: 1              # 0, +-yaw
+  keep: 10
+  icp_iterations: 8
+  passes: 2                 # objects starting together: the 2nd pass masks the others at their 1st-pass poses
+
 # extension: depth-frame validation before the filter sees a frame
 # (perception/frame_check.py); a rejected frame changes nothing
 frame_check:
@@ -71,6 +87,9 @@ track_status:
   converge_time: 1.5        # s after a (re)start before an unsupported object can be lost
   resume_threshold: 0.5     # a held object resumes after resume_frames frames above this
   resume_frames: 3
-  min_observed_share: 0.2   # a block is updated only when this share of its footprint has depth
+  min_observed_share: 0.2   # a block is updated only when this share of its footprint has depth,
+  max_occluded_share: 0.5   # at most this share of it is seen well in front of the render (occluded),
+  occluded_margin: 0.03     # m: "well in front"
+  min_support_to_move: 0.1  # and its last confidence was at least this (else held where it is)
   support_tolerance: 0.003  # m; a pixel supports the pose within tol = this + factor z^2
   support_sigma_factor: 0.003

@@ -3,6 +3,8 @@
     python -m tradedctl.experiments.tracking --seed 0            # full run
     python -m tradedctl.experiments.tracking --seed 0 --quick    # a small run
     python -m tradedctl.experiments.tracking --robustness [--quick] [--tune]   # see tracking_robustness
+    python -m tradedctl.experiments.tracking --recovery --trials 40            # kidnap / occlusion
+    python -m tradedctl.experiments.tracking --teleop-rotation --episodes 6    # asymmetric objects in teleop
 
 **Static (the paper's protocol).** Seeded scenes of all seven objects on the
 table (``World.set_scene(OBJECT_NAMES, seed)``, scene seeds ``seed ..
@@ -238,6 +240,13 @@ def main(argv=None):
     ap.add_argument("--tune", action="store_true", help="robustness on the tuning scenes instead")
     ap.add_argument("--recovery", action="store_true", help="only the kidnap / occlusion trials")
     ap.add_argument("--trials", type=int, default=40)
+    ap.add_argument("--starts", default="0,1,2", help="robustness: start errors by index (0: 2 cm/10 deg, "
+                    "1: 4 cm/20 deg, 2: 6 cm/30 deg)")
+    ap.add_argument("--noises", default="kinect,other", help="robustness: noise models")
+    ap.add_argument("--modes", default="kidnap,occlusion", help="recovery: trial kinds")
+    ap.add_argument("--teleop-rotation", action="store_true",
+                    help="only the asymmetric objects' rotation error over in-process teleop episodes")
+    ap.add_argument("--episodes", type=int, default=6, help="teleop-rotation: episodes per tracker")
     a = ap.parse_args(argv)
     import yaml
     for c in a.config:
@@ -251,6 +260,11 @@ def main(argv=None):
     if a.recovery:
         from tradedctl.experiments.tracking_robustness import recovery_trials
         res = recovery_trials(a, CONFIGS)
+        print("RESULT " + " ".join(f"{k}={v:.2f}" for k, v in res.items()))
+        return
+    if a.teleop_rotation:
+        from tradedctl.experiments.tracking_robustness import teleop_rotation
+        res = teleop_rotation(a)
         print("RESULT " + " ".join(f"{k}={v:.2f}" for k, v in res.items()))
         return
     if a.robustness:

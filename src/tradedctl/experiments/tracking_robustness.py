@@ -163,16 +163,19 @@ def robustness(a, configs):
     base = TUNE_SEEDS if a.tune else REPORT_SEEDS
     n_scenes = 3 if a.quick else a.robust_scenes
     seeds = list(range(base + a.seed, base + a.seed + n_scenes))
+    starts = [int(x) for x in str(getattr(a, "starts", "0,1,2")).split(",") if x != ""]
+    noises = [x for x in str(getattr(a, "noises", ",".join(NOISES))).split(",") if x]
     rows = []
-    bar = tqdm(total=n_scenes * len(NOISES) * len(START_ERRORS) * len(kinds), desc="robustness")
+    bar = tqdm(total=n_scenes * len(noises) * len(starts) * len(kinds), desc="robustness")
     for s in seeds:
         cam, clean, gt, info = build_scene(s)
         names = [n for n in info["names"] if info["visible"][n] >= 20]
         if not names:
-            bar.update(len(NOISES) * len(START_ERRORS) * len(kinds))
+            bar.update(len(noises) * len(starts) * len(kinds))
             continue
-        for noise in NOISES:
-            for ei, (dist, ang) in enumerate(START_ERRORS):
+        for noise in noises:
+            for ei in starts:
+                dist, ang = START_ERRORS[ei]
                 prng = np.random.default_rng(s * 10 + ei)
                 init = {n: perturb(gt[n], prng, cam.T_base_camera, dist, ang) for n in names}
                 for n in names:
@@ -197,7 +200,7 @@ def robustness(a, configs):
     table = summarize(rows, kinds)
     print(f"\nRobustness ({'tuning' if a.tune else 'reported'} scenes, seeds {seeds[0]}..{seeds[-1]}, "
           f"{len({r['scene'] for r in rows})} scenes, "
-          f"{sum(1 for r in rows if r['tracker'] == 'none' and r['start'] == 0 and r['noise'] == NOISES[0])} "
+          f"{sum(1 for r in rows if r['tracker'] == 'none' and r['start'] == starts[0] and r['noise'] == noises[0])} "
           f"objects per row; ADD-S at 3 s)")
     print(f"{'start':>10s} {'noise':>7s} {'tracker':>9s} {'AUC':>6s} {'<2cm':>6s} {'rot med':>8s} "
           f"{'farther!':>8s} {'lost':>6s} {'lost ok':>7s}")
@@ -265,8 +268,9 @@ def recovery_trials(a, configs):
     kinds = [k for k in a.trackers.split(",") if k]
     n = 6 if a.quick else a.trials
     res, rows = {}, []
-    bar = tqdm(total=2 * n * len(kinds), desc="kidnap/occlusion")
-    for mode in ("kidnap", "occlusion"):
+    bar = tqdm(total=2 * n * len(kinds), desc="kidnap/occlusion")  # (fewer with --modes)
+    modes = [m for m in str(getattr(a, "modes", "kidnap,occlusion")).split(",") if m]
+    for mode in modes:
         for kind in kinds:
             ok_lost, ok_back = [], []
             for i in range(n):
@@ -339,7 +343,7 @@ def recovery_trials(a, configs):
     (out / "recovery.json").write_text(json.dumps(rows, indent=1))
     print(f"\nKidnap (10-20 cm) and full occlusion (2 s), {n} trials each (scene seeds {30000 + a.seed}..)")
     print(f"{'':22s} {'lost <= 1 s':>12s} {'back <= 3 s':>12s}")
-    for mode in ("kidnap", "occlusion"):
+    for mode in modes:
         for kind in kinds:
             print(f"{kind + ' ' + mode:22s} {res[f'{kind}_{mode}_lost_1s']:11.1f}% {res[f'{kind}_{mode}_back_3s']:11.1f}%")
     return res
@@ -348,3 +352,74 @@ def recovery_trials(a, configs):
 def _pts(name):
     from tradedctl.experiments.tracking import _points
     return _points(name)
+
+
+# ---------------------------------------------------------------- orientation over teleop episodes
+ASYMMETRIC = ("teapot", "jug", "cup", "lego_toy")
+
+
+def teleop_rotation(a):
+    """Rotation error of the asymmetric objects (teapot, jug, cup, lego_toy)
+    over whole in-process teleop episodes (``control.episode.run_episode``,
+    the library objects the nodes use; normal user, early mode, episode seeds
+    ``seed ..``): after every tracker frame of the episode, each tracked
+    asymmetric object still on the table (not held in the gripper) is scored
+    against the sim's truth with ``metrics.rotation_error`` (modulo the
+    catalogue symmetry). The tracker is wrapped only to observe: its
+    ``update`` is called unchanged and the states it returns are read."""
+    from tradedctl.control import adapters
+    from tradedctl.control.episode import Pipeline, run_episode
+    from tradedctl.sim.world import World
+    kinds = [k for k in a.trackers.split(",") if k]
+    n = 2 if a.quick else a.episodes
+    res, rows = {}, []
+    orig_init = adapters.LibraryPerception.__init__
+
+    for kind in kinds:
+        errs, errs_ok = [], []
+
+        def init(self, world, *args, **kw):
+            orig_init(self, world, *args, **kw)
+            upd = self.tracker.update
+
+            def update(depth, time):
+                out = upd(depth, time)
+                T_cb = invert(world.camera.T_base_camera)
+                truth = world.object_poses()
+                held = world.held_object("right")
+                for s in out:
+                    if s.name in ASYMMETRIC and s.name in truth and s.name != held:
+                        e = metrics.rotation_error(s.name, s.T_cam_obj, T_cb @ truth[s.name])
+                        errs.append(e)
+                        if not s.lost:
+                            errs_ok.append(e)
+                        rows.append(dict(tracker=kind, name=s.name, time=float(time), rot=e, lost=bool(s.lost)))
+                return out
+            self.tracker.update = update
+
+        adapters.LibraryPerception.__init__ = init
+        try:
+            pipe = Pipeline.load(kind, "gru")
+            world = World(seed=a.seed, noise=True)
+            for i in tqdm(range(n), desc=f"teleop episodes ({kind})"):
+                run_episode(pipe, mode="early", user="normal", seed=a.seed + i, world=world)
+            world.close()
+        finally:
+            adapters.LibraryPerception.__init__ = orig_init
+        for key, v in (("all", errs), ("not_lost", errs_ok)):
+            if v:
+                res[f"{kind}_teleop_rot_{key}_median"] = float(np.median(v))
+                res[f"{kind}_teleop_rot_{key}_p95"] = float(np.percentile(v, 95))
+                res[f"{kind}_teleop_rot_{key}_n"] = float(len(v))
+    out = Path(a.out)
+    out.mkdir(parents=True, exist_ok=True)
+    (out / "teleop_rotation.json").write_text(json.dumps(rows, indent=1))
+    print(f"\nRotation error of the asymmetric objects over {n} teleop episodes (seeds {a.seed}..), degrees")
+    print(f"{'tracker':>9s} {'frames':>7s} {'median':>7s} {'p95':>7s}   (not lost: median / p95)")
+    for kind in kinds:
+        if f"{kind}_teleop_rot_all_n" in res:
+            print(f"{kind:>9s} {int(res[f'{kind}_teleop_rot_all_n']):7d} {res[f'{kind}_teleop_rot_all_median']:7.1f} "
+                  f"{res[f'{kind}_teleop_rot_all_p95']:7.1f}   "
+                  f"{res.get(f'{kind}_teleop_rot_not_lost_median', float('nan')):.1f} / "
+                  f"{res.get(f'{kind}_teleop_rot_not_lost_p95', float('nan')):.1f}")
+    return res

@@ -20,8 +20,15 @@ exactly as it was, random generator included.
 
 **No information, no motion.** A block whose expected footprint (the pixels
 its mean pose renders in front of the other objects) has less than
-``min_observed_share`` finite depth is not updated at all that frame (it
-holds its pose; noise alone never moves it). A block can also be *held* by
+``min_observed_share`` finite depth, or whose seen footprint is more than
+``max_occluded_share`` hidden by something well in front of it (an
+occluder), is not updated at all that frame (it holds its pose; noise alone
+never moves it, nor does an occluder's surface pull it off). Nor is a block
+whose last :meth:`support` (the tracker scores every frame) was below
+``min_support_to_move``: a pose the depth does not support is held where
+it is (and flagged lost by the tracker), not carried off by the filter onto
+some other surface; the start-up search, a re-lock or a replacement
+restarts it. A block can also be *held* by
 the tracker (:meth:`hold`): frozen at a given pose until :meth:`release`.
 
 **Support.** :meth:`support` scores each object's mean pose against the
@@ -29,21 +36,15 @@ frame: the share of its expected footprint where the observed depth lies
 within ``tol(z) = support_tolerance + support_sigma_factor z^2`` of the
 rendered one (the rest is seen behind it, in front of it, or not at all).
 
-**Initial search** (``search_rounds`` > 0; a registration step before the
-filter). On the first frame after an object is (re)started, its pose is
-searched around the given one by a cross-entropy search over 6-D deltas
-(``search_samples`` hypotheses a round, the elite's mean and spread seed
-the next round), all rendered in one call per round. The score is robust
-and discriminative: +1 per footprint pixel whose depth matches the render
-*and* stands out of the surface around the object (a robust plane fitted to
-the region, as in :meth:`support`), -2 per pixel seen behind the render
-(free space the hypothesis would fill). Pixels the other objects cover are
-left out. The filter then starts from the best hypothesis (never worse
-than the given pose, which is one of the candidates). Why: from 4-6 cm and
-20-30 deg off, a small object (a 4 cm cube) does not overlap its own image
-at all, so neither filter's local update (particles diffusing 2.5 mm a
-frame; a linearisation around the mean) can find it; a short global search
-over the whole start-error region can, in ~10 ms per object, once.
+**Start-up (and re-lock) search** (``startup.enabled``; :mod:`startup`).
+On the first frame after an object is (re)started (``track``, ``add``, a
+release after being held), its pose is searched around the given one by a
+local multi-hypothesis registration (a translation grid x yaw candidates,
+each refined by point-to-plane ICP, scored by the rendered depth with the
+other objects' footprints masked); the filter then (re)starts from the
+winner, which is never worse by that score than the given pose. With
+several objects starting together, ``startup.passes`` passes run over all
+of them, so that each later pass masks the others at their searched poses.
 """
 from __future__ import annotations
 
@@ -52,6 +53,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from tradedctl.perception.render import DepthRenderer, MeshModel, PixelGrid
+from tradedctl.perception.startup import StartupParams, plane_depth, plane_fit, startup_search
 
 __all__ = ["ObjectEstimate", "MultiObjectFilter", "FilterError"]
 
@@ -76,13 +78,13 @@ class MultiObjectFilter:
 
     #: a block is updated only when this share of its expected footprint has depth
     min_observed_share = 0.2
+    #: ... and at most this share of the seen ones is well in front of the render (occluded)
+    max_occluded_share = 0.5
+    occluded_margin = 0.03
+    #: a block whose last support (:meth:`support`) was below this is not moved
+    min_support_to_move = 0.1
     support_tolerance = 0.003
     support_sigma_factor = 0.003
-    search_rounds = 0
-    search_samples = 150
-    search_linear = 0.03
-    search_angular = 0.25
-    search_pixels = 400
 
     def __init__(self, grid: PixelGrid, nthreads: int = 1, seed: int = 0):
         self.grid = grid
@@ -90,6 +92,8 @@ class MultiObjectFilter:
         self.searching: list[bool] = []
         self.renderer = DepthRenderer(grid, nthreads)
         self.rng = np.random.default_rng(seed)
+        #: the start-up search's parameters (``initial_search/*``; off unless enabled)
+        self.startup = StartupParams()
         self.names: list[str] = []
         self.models: list[MeshModel] = []
         self._mean_depth: list[np.ndarray] = []      # per object (H*W,) depth at its mean
@@ -103,6 +107,7 @@ class MultiObjectFilter:
         if not (len(names) == len(models) == len(T_cam_objs)):
             raise ValueError("names, models and poses differ in length")
         self.names, self.models, self._mean_depth, self.held, self.searching = [], [], [], [], []
+        self._support = []
         self._reset()
         for n, m, T in zip(names, models, T_cam_objs):
             self.add_object(n, m, T)
@@ -117,12 +122,14 @@ class MultiObjectFilter:
             self._mean_depth.append(np.full(self.grid.size, np.inf, dtype=np.float32))
             self.held.append(False)
             self.searching.append(True)
+            self._support.append(None)
             i = len(self.names) - 1
             self._init_block(i, T_cam_center, new=True)
         else:
             self.models[i] = model
             self.held[i] = False
             self.searching[i] = True
+            self._support[i] = None
             self._init_block(i, T_cam_center, new=False)
         self._mean_depth[i] = self._render_mean(i, self.mean_center_pose(i))
 
@@ -138,6 +145,7 @@ class MultiObjectFilter:
         self._init_block(i, self.mean_center_pose(i), new=False)
         self.held[i] = False
         self.searching[i] = True
+        self._support[i] = None
 
     def remove_all(self):
         self.set_objects([], [], [])
@@ -158,17 +166,29 @@ class MultiObjectFilter:
                 np.minimum(out, d[pixels], out=out)
         return out
 
-    def _observed_share(self, i, depth_flat, mean_depth) -> float:
-        """Share of object i's expected footprint (at its mean) with finite depth."""
+    def _informed(self, i, depth_flat, mean_depth) -> bool:
+        """Whether this frame tells block i anything: at least
+        ``min_observed_share`` of its expected footprint (at its mean, in
+        front of the other objects) has depth, and at most
+        ``max_occluded_share`` of those pixels see something well in front of
+        the render (``occluded_margin``: a hand, an occluder held in front).
+        A hidden object is not moved: otherwise the filter climbs onto the
+        occluder (a flat surface that stands out of the table looks like
+        support) instead of being flagged lost where it was."""
         d = mean_depth[i]
         pix = np.flatnonzero(np.isfinite(d))
         if len(pix) == 0:
-            return 0.0
-        vis = d[pix] < self._others_depth(i, pix, mean_depth)
-        pix = pix[vis]
+            return False
+        pix = pix[d[pix] < self._others_depth(i, pix, mean_depth)]
         if len(pix) == 0:
-            return 0.0
-        return float(np.count_nonzero(np.isfinite(depth_flat[pix]))) / len(pix)
+            return False
+        y = depth_flat[pix]
+        seen = np.isfinite(y)
+        n_seen = int(np.count_nonzero(seen))
+        if n_seen < self.min_observed_share * len(pix):
+            return False
+        front = np.count_nonzero(y[seen] < d[pix][seen] - self.occluded_margin)
+        return front <= self.max_occluded_share * n_seen
 
     def support(self, depth_flat) -> list[tuple[float, int]]:
         """Per object (confidence 0..1, expected footprint pixels) of the mean
@@ -194,64 +214,36 @@ class MultiObjectFilter:
                 # into the table (or slid along it) matches the table's depth too
                 ok &= y < bg - tol
             out.append((float(np.count_nonzero(ok)) / len(pix), int(len(pix))))
+        self._support = [c for c, _ in out]
         return out
 
-    def _search(self, i, depth_flat, mean_depth) -> np.ndarray:
-        """The best T_cam_center of a cross-entropy search around block i's mean."""
-        from tradedctl.perception.object_transition import apply_delta
-        m = self.models[i]
-        T0 = self.mean_center_pose(i)
-        reach = m.radius + np.sqrt(3) * 2 * self.search_linear + 0.01
-        pix = self.grid.roi(T0[:3, 3], reach, self.search_pixels, reach)
-        pix = pix[np.isfinite(depth_flat[pix])]
-        if len(pix) < 10:
-            return T0
-        y = depth_flat[pix]
-        bg = self._plane(pix, depth_flat, pix)
-        others = self._others_depth(i, pix, mean_depth)
-        tol = self.support_tolerance + self.support_sigma_factor * y * y
-        stand = (y < bg - tol) if bg is not None else np.ones(len(pix), bool)
-        mu = np.zeros(6)
-        sd = np.array([self.search_linear] * 3 + [self.search_angular] * 3)
-        best_s, best_T = -np.inf, T0
-        n = int(self.search_samples)
-        for r in range(int(self.search_rounds)):
-            D = mu + self.rng.standard_normal((n, 6)) * sd
-            D[0] = mu if r else 0.0
-            R, t = apply_delta(np.repeat(T0[None, :3, :3], n, 0), np.repeat(T0[None, :3, 3], n, 0), D)
-            d = self.renderer.render(m, R, t, pix)
-            front = np.isfinite(d) & (d < others[None, :])
-            match = front & (np.abs(y[None] - d) <= tol[None]) & stand[None]
-            behind = front & (y[None] > d + tol[None])
-            score = match.sum(axis=1) - 2.0 * behind.sum(axis=1)
-            k = int(np.argmax(score))
-            if score[k] > best_s:
-                best_s = float(score[k])
-                best_T = np.eye(4)
-                best_T[:3, :3], best_T[:3, 3] = R[k], t[k]
-            elite = np.argsort(-score)[:max(5, n // 10)]
-            mu = D[elite].mean(axis=0)
-            sd = np.maximum(D[elite].std(axis=0), [0.002] * 3 + [0.02] * 3)
-        return best_T
+    def _startup(self, depth_flat, mean_depth) -> dict:
+        """{i: T_cam_center} of the start-up search of the blocks being (re)started."""
+        idx = [i for i in range(len(self.names)) if self.searching[i] and not self.held[i]]
+        if not idx or not self.startup.enabled:
+            return {}
+        start = {i: self.mean_center_pose(i) for i in idx}
+        found = {}
+        for _ in range(max(1, int(self.startup.passes))):
+            for i in idx:
+                others = np.full(self.grid.size, np.inf, dtype=np.float32)
+                for j, d in enumerate(mean_depth):
+                    if j != i:
+                        np.minimum(others, d, out=others)
+                T, _, _ = startup_search(self.grid, self.renderer, self.models[i], start[i], depth_flat, others,
+                                         self.startup, self.support_tolerance, self.support_sigma_factor,
+                                         extra=[found[i]] if i in found else ())
+                if not np.all(np.isfinite(T)):
+                    raise FilterError(f"{self.names[i]}: the start-up search gave a non-finite pose")
+                found[i] = T
+                mean_depth[i] = self._render_mean(i, T)
+        return found
 
     def _plane(self, ring, depth_flat, pix, iters: int = 3, outlier: float = 2.0):
-        """Depth at ``pix`` of a robust plane fitted (inverse depth, affine in
-        the image) to the observed ``ring`` pixels: ``iters`` least-squares fits,
-        each dropping residuals over ``outlier`` x their median; None when too few."""
-        g = self.grid
-        if len(ring) < 12:
-            return None
-        A = np.column_stack([g.dirs[ring, 0], g.dirs[ring, 1], np.ones(len(ring))]).astype(np.float64)
-        w = 1.0 / depth_flat[ring].astype(np.float64)
-        keep = np.ones(len(ring), bool)
-        for _ in range(iters):
-            coef = np.linalg.lstsq(A[keep], w[keep], rcond=None)[0]
-            res = np.abs(A @ coef - w)
-            keep = res <= max(outlier * np.median(res[keep]), 1e-4)
-            if keep.sum() < 8:
-                return None
-        wb = np.column_stack([g.dirs[pix, 0], g.dirs[pix, 1], np.ones(len(pix))]) @ coef
-        return np.where(wb > 1e-3, 1.0 / np.maximum(wb, 1e-3), np.inf)
+        """Depth at ``pix`` of a robust plane fitted to the observed ``ring``
+        pixels (:func:`startup.plane_fit`); None when too few."""
+        coef = plane_fit(self.grid, ring, depth_flat, iters, outlier)
+        return None if coef is None else plane_depth(self.grid, coef, pix)
 
     def _background(self, i, pix, depth_flat, margin: int = 3):
         """The depth (at ``pix``) of the surface around object i's footprint:
@@ -281,14 +273,15 @@ class MultiObjectFilter:
         pending = []
         try:
             with np.errstate(all="ignore"):
+                found = self._startup(depth_flat, mean_depth)
                 for i in range(len(self.names)):
                     new = None
-                    if self.searching[i] and not self.held[i] and self.search_rounds > 0:
-                        T = self._search(i, depth_flat, mean_depth)
-                        pending.append(("search", T))
-                        mean_depth[i] = self._render_mean(i, T)
+                    if i in found:
+                        pending.append(("search", found[i]))
                         continue
-                    if not self.held[i] and self._observed_share(i, depth_flat, mean_depth) >= self.min_observed_share:
+                    sup = self._support[i] if i < len(self._support) else None
+                    if (not self.held[i] and (sup is None or sup >= self.min_support_to_move)
+                            and self._informed(i, depth_flat, mean_depth)):
                         new = self._propose_block(i, depth_flat, float(time), mean_depth)
                     if new is not None:
                         T = self._proposed_mean(new)

@@ -44,6 +44,7 @@ from tradedctl.perception.frame_check import FrameCheckParams, FrameRejected, Fr
 from tradedctl.perception.gaussian_filter import GaussianFilter, GaussianFilterParams
 from tradedctl.perception.particle_filter import ParticleFilter, ParticleFilterParams
 from tradedctl.perception.render import MeshModel, PixelGrid, downsample_depth
+from tradedctl.perception.startup import StartupParams
 from tradedctl.scene.camera import CameraModel
 
 __all__ = ["TRACKER_KINDS", "TrackRequest", "TrackedState", "MultiObjectTracker", "load_model",
@@ -189,12 +190,11 @@ class MultiObjectTracker:
             cls = ParticleFilter if self.kind == "particle" else GaussianFilter
             self.filter = cls(grid, self.fparams, nthreads=self.nthreads, seed=self.seed)
             sp = self.cfg.get("track_status", {}) or {}
-            for k in ("min_observed_share", "support_tolerance", "support_sigma_factor"):
+            for k in ("min_observed_share", "max_occluded_share", "occluded_margin", "min_support_to_move", "support_tolerance",
+                      "support_sigma_factor"):
                 if k in sp:
                     setattr(self.filter, k, float(sp[k]))
-            for k, v in (self.cfg.get("initial_search", {}) or {}).items():
-                if hasattr(self.filter, f"search_{k}"):
-                    setattr(self.filter, f"search_{k}", type(getattr(self.filter, f"search_{k}"))(v))
+            self.filter.startup = StartupParams.from_params(self.cfg.get("initial_search"))
             self.validator.reset()
             if current:
                 self._start(current)
