@@ -4,8 +4,11 @@ in-process adapters of ``control/adapters.py``.
 
 sim ``World`` (noise on) -> ``ObjectInitializer`` (Mask R-CNN + CPD
 ``mesh_pose``) -> ``MultiObjectTracker`` (particle or Gaussian) -> perceived
-poses; ``SimulatedUser`` hand frames (180 Hz) -> ``IntentPredictor`` ->
-``TradedControl`` (``RemainingGoal``, ``Supervisor``: Early / Late) ->
+poses; ``SimulatedUser`` hand frames (180 Hz) -> ``IntentPredictor`` (the
+intent node's, built from config/intent.yaml: the same goal rule, the
+calibrated one unless ``goal_rule="paper"``, over the objects the tracker
+still reports) -> ``TradedControl`` (``Supervisor``: Early / Late, acting on
+``goal_identified``) ->
 ``GraspPlanner`` (grasp, then retrieve) -> ``World.execute_trajectory`` /
 ``set_gripper`` -> find and track the objects left on the table.
 
@@ -32,7 +35,6 @@ import numpy as np
 from tradedctl.control.adapters import LibraryPerception, LibraryPlanner, SimClock, WorldRobot
 from tradedctl.control.pick import TradedControl, on_table
 from tradedctl.control.ports import IntentEstimate
-from tradedctl.control.remaining import RemainingGoal
 from tradedctl.control.supervisor import Mode, Supervisor
 from tradedctl.scene import catalogue
 from tradedctl.scene.workspace import TABLE_TOP_Z
@@ -59,15 +61,19 @@ class Pipeline:
 
     @classmethod
     def load(cls, tracker: str = "particle", intent_model: str = "gru", planner_config=None,
-             detector_path=None, tracker_frames: int = 15):
-        from tradedctl.intent.predictor import IntentPredictor
+             detector_path=None, tracker_frames: int = 15, goal_rule: str = None, intent_config=None):
+        """``intent_config``: config/intent.yaml's keys (default: that file, as the
+        intent node loads it); ``intent_model`` / ``goal_rule`` override its
+        ``model`` / ``goal_rule`` (teleop.launch's ``model`` arg does the same)."""
+        from tradedctl.intent.predictor import IntentPredictor, load_config
         from tradedctl.perception.detector import Detector
         from tradedctl.perception.initializer import ObjectInitializer
         from tradedctl.planning.planner import GraspPlanner
         cfg = dict(planner_config or {})
         cfg.setdefault("dropoff_position", DROPOFF_POSITION)
-        return cls(ObjectInitializer(Detector.load(detector_path)), IntentPredictor(intent_model),
-                   GraspPlanner(cfg), tracker, tracker_frames)
+        pred = IntentPredictor.from_params(load_config() if intent_config is None else intent_config,
+                                           model=intent_model, goal_rule=goal_rule)
+        return cls(ObjectInitializer(Detector.load(detector_path)), pred, GraspPlanner(cfg), tracker, tracker_frames)
 
 
 @dataclass
@@ -149,8 +155,7 @@ def _record(timeline, t, frame, r):
 
 
 def _estimate(r):
-    return None if r is None else IntentEstimate(tuple(r.object_names), tuple(r.object_probabilities),
-                                                  tuple(r.directions), tuple(r.direction_probabilities))
+    return None if r is None else IntentEstimate.of(r)
 
 
 def run_episode(pipe: Pipeline, mode: str = "early", user: str = "normal", seed: int = 0,
@@ -174,8 +179,7 @@ def run_episode(pipe: Pipeline, mode: str = "early", user: str = "normal", seed:
             T = world.object_poses().get(obj)
             lifted[obj] = bool(T is not None and T[2, 3] > TABLE_TOP_Z + LIFTED_HEIGHT)
 
-        tc = TradedControl(Supervisor(mode=Mode(mode), n_picks=n_picks), RemainingGoal(
-            pipe.predictor.rule.t, pipe.predictor.rule.k), perception,
+        tc = TradedControl(Supervisor(mode=Mode(mode), n_picks=n_picks), perception,
             LibraryPlanner(pipe.planner, world, perception, clock), WorldRobot(world, clock), clock,
             score=score)
         sv, outcomes, timeline = tc.sv, [], new_timeline()
@@ -185,46 +189,50 @@ def run_episode(pipe: Pipeline, mode: str = "early", user: str = "normal", seed:
         init_msg = found.message
         perception.track(sorted(found.poses))
         last_pos = {n: T[:3, 3].copy() for n, T in perception.objects().items()}
+        # as the intent node: a 3-object model keeps a picked object as input, where it
+        # was first seen (keep_missing), the set model sees what the tracker reports
+        keep_missing, first_pos = pipe.predictor.n_objects == 3, dict(last_pos)
 
-        # -- the user picks the objects one after another ------------------------------
-        person = episode_user(user, seed)
-        layout = Layout.from_dict({n: T[:3, 3] for n, T in truth.items()})
-        order, dirs = user_choices(names, seed, n_picks)
+        # -- the user picks the objects one after another (hand_replay's teleop user) --
+        from tradedctl.intent.sources import TeleopUserSource
+        person = TeleopUserSource(user, seed, Layout.from_dict({n: T[:3, 3] for n, T in truth.items()}), n_picks)
         t_next = 0.0
         for k in range(n_picks):
             real = world.object_poses()            # the person looks at the table
-            remaining = [n for n in order if n in real and on_table(real[n])]
-            if not remaining:
+            demo = person.next(k, [n for n in real if on_table(real[n])])
+            if demo is None:
                 break
-            target, direction = remaining[0], str(dirs[k])
-            ep = person.episode(layout, target, direction)
+            (target, direction), ep = demo.target, demo
             pipe.predictor.reset()
             T0 = t_next
             tc.demo_started(T0, target, direction)
             t_end = T0 + ep.frames[-1].t
             cmd = None
             positions = dict(last_pos)
+            on_tab = set(perception.objects())      # the goal's candidates: what the tracker reports
             for fr in ep.frames:       # the whole demonstration (plotted); decisions until the goal
                 t = T0 + fr.t
-                r = pipe.predictor.update(fr, positions) if len(positions) == 3 else None
+                r = pipe.predictor.update(fr, positions, on_tab)
                 _record(timeline, t, fr, r)
                 cmd = tc.intent(t, _estimate(r)) or cmd
             _record(timeline, None, None, None)
             cmd = cmd or tc.demo_ended(t_end)
             if cmd is None:                     # aborted (hand lost, no prediction)
                 tc.demo_ended(t_end)
-                outcomes.append(PickOutcome(target, direction, None, False, False, sv.picks[-1].message))
+                outcomes.append(PickOutcome(target, direction, message=sv.picks[-1].message))
                 t_next = t_end + USER_PAUSE
                 continue
             clock.t = sv.picks[-1].goal_time
             rep = tc.run_pick(cmd)
-            outcomes.append(PickOutcome(target, direction, (cmd.object_name, cmd.direction),
-                                        lifted.get(cmd.object_name, False) if rep.executed else False,
-                                        rep.picked, rep.message))
+            outcomes.append(PickOutcome(
+                target, direction, decided=(cmd.object_name, cmd.direction),
+                lifted=lifted.get(cmd.object_name, False) if rep.executed else False,
+                picked=rep.picked, message=rep.message))
             lifted.pop(cmd.object_name, None)
             tc.demo_ended(t_end)
             t_next = max(t_end, clock.now()) + USER_PAUSE
-            last_pos.update({n: T[:3, 3].copy() for n, T in perception.objects().items()})
+            now = {n: T[:3, 3].copy() for n, T in perception.objects().items()}
+            last_pos = dict(first_pos, **now) if keep_missing else now
         return EpisodeResult(mode, user, seed, names, sv, outcomes, init_msg, timeline)
     finally:
         if own_world:
