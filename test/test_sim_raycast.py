@@ -38,6 +38,7 @@ def test_raycast_depth_matches_pybullet(world):
     world.set_joint_positions(world.inverse_kinematics("right", T))
     world.step(0.01)
     frac2, n2, seg2, extra2 = _agreement(world, rc)
+    assert rc.last_rays < 200000        # tight windows: ~124 k rays (the old box windows cast ~375 k)
     assert n2 < n_valid                 # the arm hides part of the table (and is near: < near = NaN)
     assert frac2 >= 0.99, frac2
     assert seg2 >= 0.99

@@ -22,8 +22,10 @@ With the seven objects on the table and both arms at the start pose:
   noise on) every 1/depth_rate sim seconds cast inline, paced at real time,
   with the arms at rest and with the right arm moving through the camera's
   view; the depth rate reached (frames per sim second), the real-time factor,
-  and the CPU time per depth frame (``time.process_time``). ``--raycast-only``
-  runs just this part.
+  and the CPU time per depth frame (``time.process_time``), and the process's CPU
+  seconds per sim second (physics + depth; below 1 means one free core holds real
+  time, whatever the load of the shared machine). ``--raycast-only`` runs just this
+  part.
 
 The paper ran a real Baxter, so it has no figures for this (its first table
 row says so). Figures depend on how busy the shared CPU is.
@@ -217,7 +219,7 @@ def raycast_bench(a):
                          cpu_ms_per_frame=1000 * float(np.median(cpu_depth)),
                          cpu_ms_per_frame_p95=1000 * float(np.percentile(cpu_depth, 95)),
                          rays_per_frame=float(np.mean(rays)), cpu_share=cpu / wall,
-                         load=os.getloadavg()[0]))
+                         cpu_per_sim_s=cpu / (w.time - s0), load=os.getloadavg()[0]))
     w.close()
     head = list(rows[0])
     print("  ".join(head))
@@ -230,7 +232,8 @@ def raycast_bench(a):
     for r in rows:
         print(f"RESULT raycast case='{r['case']}' depth_hz={r['depth_hz']:.2f} rtf={r['rtf']:.3f} "
               f"cpu_ms_per_frame={r['cpu_ms_per_frame']:.1f} (p95 {r['cpu_ms_per_frame_p95']:.1f}) "
-              f"process_cpu_share={r['cpu_share']:.2f} loadavg={r['load']:.1f}")
+              f"process_cpu_share={r['cpu_share']:.2f} cpu_s_per_sim_s={r['cpu_per_sim_s']:.3f} "
+              f"loadavg={r['load']:.1f}")
     return rows
 
 

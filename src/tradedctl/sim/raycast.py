@@ -20,11 +20,24 @@ What is cast is exactly what pybullet draws, read from the same sources:
 Speed: one BVH per link / object, built once in its own frame; a pose is
 applied by moving the *rays* into that frame (``R^T (o - t)``, ``R^T d``).
 The floor, table, legs and the robot links that no arm joint moves form a
-*static layer* rendered once (and again only if one of them moves); each
-frame then casts, per moving link and object, only the pixels of its
-projected bounding box, and keeps the nearest hit (a z-buffer over layers is
-the same as the nearest hit of one scene). The arms at the start pose are out
+*static layer* rendered once (and again only if one of them moves). Each
+frame then casts, per moving link and object, only the pixels inside its
+projected hull (a 26-sided k-DOP of the mesh, clipped at the near plane
+first, so that a link beside the camera does not get a huge window), kept as
+flat pixel indices built row by row from the hull's half-planes; the nearest
+hit is kept (a z-buffer over parts is the same as the nearest hit of one
+scene). Parts that moved are cast nearest first and skip the pixels already
+nearer than their nearest possible depth (occlusion culling); a part at the
+pose of its last complete cast reuses it. The arms at the start pose are out
 of view and cost nothing; what is cast per frame scales with what moves.
+
+Where the time went (profiled, right arm reaching over the table): not in
+Embree: at ~0.1-0.3 us a ray, decimating every arm link to <= 1000 or 3000
+triangles (from up to 38 k) changed nothing measurable, so the meshes stay
+the visual ones; the per-part windows did (a link cut by the near plane got
+its box's clipped outline, up to 170 k pixels for ~7 k visible ones), and
+per-pixel numpy passes over rectangular windows (masks, compositing), which
+now run over the window's own pixels only.
 
 Collada: pybullet reads the Baxter ``.DAE`` meshes itself; no Collada reader
 is in the venv (trimesh needs pycollada, open3d's assimp build does not read
@@ -304,8 +317,17 @@ class _Part:
         signs = np.array([[x, y, z] for x in (-1, 1) for y in (-1, 1) for z in (-1, 1)], dtype=float)
         self.corners = c + (signs * (e / 2 + 1e-4)) @ R.T
         self.hull = _kdop_vertices(V, R)
+        #: the hull's edges (pairs of indices into ``hull``; triangulated faces, so a few
+        #: diagonals too, which is harmless): where the near plane cuts the polytope
+        try:
+            from scipy.spatial import ConvexHull
+            S = ConvexHull(self.hull).simplices
+            E = np.vstack([S[:, [0, 1]], S[:, [1, 2]], S[:, [2, 0]]])
+            self.hull_edges = np.unique(np.sort(E, axis=1), axis=0)
+        except Exception:
+            self.hull, self.hull_edges = self.corners, _EDGES
         self.class_id = int(class_id)
-        #: the last cast: (T_cam_part, (r0, r1, c0, c1), hit depth patch or None)
+        #: the last cast: (T_cam_part, window, hit depth patch or None, full, reusable)
         self.cache = None
 
 
@@ -347,7 +369,8 @@ class RaycastCamera:
         self.T_camera_base = invert(cam.T_base_camera)
         u, v = np.meshgrid(np.arange(cam.width), np.arange(cam.height))
         self.dirs = np.stack([(u - cam.cx) / cam.fx, (v - cam.cy) / cam.fy, np.ones(u.shape)],
-                             axis=-1).astype(np.float32)              # (H, W, 3) camera frame
+                             axis=-1).astype(np.float32).reshape(-1, 3)   # (H W, 3) camera frame, row-major
+        self._all_pixels = np.arange(cam.height * cam.width)
         # static bodies of the world (floor, table, legs): from pybullet itself
         self.world_parts = []
         skip = {world.robot} | set(world.bodies.values())
@@ -389,46 +412,58 @@ class RaycastCamera:
         return self.object_parts[name]
 
     def _window(self, part: _Part, T_cam_part):
-        """(r0, r1, c0, c1, mask or None) of the pixels that can see ``part``, or None."""
+        """``(pixels, zmin)``: the flat indices (row-major, int64) of the pixels that can see
+        ``part`` (those inside its projected hull grown by 1.5 px) and the part's nearest
+        possible depth; None when it cannot be seen. The hull (a k-DOP of the mesh) is
+        clipped at the near plane first, so a link beside the camera, partly behind it,
+        still gets a tight window."""
         cam = self.camera
         H, W = cam.height, cam.width
         zn = self.clip_near
-        C = part.corners @ T_cam_part[:3, :3].T + T_cam_part[:3, 3]
-        front = C[:, 2] > zn
+        P = part.hull @ T_cam_part[:3, :3].T + T_cam_part[:3, 3]
+        front = P[:, 2] > zn
         if not front.any():
             return None
-        if front.all():
-            P = part.hull @ T_cam_part[:3, :3].T + T_cam_part[:3, 3]
-        else:
-            # clip the box at the near plane: its visible part projects inside the corners
-            # in front plus the points where its edges cross the plane
-            a, b = C[_EDGES[:, 0]], C[_EDGES[:, 1]]
+        zmin = max(float(P[:, 2].min()), zn)
+        if not front.all():
+            a, b = P[part.hull_edges[:, 0]], P[part.hull_edges[:, 1]]
             cross = (a[:, 2] > zn) != (b[:, 2] > zn)
             s = (zn - a[cross, 2]) / (b[cross, 2] - a[cross, 2])
-            P = np.vstack([C[front], a[cross] + s[:, None] * (b[cross] - a[cross])])
+            P = np.vstack([P[front], a[cross] + s[:, None] * (b[cross] - a[cross])])
         u = cam.fx * P[:, 0] / P[:, 2] + cam.cx
         v = cam.fy * P[:, 1] / P[:, 2] + cam.cy
-        c0, c1 = max(int(np.floor(u.min())), 0), min(int(np.ceil(u.max())) + 1, W)
-        r0, r1 = max(int(np.floor(v.min())), 0), min(int(np.ceil(v.max())) + 1, H)
-        if c1 <= c0 or r1 <= r0:
+        grow = 1.5
+        c0, c1 = max(int(np.floor(u.min() - grow)), 0), min(int(np.ceil(u.max() + grow)), W - 1)
+        r0, r1 = max(int(np.floor(v.min() - grow)), 0), min(int(np.ceil(v.max() + grow)), H - 1)
+        if c1 < c0 or r1 < r0:
             return None
-        mask = None
-        if front.all() and (r1 - r0) * (c1 - c0) > 400:
-            # pixels inside the projected hull (grown by one pixel): a convex polygon test
-            try:
-                from scipy.spatial import ConvexHull
-                uv = np.column_stack([u, v])
-                h = ConvexHull(uv)
-                eq = h.equations                                    # n . x + d <= 0 inside
-                uu = np.arange(c0, c1, dtype=np.float32)
-                vv = np.arange(r0, r1, dtype=np.float32)
-                g = np.hypot(eq[:, 0], eq[:, 1])
-                mask = np.ones((r1 - r0, c1 - c0), dtype=bool)
-                for (nu, nv, d), gn in zip(eq, g):
-                    mask &= (nv * vv[:, None] + (nu * uu[None, :] + (d - 1.5 * gn))) <= 0
-            except Exception:
-                mask = None
-        return r0, r1, c0, c1, mask
+        rows = np.arange(r0, r1 + 1)
+        lo = np.full(len(rows), float(c0))
+        hi = np.full(len(rows), float(c1))
+        try:
+            from scipy.spatial import ConvexHull
+            # per row, the interval of u the hull's half-planes leave: a u + b v + d <= grow
+            eq = ConvexHull(np.column_stack([u, v])).equations
+            rhs = -(eq[:, 1][None, :] * rows[:, None] + (eq[:, 2] - grow)[None, :])
+            ea = eq[:, 0]
+            with np.errstate(divide="ignore", invalid="ignore"):
+                bound = rhs / ea[None, :]
+            lo = np.maximum(lo, np.max(np.where(ea < -1e-12, bound, -np.inf), axis=1))
+            hi = np.minimum(hi, np.min(np.where(ea > 1e-12, bound, np.inf), axis=1))
+            flat = np.abs(ea) <= 1e-12
+            if flat.any():
+                hi[np.any(rhs[:, flat] < 0, axis=1)] = -np.inf     # 0 <= rhs fails: row outside
+        except Exception:
+            pass                                                   # degenerate hull: the rectangle
+        lo_i = np.ceil(lo).astype(np.int64)
+        n = np.maximum(np.floor(hi).astype(np.int64) - lo_i + 1, 0)
+        total = int(n.sum())
+        if total == 0:
+            return None
+        start = rows * W + lo_i                                    # flat index of each row's first pixel
+        before = np.cumsum(n) - n
+        pix = np.repeat(start - before, n) + np.arange(total)
+        return pix, zmin
 
     def _cast_front(self, scene, rays, max_layers: int = 4):
         """Ray parameter of the nearest *front-facing* hit (inf = none). OpenGL, as pybullet
@@ -454,40 +489,43 @@ class RaycastCamera:
             back[idx] = np.isfinite(ts) & (np.einsum("ij,ij->i", ns, sub[:, 3:]) > 0)
         return t + done
 
-    def _cast(self, part: _Part, T_cam_part, depth, seg, full: bool = False):
-        """Cast ``part`` at ``T_cam_part`` into the pixels that can see it; keep nearer hits.
-        A part at the pose of its last cast (within ``reuse_tol``) reuses that cast."""
-        H, W = depth.shape
+    def _cast(self, part: _Part, T_cam_part, depth, seg, full: bool = False, win=None, skip: bool = False):
+        """Cast ``part`` at ``T_cam_part`` into the pixels that can see it; keep nearer hits
+        (``depth``, ``seg``: flat images). A part at the pose of its last complete cast
+        (within ``reuse_tol``) reuses that cast. ``win``: its window if already computed.
+        ``skip``: leave out the pixels where ``depth`` is already nearer than the part can
+        be (occlusion culling); such a cast is not complete, so it is never reused."""
         c = part.cache
-        if c is not None and c[3] == full and np.max(np.abs(c[0] - T_cam_part)) <= self.reuse_tol:
-            win, hit, n = c[1], c[2], 0
+        if c is not None and c[3] and c[4] == full and np.max(np.abs(c[0] - T_cam_part)) <= self.reuse_tol:
+            pix, h, n = c[1], c[2], 0
         else:
-            win = (0, H, 0, W, None) if full else self._window(part, T_cam_part)
-            hit, n = None, 0
+            if win is None:
+                win = (self._all_pixels, 0.0) if full else self._window(part, T_cam_part)
+            pix, h, n, complete = None, None, 0, True
             if win is not None:
-                r0, r1, c0, c1, mask = win
-                d = self.dirs[r0:r1, c0:c1]
-                d = d.reshape(-1, 3) if mask is None else d[mask]
+                pix, zmin = win
+                if skip:
+                    keep = depth[pix] > zmin
+                    if not keep.all():
+                        pix, complete = pix[keep], False
+                d = self.dirs[pix]
                 R, t = T_cam_part[:3, :3], T_cam_part[:3, 3]
                 rays = np.empty((len(d), 6), dtype=np.float32)
                 # rays start on the renderer's near clipping plane (z = clip_near), as OpenGL clips
                 rays[:, 3:] = d @ R.astype(np.float32)          # R^T d per row
                 rays[:, :3] = -(R.T @ t) + self.clip_near * rays[:, 3:]
-                h = self._cast_front(part.scene, rays) + self.clip_near
+                h = self._cast_front(part.scene, rays)
+                h += self.clip_near
                 n = len(d)
-                if mask is None:
-                    hit = h.reshape(r1 - r0, c1 - c0)
-                else:
-                    hit = np.full((r1 - r0, c1 - c0), np.inf, dtype=np.float32)
-                    hit[mask] = h
-            part.cache = (np.array(T_cam_part, dtype=float), win, hit, full)
-        if win is None:
+                hitting = np.isfinite(h)                         # keep only the pixels it hits
+                pix, h = pix[hitting], h[hitting]
+            part.cache = (np.array(T_cam_part, dtype=float), pix, h, complete, full)
+        if pix is None or len(pix) == 0:
             return n
-        r0, r1, c0, c1, _ = win
-        sub = depth[r0:r1, c0:c1]
-        closer = hit < sub
-        sub[closer] = hit[closer]
-        seg[r0:r1, c0:c1][closer] = part.class_id
+        closer = h < depth[pix]
+        q = pix[closer]
+        depth[q] = h[closer]
+        seg[q] = part.class_id
         return n
 
     def render(self, link_poses: dict, object_poses: dict, rng: np.random.Generator | None = None):
@@ -497,8 +535,8 @@ class RaycastCamera:
         static_poses = np.array([link_poses[n] for n in self.static_links if n in link_poses])
         if (self._static is None or self._static_poses is None or static_poses.shape != self._static_poses.shape
                 or np.max(np.abs(static_poses - self._static_poses), initial=0.0) > 1e-7):
-            depth = np.full((cam.height, cam.width), np.inf, dtype=np.float32)
-            seg = np.zeros((cam.height, cam.width), dtype=np.int32)
+            depth = np.full(cam.height * cam.width, np.inf, dtype=np.float32)
+            seg = np.zeros(cam.height * cam.width, dtype=np.int32)
             for part in self.world_parts:
                 n_rays += self._cast(part, Tcb, depth, seg, full=True)
             for n in self.static_links:
@@ -506,22 +544,35 @@ class RaycastCamera:
                     n_rays += self._cast(self.link_parts[n], Tcb @ link_poses[n], depth, seg)
             self._static, self._static_poses = (depth, seg), static_poses
         depth, seg = self._static[0].copy(), self._static[1].copy()
-        for n in self.moving_links:
-            if n in link_poses:
-                n_rays += self._cast(self.link_parts[n], Tcb @ link_poses[n], depth, seg)
-        for n, T in object_poses.items():
-            n_rays += self._cast(self._object_part(n), Tcb @ np.asarray(T, dtype=float), depth, seg)
+        # moving links and objects: those at their last cast's pose first (free), then the
+        # others nearest first, each skipping the pixels already nearer than it can be
+        todo = [(self.link_parts[n], Tcb @ link_poses[n]) for n in self.moving_links if n in link_poses]
+        todo += [(self._object_part(n), Tcb @ np.asarray(T, dtype=float)) for n, T in object_poses.items()]
+        moved = []
+        for k, (part, T) in enumerate(todo):
+            c = part.cache
+            still = c is not None and not c[4] and np.max(np.abs(c[0] - T)) <= self.reuse_tol
+            if still and c[3]:
+                n_rays += self._cast(part, T, depth, seg)
+            else:
+                win = self._window(part, T)
+                if win is None:
+                    part.cache = (np.array(T, dtype=float), None, None, True, False)
+                else:
+                    # a part that stopped is cast completely (once), to be reused from then on
+                    moved.append((win[1], k, part, T, win, not still))
+        for _, _, part, T, win, skip in sorted(moved, key=lambda m: m[:2]):
+            n_rays += self._cast(part, T, depth, seg, win=win, skip=skip)
         self.last_rays = n_rays
-        bad = ~((depth >= cam.near) & (depth <= cam.far))
-        depth[bad] = np.nan
+        depth[~((depth >= cam.near) & (depth <= cam.far))] = np.nan
         if rng is not None:
             # the camera's Kinect model (CameraModel.noise_sigma), drawn for the valid pixels only
             ok = np.flatnonzero(np.isfinite(depth))
-            z = depth.reshape(-1)[ok]
+            z = depth[ok]
             z += rng.standard_normal(len(z), dtype=np.float32) * cam.noise_sigma(z).astype(np.float32)
             z[~((z >= cam.near) & (z <= cam.far))] = np.nan
-            depth.reshape(-1)[ok] = z
-        return depth, seg
+            depth[ok] = z
+        return depth.reshape(cam.height, cam.width), seg.reshape(cam.height, cam.width)
 
     def render_world(self, world, noise: bool | None = None):
         """Depth and segmentation of ``world``'s current state (its noise setting and rng by default)."""
