@@ -11,7 +11,19 @@
          objects:="[cup, cube, bowl]"
          model:=mlp|gru              intent model
          result_file:=               write the episode's Table III row there (JSON)
-         exit_when_done:=true        end the launch when the episode is over -->
+         exit_when_done:=true        end the launch when the episode is over
+         hosts:=one|split            split: perception (initializer, tracker), intent, and
+                                     planning + supervision (planner, traded_control) each as
+                                     its own host: ROS_IP / ROS_HOSTNAME 127.0.0.2 / .3 / .4,
+                                     and its own HOME, ROS_HOME, TRADEDCTL_CACHE and TMPDIR
+                                     under hosts_dir/<group>, so that nothing but the master
+                                     and TCPROS is shared (sim and hand_replay stay as launched)
+         hosts_dir:=...              the groups' folders (default $ROS_HOME/hosts)
+         perception_pc:=ADDRESS      run perception (initializer, tracker) on that PC through
+                                     roslaunch's <machine> (ssh), the rest here; with
+                                     perception_user and perception_env_loader (the remote
+                                     tradedctl checkout's env_loader.sh). teleop_two_pcs.launch
+                                     is the example; README "Nodes on several hosts". -->
   <arg name="mode" default="early"/>
   <arg name="user" default="normal"/>
   <arg name="bag" default=""/>
@@ -24,6 +36,15 @@
   <arg name="result_file" default=""/>
   <arg name="exit_when_done" default="true"/>
   <arg name="camera_rate" default="5.0"/>
+  <arg name="hosts" default="one"/>
+  <arg name="hosts_dir" default="$(optenv ROS_HOME /tmp/tradedctl_ros)/hosts"/>
+  <arg name="split" value="$(eval hosts == 'split')"/>
+  <arg name="perception_pc" default=""/>
+  <arg name="perception_user" default="$(optenv USER)"/>
+  <arg name="perception_env_loader" default=""/>
+  <!-- each split group's folders, made when the launch is read (the group's own "disk") -->
+  <param if="$(arg split)" name="/hosts_split/dirs" type="str"
+         command="mkdir -pv $(arg hosts_dir)/perception/ros/log $(arg hosts_dir)/perception/cache $(arg hosts_dir)/perception/tmp $(arg hosts_dir)/intent/ros/log $(arg hosts_dir)/intent/cache $(arg hosts_dir)/intent/tmp $(arg hosts_dir)/planning/ros/log $(arg hosts_dir)/planning/cache $(arg hosts_dir)/planning/tmp"/>
 
   <include file="$(find tradedctl)/launch/sim.launch">
     <arg name="seed" value="$(arg seed)"/>
@@ -32,17 +53,51 @@
     <arg name="camera_rate" value="$(arg camera_rate)"/>
   </include>
 
+  <!-- perception host (hosts:=split: 127.0.0.2; perception_pc:=ADDRESS: that machine) -->
+  <group>
+    <machine if="$(eval perception_pc != '')" name="perception_pc" address="$(arg perception_pc)"
+             user="$(arg perception_user)" env-loader="$(arg perception_env_loader)" default="true"/>
+    <env if="$(arg split)" name="ROS_IP" value="127.0.0.2"/>
+    <env if="$(arg split)" name="ROS_HOSTNAME" value="127.0.0.2"/>
+    <env if="$(arg split)" name="HOME" value="$(arg hosts_dir)/perception"/>
+    <env if="$(arg split)" name="ROS_HOME" value="$(arg hosts_dir)/perception/ros"/>
+    <env if="$(arg split)" name="ROS_LOG_DIR" value="$(arg hosts_dir)/perception/ros/log"/>
+    <env if="$(arg split)" name="TRADEDCTL_CACHE" value="$(arg hosts_dir)/perception/cache"/>
+    <env if="$(arg split)" name="TMPDIR" value="$(arg hosts_dir)/perception/tmp"/>
   <include file="$(find tradedctl)/launch/tracking.launch">
     <arg name="tracker" value="$(arg tracker)"/>
     <arg name="names" value="$(arg objects)"/>
   </include>
+  </group>
 
+  <!-- the nodes below run on the PC this is launched on (the robot PC) -->
+  <machine if="$(eval perception_pc != '')" name="robot_pc" address="localhost" default="true"/>
+
+  <!-- intent host (hosts:=split: 127.0.0.3) -->
+  <group>
+    <env if="$(arg split)" name="ROS_IP" value="127.0.0.3"/>
+    <env if="$(arg split)" name="ROS_HOSTNAME" value="127.0.0.3"/>
+    <env if="$(arg split)" name="HOME" value="$(arg hosts_dir)/intent"/>
+    <env if="$(arg split)" name="ROS_HOME" value="$(arg hosts_dir)/intent/ros"/>
+    <env if="$(arg split)" name="ROS_LOG_DIR" value="$(arg hosts_dir)/intent/ros/log"/>
+    <env if="$(arg split)" name="TRADEDCTL_CACHE" value="$(arg hosts_dir)/intent/cache"/>
+    <env if="$(arg split)" name="TMPDIR" value="$(arg hosts_dir)/intent/tmp"/>
   <node pkg="tradedctl" type="intent" name="intent" output="screen">
     <rosparam command="load" file="$(find tradedctl)/config/intent.yaml"/>
     <param name="model" value="$(arg model)"/>
     <param name="objects_topic" value="/$(arg tracker)_tracker/objects_state"/>
   </node>
+  </group>
 
+  <!-- planning + supervision host (hosts:=split: 127.0.0.4) -->
+  <group>
+    <env if="$(arg split)" name="ROS_IP" value="127.0.0.4"/>
+    <env if="$(arg split)" name="ROS_HOSTNAME" value="127.0.0.4"/>
+    <env if="$(arg split)" name="HOME" value="$(arg hosts_dir)/planning"/>
+    <env if="$(arg split)" name="ROS_HOME" value="$(arg hosts_dir)/planning/ros"/>
+    <env if="$(arg split)" name="ROS_LOG_DIR" value="$(arg hosts_dir)/planning/ros/log"/>
+    <env if="$(arg split)" name="TRADEDCTL_CACHE" value="$(arg hosts_dir)/planning/cache"/>
+    <env if="$(arg split)" name="TMPDIR" value="$(arg hosts_dir)/planning/tmp"/>
   <node pkg="tradedctl" type="planner" name="planner" output="screen">
     <rosparam command="load" file="$(find tradedctl)/config/planner.yaml"/>
     <param name="objects_topic" value="/$(arg tracker)_tracker/objects_state"/>
@@ -61,6 +116,7 @@
     <param name="user" value="$(arg user)"/>
     <param name="seed" value="$(arg seed)"/>
   </node>
+  </group>
 
   <node pkg="tradedctl" type="hand_replay" name="hand_replay" output="screen">
     <param name="user" value="$(arg user)"/>

@@ -98,6 +98,7 @@ class Health:
         self.error_hold = float(error_hold)
         self.last_error: Optional[Tuple[str, float]] = None
         self.counters: Dict[str, int] = collections.Counter()
+        self.values: Dict[str, str] = {}
 
     # -- feeding ---------------------------------------------------------------
     def expect_input(self, name: str, min_rate: Optional[float] = None, max_age: Optional[float] = None,
@@ -117,6 +118,10 @@ class Health:
 
     def dependency(self, name: str, ok: bool, now: float, message: str = "") -> None:
         self.deps[name] = (bool(ok), str(message), float(now))
+
+    def value(self, key: str, text: str) -> None:
+        """A named figure shown in the report as is (e.g. the pose age at the last plan)."""
+        self.values[str(key)] = str(text)
 
     # -- judging ---------------------------------------------------------------
     def unhealthy_inputs(self, now: float) -> List[str]:
@@ -161,6 +166,8 @@ class Health:
                 problems.append(f"{name} not answering" + (f": {msg}" if msg else ""))
         for key, n in sorted(self.counters.items()):
             values.append((key, str(n)))
+        for key, text in sorted(self.values.items()):
+            values.append((key, text))
         if self.last_error is not None:
             msg, t = self.last_error
             values.append(("last error", f"{msg} ({now - t:.1f} s ago)"))

@@ -54,6 +54,10 @@ class NodeDiagnostics:
         with self._lock:
             self.health.count(key, n)
 
+    def value(self, key: str, text: str) -> None:
+        with self._lock:
+            self.health.value(key, text)
+
     def dependency(self, name: str, ok: bool, message: str = "") -> None:
         with self._lock:
             self.health.dependency(name, ok, self.now(), message)

@@ -80,6 +80,9 @@ class PlannerCore:
         self._busy = threading.Lock()
         self.poses = None
         self.poses_time = None
+        #: header stamp (s, the clock of the graph: sim time in the sim) of the objects_state
+        #: the poses came from: the node reports their age when it plans (stamp vs now)
+        self.poses_stamp = None
         self.joints = {}
         self.joints_time = None
         self.problems = []
@@ -91,6 +94,7 @@ class PlannerCore:
             self.problems = problems
             if poses:
                 self.poses, self.poses_time = poses, time.monotonic()
+                self.poses_stamp = msg.header.stamp.to_sec()
         return problems
 
     def on_joints(self, msg):

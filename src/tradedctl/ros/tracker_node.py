@@ -88,6 +88,7 @@ class TrackerNode:
 
     def _on_depth(self, msg):
         self.diag.tick("depth")
+        self.diag.count("depth frames in")
         with self._cv:
             if self._slot is not None:
                 self.skipped += 1
@@ -136,6 +137,7 @@ class TrackerNode:
         self.pub_all.publish(states_to_msg(states, frame, msg.header.stamp))
         status = track_status_msg(states, frame, msg.header.stamp)
         self.pub_status.publish(status)
+        self.diag.count("frames tracked")
         self.diag.tick("poses out")
         lost = [n for n, l in zip(status.names, status.lost) if l]
         if lost and self.processed % 30 == 0:
