@@ -56,3 +56,21 @@ def test_core_without_data():
     core.on_joints(JointState(name=_FakePlanner.joint_names, position=[0.0] * 7))
     ok, msg, _ = core.handle("cup", "top", "grasp", True)
     assert not ok and "no object poses" in msg
+
+
+def test_core_keeps_the_stamp_of_its_poses():
+    """The planner node reports the age of the poses it plans from: the core keeps the
+    stamp of the objects_state they came from (the oldest object's), and only of one it
+    took poses from."""
+    import genpy
+    core = PlannerCore(_FakePlanner(), frame_transforms())
+    assert core.poses_stamp is None
+    m = _msg([("cup", np.eye(4), "base"), ("cube", np.eye(4), "base")])
+    m.objects_state[0].pose.header.stamp = genpy.Time(12, 500000000)
+    m.objects_state[1].pose.header.stamp = genpy.Time(12, 0)
+    assert core.on_objects(m) == []
+    assert core.poses_stamp == 12.0
+    bad = _msg([("cube", np.eye(4), "nowhere")])
+    bad.objects_state[0].pose.header.stamp = genpy.Time(20, 0)
+    assert core.on_objects(bad)                    # rejected: poses and stamp unchanged
+    assert core.poses_stamp == 12.0 and set(core.poses) == {"cup", "cube"}

@@ -94,7 +94,9 @@ class PlannerCore:
             self.problems = problems
             if poses:
                 self.poses, self.poses_time = poses, time.monotonic()
-                self.poses_stamp = msg.header.stamp.to_sec()
+                # ObjectsState has no header: its objects' poses carry the frame's stamp
+                stamps = [o.pose.header.stamp.to_sec() for o in msg.objects_state]
+                self.poses_stamp = min(stamps) if stamps else None
         return problems
 
     def on_joints(self, msg):
