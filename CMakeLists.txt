@@ -7,7 +7,9 @@ find_package(catkin REQUIRED COMPONENTS
 catkin_python_setup()
 
 add_message_files(FILES ObjectOri.msg ObjectState.msg ObjectsState.msg Hand.msg Intent.msg
-  TrackStatus.msg TradedControlStatus.msg JointTolerance.msg)
+  TrackStatus.msg TradedControlStatus.msg JointTolerance.msg
+  # baxter_core_msgs' gripper messages (not in Debian): the same fields, the same md5 sums
+  EndEffectorCommand.msg EndEffectorState.msg)
 add_service_files(FILES RunObjectTracker.srv RunMultiObjectTracker.srv FindObjects.srv
   PlanGrasp.srv ExecuteTrajectory.srv SetObjectPose.srv)
 # control_msgs 1.5's FollowJointTrajectory (Debian has no control_msgs): identical text, identical md5 sums

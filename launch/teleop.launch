@@ -12,6 +12,10 @@
          model:=mlp|gru              intent model
          result_file:=               write the episode's Table III row there (JSON)
          exit_when_done:=true        end the launch when the episode is over
+         execute_action:=/robot/limb/right/follow_joint_trajectory   the arm's FollowJointTrajectory action
+         gripper_service:=/sim/set_gripper   the gripper port (std_srvs/SetBool, true = close); a real
+                                     Baxter: /robot/end_effector/right_gripper/set_closed with
+                                     the gripper_relay node running (baxter_gripper.launch)
          hosts:=one|split            split: perception (initializer, tracker), intent, and
                                      planning + supervision (planner, traded_control) each as
                                      its own host: ROS_IP / ROS_HOSTNAME 127.0.0.2 / .3 / .4,
@@ -36,6 +40,8 @@
   <arg name="result_file" default=""/>
   <arg name="exit_when_done" default="true"/>
   <arg name="camera_rate" default="5.0"/>
+  <arg name="execute_action" default="/robot/limb/right/follow_joint_trajectory"/>
+  <arg name="gripper_service" default="/sim/set_gripper"/>
   <arg name="hosts" default="one"/>
   <arg name="hosts_dir" default="$(optenv ROS_HOME /tmp/tradedctl_ros)/hosts"/>
   <arg name="split" value="$(eval hosts == 'split')"/>
@@ -100,6 +106,8 @@
     <env if="$(arg split)" name="TMPDIR" value="$(arg hosts_dir)/planning/tmp"/>
   <node pkg="tradedctl" type="planner" name="planner" output="screen">
     <rosparam command="load" file="$(find tradedctl)/config/planner.yaml"/>
+    <param name="execute_action" value="$(arg execute_action)"/>
+    <param name="gripper_service" value="$(arg gripper_service)"/>
     <param name="objects_topic" value="/$(arg tracker)_tracker/objects_state"/>
     <!-- hand the retrieved object over off the table, to the robot's right (it drops to the floor) -->
     <rosparam param="planner/dropoff_position">[0.45, -0.95, 0.0]</rosparam>
@@ -108,6 +116,8 @@
   <node pkg="tradedctl" type="traded_control" name="traded_control" output="screen"
         required="$(arg exit_when_done)">
     <rosparam command="load" file="$(find tradedctl)/config/traded_control.yaml"/>
+    <param name="execute_action" value="$(arg execute_action)"/>
+    <param name="gripper_service" value="$(arg gripper_service)"/>
     <param name="mode" value="$(arg mode)"/>
     <param name="n_picks" value="$(arg n_picks)"/>
     <param name="tracker_ns" value="/$(arg tracker)_tracker"/>
