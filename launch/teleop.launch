@@ -40,6 +40,10 @@
   <arg name="result_file" default=""/>
   <arg name="exit_when_done" default="true"/>
   <arg name="camera_rate" default="5.0"/>
+  <!-- ray-cast depth rate, and periodic RGB (0: only on /camera/rgb/request, which the
+       object initializer calls before each detection) -->
+  <arg name="depth_rate" default="30.0"/>
+  <arg name="rgb_rate" default="2.0"/>
   <arg name="execute_action" default="/robot/limb/right/follow_joint_trajectory"/>
   <arg name="gripper_service" default="/sim/set_gripper"/>
   <arg name="hosts" default="one"/>
@@ -57,6 +61,8 @@
     <arg name="objects" value="$(arg objects)"/>
     <arg name="noise" value="true"/>
     <arg name="camera_rate" value="$(arg camera_rate)"/>
+    <arg name="depth_rate" value="$(arg depth_rate)"/>
+    <arg name="rgb_rate" value="$(arg rgb_rate)"/>
   </include>
 
   <!-- perception host (hosts:=split: 127.0.0.2; perception_pc:=ADDRESS: that machine) -->

@@ -2,7 +2,7 @@
 the planner get.
 
     python -m tradedctl.experiments.system_load [--seed 0] [--mode early] [--hosts one|split]
-        [--out results/system_load] [--timeout 1800]
+        [--out results/system_load] [--timeout 1800] [--arg rgb_rate:=0 ...]
 
 Runs one episode of ``teleop.launch`` (the scene and user of ``run_main.sh``'s episode
 ``seed``: ``episode.episode_objects``) on a master of its own (a free port), and while it
@@ -113,6 +113,8 @@ def main(argv=None):
     ap.add_argument("--picks", type=int, default=3)
     ap.add_argument("--out", type=Path, default=Path("results/system_load"))
     ap.add_argument("--timeout", type=float, default=1800.0, help="wall seconds")
+    ap.add_argument("--arg", action="append", default=[], metavar="NAME:=VALUE",
+                    help="another teleop.launch argument (repeatable), e.g. rgb_rate:=0")
     a = ap.parse_args(argv)
     out = a.out
     out.mkdir(parents=True, exist_ok=True)
@@ -125,7 +127,7 @@ def main(argv=None):
     cmd = ["roslaunch", "-p", str(port), "tradedctl", "teleop.launch", f"mode:={a.mode}", f"user:={a.user}",
            f"seed:={a.seed}", f"tracker:={a.tracker}", f"objects:=[{', '.join(objects)}]",
            f"n_picks:={a.picks}", f"result_file:={result}", "exit_when_done:=true", f"hosts:={a.hosts}",
-           f"hosts_dir:={(out / 'hosts').resolve()}"]
+           f"hosts_dir:={(out / 'hosts').resolve()}"] + list(a.arg)
     log_path = out / "launch.log"
     log = open(log_path, "w")
     launch = subprocess.Popen(cmd, stdout=log, stderr=subprocess.STDOUT, env=dict(os.environ))
@@ -202,6 +204,7 @@ def _save_addresses(path: Path):
 
 
 def report(a, samples, log_path: Path, result: Path, out: Path):
+    (out / "samples.json").write_text(json.dumps(samples))
     text = log_path.read_text(errors="replace")
     ages = [float(x) for x in re.findall(r"planner: .*\(pose age ([0-9.eE+-]+) s\)", text)]
     row = json.loads(result.read_text()) if result.is_file() else None
@@ -211,12 +214,19 @@ def report(a, samples, log_path: Path, result: Path, out: Path):
         print("no sim time ran; see", log_path)
         return None
     w0, s0, _, c0, _, _ = run[0]
-    w1, s1, _, c1, _, _ = run[-1]
+    last = max(range(len(run)), key=lambda i: run[i][1])       # the last sample sim time advanced to
+    w1, s1 = run[last][0], run[last][1]
     wall, sim = w1 - w0, s1 - s0
-    names = sorted(set(c1) | set(c0), key=lambda n: -(c1.get(n, 0) - c0.get(n, 0)))
+    # a process's CPU time only grows: its largest sample up to the episode's end (nodes that
+    # exit at the end drop out of the last samples)
+    c1 = {}
+    for smp in run[:last + 1]:
+        for k, v in smp[3].items():
+            c1[k] = max(c1.get(k, 0.0), v)
+    names = sorted(set(c1), key=lambda n: -(c1[n] - c0.get(n, 0.0)))
     table = []
     for n in names:
-        cs = c1.get(n, 0.0) - c0.get(n, 0.0)
+        cs = c1[n] - c0.get(n, 0.0)
         table.append(dict(node=n, cpu_s=cs, cpu_share=cs / wall, cpu_s_per_sim_s=cs / sim if sim > 0 else float("nan")))
     total = sum(r["cpu_s"] for r in table)
     load = float(np.mean([s[2] for s in run]))
@@ -248,7 +258,7 @@ def report(a, samples, log_path: Path, result: Path, out: Path):
     if row is not None:
         s = row["summary"]
         print("episode:", {k: s[k] for k in sorted(s) if k not in ("order", "user_order")})
-    summary = dict(mode=a.mode, seed=a.seed, hosts=a.hosts, sim_s=sim, wall_s=wall, rtf=sim / wall, loadavg=load,
+    summary = dict(mode=a.mode, seed=a.seed, hosts=a.hosts, args=" ".join(a.arg) or "-", sim_s=sim, wall_s=wall, rtf=sim / wall, loadavg=load,
                    cpu_s=total, cpu_s_per_sim_s=total / sim, pose_age_median=float(np.median(ages)) if ages else None,
                    pose_age_p95=float(np.percentile(ages, 95)) if ages else None, n_plans=len(ages),
                    episode=row["summary"] if row else None, **rates)
