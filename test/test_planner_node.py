@@ -69,3 +69,16 @@ def test_a_retrieve_needs_a_held_object():
         assert not ok and "holds nothing" in msg and res is None
     core.on_joints(JointState(name=fingers, position=[0.012, -0.012]))     # stopped on an object
     assert core.gripper_empty() == ""
+
+
+def test_the_pose_age_at_each_plan():
+    """now minus the stamp of the poses the plan starts from, in the log line and kept"""
+    core, logged = Core(True), []
+    core.poses_stamp = 10.0
+    clock = iter([10.05, 10.25])
+    srv = PlannerService(core, None, None, None, log=logged.append, now=lambda: next(clock))
+    srv.on_plan(PlanGraspRequest("cup", "top", "grasp", False))
+    srv.on_plan(PlanGraspRequest("cup", "top", "retrieve", False))
+    assert np.allclose(srv.pose_ages, [0.05, 0.25])
+    assert logged[0].endswith("(pose age 0.050 s)")
+    assert PlannerService(Core(True), None, None, None).pose_age() is None     # no clock, no stamp

@@ -91,6 +91,9 @@ class PlannerCore:
         self._busy = threading.Lock()
         self.poses = None
         self.poses_time = None
+        #: header stamp (s, the clock of the graph: sim time in the sim) of the objects_state
+        #: the poses came from: the node reports their age when it plans (stamp vs now)
+        self.poses_stamp = None
         self.joints = {}
         self.joints_time = None
         self.problems = []
@@ -106,6 +109,9 @@ class PlannerCore:
             self.problems = problems
             if poses:
                 self.poses, self.poses_time = poses, (stamp if stamp is not None else time.monotonic())
+                # ObjectsState has no header: its objects' poses carry the frame's stamp
+                stamps = [o.pose.header.stamp.to_sec() for o in msg.objects_state]
+                self.poses_stamp = min(stamps) if stamps else None
         return problems
 
     def pose_age(self) -> float:
