@@ -63,12 +63,12 @@ def test_a_retrieve_needs_a_held_object():
     core = PlannerCore(Planner(), {})
     fingers = ["r_gripper_l_finger_joint", "r_gripper_r_finger_joint"]
     assert core.gripper_empty() == ""                       # no finger state: cannot tell
-    for q in ([0.0, 0.0], [0.020833, -0.020833]):            # closed on nothing, open
+    core.on_joints(JointState(name=fingers, position=[0.0, 0.0]))            # closed on nothing
+    ok, msg, res = core.handle("cup", "top", "retrieve", True)
+    assert not ok and "closed on nothing" in msg and res is None
+    for q in ([0.012, -0.012], [0.0213, -0.0212]):   # stopped on an object; held wide open by one
         core.on_joints(JointState(name=fingers, position=q))
-        ok, msg, res = core.handle("cup", "top", "retrieve", True)
-        assert not ok and "holds nothing" in msg and res is None
-    core.on_joints(JointState(name=fingers, position=[0.012, -0.012]))     # stopped on an object
-    assert core.gripper_empty() == ""
+        assert core.gripper_empty() == ""
 
 
 def test_the_pose_age_at_each_plan():

@@ -158,17 +158,21 @@ class PlannerCore:
 
     def gripper_empty(self, arm: str = "right") -> str:
         """Why the gripper holds nothing ('' = it holds something, or cannot tell), from
-        its finger joints: both at a limit (open, or closed on nothing) is empty; fingers
-        stopped between the limits hold an object. No finger state: cannot tell."""
+        its finger joints: both fingers at their *closed* limit is a gripper shut on
+        nothing. Fingers at the open limit cannot tell: an object as wide as the opening
+        (the lego brick across, the teapot) keeps them there when held, and the
+        sim's gripper answer ("nothing grasped") is what the pick machine acts on.
+        No finger state: cannot tell."""
         from tradedctl.scene import baxter
         lims = baxter.joints()
         with self._lock:
             q = {n: self.joints.get(n) for n in baxter.GRIPPER_JOINTS[arm]}
         if any(v is None for v in q.values()):
             return ""
-        at_limit = [min(abs(v - lims[n].lower), abs(v - lims[n].upper)) < GRIPPER_LIMIT_TOL for n, v in q.items()]
-        if all(at_limit):
-            return (f"retrieve refused: the {arm} gripper holds nothing (fingers at "
+        # the closed limit of each finger is the one nearer zero opening (0 for both of Baxter's)
+        closed = [abs(v - min((lims[n].lower, lims[n].upper), key=abs)) < GRIPPER_LIMIT_TOL for n, v in q.items()]
+        if all(closed):
+            return (f"retrieve refused: the {arm} gripper is closed on nothing (fingers at "
                     + ", ".join(f"{v:.4f}" for v in q.values()) + "); grasp an object first")
         return ""
 
