@@ -2,8 +2,9 @@
 rgb_topic: /camera/rgb/image_raw
 depth_topic: /camera/depth/image
 camera_info_topic: /camera/depth/camera_info
-weights: ""            # empty: <package>/models/maskrcnn_tiny.pt
+weights: ""            # empty: <package>/models/maskrcnn_rgbd.pt (RGB-D); maskrcnn_tiny.pt: the first, RGB-only weights
 score_threshold: 0.5   # Mask R-CNN detections below are ignored
+shape_labels: true     # name objects by detector scores and their shape in the depth (perception/shape_labels.py)
 max_pair_dt: 0.5       # s; the latest rgb and depth must be this close
 use_up: true           # seed CPD rotations with the table's up axis (camera fixed on Baxter's head)
 upright: true          # objects stand on the table: keep their z axis up when it fits as well

@@ -171,6 +171,7 @@ def main(argv=None):
     ap.add_argument("--quick", action="store_true")
     ap.add_argument("--noise-seed", type=int, default=None, help="add Kinect depth noise (this seed)")
     ap.add_argument("--no-shape", action="store_true", help="leave out the '+shape' rows")
+    ap.add_argument("--rows", default="", help="only these rows, e.g. new,new+shape,baseline")
     a = ap.parse_args(argv)
     torch.set_num_threads(1)
     n = 20 if a.quick else a.n
@@ -181,7 +182,9 @@ def main(argv=None):
     out = Path(a.out)
     out.mkdir(parents=True, exist_ok=True)
     res = {}
-    main_tag = "new" if a.no_shape else "new+shape"
+    if a.rows:
+        models = [m for m in models if m[0] in a.rows.split(",")]
+    main_tag = "new+shape" if any(m[0] == "new+shape" for m in models) else "new"
     for c in conds:
         app, cam, seed = CONDITIONS[c]
         data = Path(f"datasets/det_test_{c}")

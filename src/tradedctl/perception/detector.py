@@ -55,9 +55,12 @@ from tradedctl import PACKAGE_ROOT
 from tradedctl.scene.catalogue import OBJECT_NAMES, name_of_class
 
 NUM_CLASSES = len(OBJECT_NAMES) + 1
-DEFAULT_WEIGHTS = PACKAGE_ROOT / "models" / "maskrcnn_tiny.pt"
-#: The RGB-D, colour-randomised weights of issue 17 (not yet the default: see the README).
+#: The RGB-D, colour-randomised weights of issue 17: the default (with the initializer's shape
+#: labels they name repainted objects right; see the README's detection figures).
 RGBD_WEIGHTS = PACKAGE_ROOT / "models" / "maskrcnn_rgbd.pt"
+DEFAULT_WEIGHTS = RGBD_WEIGHTS
+#: The first weights: RGB only, catalogue colours (they name objects by their paint).
+RGB_WEIGHTS = PACKAGE_ROOT / "models" / "maskrcnn_tiny.pt"
 
 DEFAULT_CONFIG = {
     "channels": [16, 32, 48, 64, 96],

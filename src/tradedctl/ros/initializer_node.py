@@ -56,7 +56,7 @@ def parse_names(names) -> list:
 
 def make_core(g, request_rgb=None) -> InitializerCore:
     """The find core from the node's parameters (``g(name, default)``, no ``~``):
-    ``weights``, ``score_threshold``, ``use_up``, ``upright``, ``max_pair_dt``,
+    ``weights``, ``score_threshold``, ``shape_labels``, ``use_up``, ``upright``, ``max_pair_dt``,
     ``objects/{package,directory}``, ``frame_check``, ``base_frame``, ``tf_timeout``.
     The camera pose comes from tf; without it the constant head pose, logged."""
     import rospy
@@ -65,7 +65,8 @@ def make_core(g, request_rgb=None) -> InitializerCore:
     from tradedctl.perception.initializer import ObjectInitializer
     from tradedctl.ros.frames import TfFrames
     det = Detector.load(g("weights", "") or None, score_threshold=float(g("score_threshold", 0.5)))
-    init = ObjectInitializer(det, use_up=bool(g("use_up", True)), mesh_kwargs={"upright": bool(g("upright", True))})
+    init = ObjectInitializer(det, use_up=bool(g("use_up", True)), mesh_kwargs={"upright": bool(g("upright", True))},
+                             shape_labels=bool(g("shape_labels", True)))
     base = g("base_frame", "base")
     frames = TfFrames(base=base, timeout=float(g("tf_timeout", 0.5)), node="object_initializer")
 
