@@ -87,3 +87,12 @@ def test_an_object_no_longer_lost_is_not_replaced():
     find.find = find_then_recover
     node.on_status(_status(["cup"], [True]), "particle_tracker")
     assert find.calls == [["cup"]] and replaced == []
+
+
+def test_auto_start_runs_once_across_a_respawn():
+    params = {"names": ["cup"]}
+    g = lambda k, d=None: params.get(k, d)
+    node, _, tracked, _ = _node(FakeFind())
+    assert node.auto_start_once(g, ["particle_tracker"], params.__setitem__) and params["auto_started"] is True
+    respawned, _, tracked2, _ = _node(FakeFind())
+    assert respawned.auto_start_once(g, ["particle_tracker"], params.__setitem__) == [] and tracked2 == []

@@ -152,6 +152,18 @@ class InitializerNodeCore:
             out.append((t.strip("/"), ok, msg))
         return out
 
+    def auto_start_once(self, g, trackers, set_param: Callable[[str, object], None]):
+        """``~auto_start`` unless a first run of this node did it already (``~auto_started``,
+        set once a tracker started): a respawned node must not re-track the layout, the
+        supervisor tracks what is left on the table. Call in a thread of its own."""
+        if g("auto_started", False):
+            self.log("restarted; auto_start already done, not repeated")
+            return []
+        res = self.auto_start(g("names", []), trackers, float(g("tracker_wait", 20.0)), int(g("auto_start_tries", 10)))
+        if any(ok for _, ok, _ in res):
+            set_param("auto_started", True)
+        return res
+
     # -- lost objects ----------------------------------------------------------------
     def on_status(self, msg, tracker: str):
         """A TrackStatus of ``tracker``: schedule the re-find of lost objects that are due."""
