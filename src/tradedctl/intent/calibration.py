@@ -84,14 +84,15 @@ def first_fire(rule: CalibratedGoalRule, po, pd, travel=None, direction_ok=None)
     return int(hit[0]) if len(hit) else None
 
 
-def goal_outcome(rule, po, pd, travel, obj, direction, hand=None, objects=None):
+def goal_outcome(rule, po, pd, travel, obj, direction, hand=None, objects=None, shown=None):
     """(decided row or None, object right, direction right) of the rule on one episode's
     calibrated probabilities ``po`` (n, N), ``pd`` (n, 2); undecided: the last frame's
     arg-max is the goal (as the supervisor's Late fallback)."""
     oi, di = po.argmax(1), pd.argmax(1)
     if isinstance(rule, CalibratedGoalRule):
         from tradedctl.intent.setmodel import goal_evidence
-        shown = None if hand is None else goal_evidence(hand, objects, oi, di)
+        if shown is None and hand is not None:
+            shown = goal_evidence(hand, objects, oi, di)
         j = first_fire(rule, po, pd, travel, shown)
     else:
         j = rule.first(list(zip(oi.tolist(), di.tolist())))
@@ -105,12 +106,14 @@ def choose_rule(items, min_frames=90, min_travel=0.05, direction_gate=True, p_ob
     obj, direction, index, n_frames, hand features, object features) per episode. The goal counts as right when it
     was decided before the end with the right object and direction. Returns
     (the rule's dict, its validation both-right %, decided %, mean decision fraction)."""
+    from tradedctl.intent.setmodel import goal_evidence
+    shown = [goal_evidence(it[7], it[8], it[0].argmax(1), it[1].argmax(1)) for it in items]   # rule-independent
     best = []
     for po_t, pd_t, st in itertools.product(p_objects, p_directions, stables):
         rule = CalibratedGoalRule(st, po_t, pd_t, min_frames, min_travel, direction_gate)
         right, decided, frac = [], [], []
-        for po, pd, tr, obj, d, index, n_frames, hand, objects in items:
-            j, ok_o, ok_d = goal_outcome(rule, po, pd, tr, obj, d, hand, objects)
+        for (po, pd, tr, obj, d, index, n_frames, hand, objects), sh in zip(items, shown):
+            j, ok_o, ok_d = goal_outcome(rule, po, pd, tr, obj, d, hand, objects, sh)
             decided.append(j is not None)
             right.append(j is not None and ok_o and ok_d)
             frac.append(index[j] / (n_frames - 1) if j is not None else 1.0)

@@ -152,15 +152,27 @@ def scene_episodes(family: str, kind: str, split: str = "train", n_objects=(2, 3
     return out
 
 
-def to_set_sequence(ep: Episode, mapping: LeapMapping, family: str = "a") -> SetSequence:
+def to_set_sequence(ep: Episode, mapping: LeapMapping, family: str = "a", rng=None, augment_cfg=None) -> SetSequence:
+    """Set-model features of an episode's present frames; with ``rng`` (a numpy
+    Generator), of one perturbed copy (:func:`tradedctl.intent.augment.augment`;
+    its rows are its own frames, all present)."""
+    from tradedctl.intent.hand import FRAME_RATE
     from tradedctl.intent.setmodel import _base_arrays, running_reference, travel_of, window_features
     arr = stack_frames(ep.frames)
     keep = arr.present
     sub = type(arr)(**{k: getattr(arr, k)[keep] for k in arr.__dataclass_fields__})
     pb, nb, db, gb = _base_arrays(sub, mapping)
+    idx, n_frames, onset = np.nonzero(keep)[0], len(ep.frames), ep.onset
+    if rng is not None:
+        from tradedctl.intent.augment import augment
+        reach = float(ep.meta.get("reach", 0.6 * (n_frames - onset) / FRAME_RATE))
+        o_row = int(np.searchsorted(idx, onset))
+        e_row = int(np.searchsorted(idx, onset + reach * FRAME_RATE))
+        pb, nb, db, gb, onset = augment(pb, nb, db, gb, o_row, e_row, rng, augment_cfg)
+        idx, n_frames = np.arange(len(pb)), len(pb)
     ref = running_reference(pb, nb, db, gb)
     h, o = window_features(pb, nb, db, gb, ep.layout.positions, ref)
-    return SetSequence(h, o, travel_of(pb, ref), np.nonzero(keep)[0], len(ep.frames), ep.onset, ep.target_index,
+    return SetSequence(h, o, travel_of(pb, ref), idx, n_frames, onset, ep.target_index,
                        ep.direction_index, list(ep.layout.names), ep.meta.get("family", family), ep.user)
 
 

@@ -23,7 +23,11 @@ objects anywhere in the placement region look alike):
   its length; the object's position relative to the reference and its
   length; the cosines between the displacements (since the reference, over
   the last 1/6, 1/2 s) and the directions to two aim points above and to the
-  right of the object, softened so that a hand at rest reads ~0.
+  right of the object, softened so that a hand at rest reads ~0; and four
+  path-independent ones: the share of the palm's travel over the last 1/6 and
+  1/2 s that closed its distance to the object (+1: straight at it, 0:
+  sideways, -1: away; whatever the path's curvature before), the progress
+  along the rest -> object line and the distance from that line.
 
 No recurrence: the windows are the memory (1 s), so streaming gives exactly
 the batch result and a change of the object set needs no reset of the hand
@@ -46,7 +50,9 @@ MAG = 10.0                   # 1/m, scale of displacements
 SOFT = (0.01, 0.004, 0.008)  # m, softening of the cosines (since the reference, 1/6 s, 1/2 s)
 AIMS = np.array([[0.0, 0.0, 0.08], [0.0, -0.06, 0.04]])   # m, base: above / right of the object origin
 N_HAND = 3 * 4 + 1 + 3 * 4 + 2
-N_OBJECT = 4 + 4 + 2 * 3
+N_OBJECT = 4 + 4 + 2 * 3 + 4
+#: Version of the feature definition (a cache key: features cached before a change are not reused).
+FEATURES_VERSION = 2
 
 
 def _smoothed(x):
@@ -89,8 +95,17 @@ def _features(S, S_lags, ref, objects):
     aim_r = r[:, :, None, :] + AIMS                            # (T, N, 2, 3)
     aim_q = q[:, :, None, :] + AIMS
     cos = [_cos(disp[0], aim_q, SOFT[0]), _cos(disp[1], aim_r, SOFT[1]), _cos(disp[2], aim_r, SOFT[2])]
-    feats = np.concatenate([MAG * r, MAG * np.linalg.norm(r, axis=-1, keepdims=True),
-                            MAG * q, MAG * np.linalg.norm(q, axis=-1, keepdims=True)] + cos, axis=-1)
+    rn = np.linalg.norm(r, axis=-1)
+    closing = []
+    for L, soft in zip(S_lags[:2], SOFT[1:]):
+        moved = np.linalg.norm(p - L[:, :3], axis=-1)[:, None]
+        closing.append(((np.linalg.norm(obj[None] - L[:, None, :3], axis=-1) - rn) / (moved + soft))[..., None])
+    qq = np.maximum((q * q).sum(-1), 1e-6)
+    prog = (disp[0][:, None, :] * q).sum(-1) / qq                                # (T, N)
+    off = np.linalg.norm(disp[0][:, None, :] - prog[..., None] * q, axis=-1)
+    feats = np.concatenate([MAG * r, MAG * rn[..., None],
+                            MAG * q, MAG * np.linalg.norm(q, axis=-1, keepdims=True)] + cos + closing
+                           + [np.clip(prog, -1.0, 2.0)[..., None], MAG * off[..., None]], axis=-1)
     return hand, feats.astype(np.float32)
 
 
@@ -99,8 +114,11 @@ COL_NORMAL, COL_GRAB = slice(13, 16), 25
 #: Direction evidence (physical, not fitted to data): the palm's roll (the Leap SDK's,
 #: atan2(n_x, -n_y) in the Leap frame) at least SIDE = 45 deg, halfway between palm down (top)
 #: and palm sideways (right), for right; below it for top, where the hand must also be
-#: closing (grab >= CLOSING, about a third closed).
-SIDE, CLOSING = np.pi / 4, 0.35
+#: closing (grab >= CLOSING, about a third closed) OR be over the object: the palm within
+#: OVER = 4.5 cm of the object's vertical axis, horizontally. A right grab point lies 3.5 cm
+#: plus half the object's footprint beside the axis, at least 5.5 cm (the cube's); OVER keeps
+#: 1 cm from that. So a hand that does not close (or closes only at the end) still shows a top grab.
+SIDE, CLOSING, OVER = np.pi / 4, 0.35, 0.045
 
 
 def palm_roll(hand) -> np.ndarray:
@@ -109,12 +127,14 @@ def palm_roll(hand) -> np.ndarray:
     return np.abs(np.arctan2(-n[:, 1], -n[:, 2]))      # Leap x = -base y, Leap y = base z
 
 
-def direction_evidence(hand, direction) -> np.ndarray:
+def direction_evidence(hand, direction, over=None) -> np.ndarray:
     """Per frame: does the hand show ``direction`` (an index of DIRECTIONS, per frame
-    or one)? ``hand``: hand features (T, N_HAND) (or one row)."""
+    or one)? ``hand``: hand features (T, N_HAND) (or one row); ``over``: per frame,
+    is the palm over the object (None: never)."""
     h = np.atleast_2d(hand)
     roll, g = palm_roll(h), h[:, COL_GRAB]
-    return np.where(np.asarray(direction) == 1, roll >= SIDE, (roll < SIDE) & (g >= CLOSING))
+    top = (g >= CLOSING) if over is None else (g >= CLOSING) | np.asarray(over, bool)
+    return np.where(np.asarray(direction) == 1, roll >= SIDE, (roll < SIDE) & top)
 
 
 #: Approach evidence: the palm has covered at least this share of the way from where it
@@ -135,7 +155,8 @@ def goal_evidence(hand, objects, obj, direction) -> np.ndarray:
     rows = np.arange(len(o))
     idx = np.broadcast_to(np.asarray(obj), rows.shape)
     left, whole = o[rows, idx, 3], o[rows, idx, 7]          # |palm -> object|, |rest -> object| (x MAG)
-    return direction_evidence(hand, direction) & (left <= (1 - APPROACH) * whole)
+    over = np.linalg.norm(o[rows, idx, :2], axis=-1) <= MAG * OVER
+    return direction_evidence(hand, direction, over) & (left <= (1 - APPROACH) * whole)
 
 
 def _base_arrays(arr: HandArrays, mapping: LeapMapping):

@@ -35,28 +35,50 @@ KIND_MIX = (("normal", 1.0), ("noisy", 0.5), ("biased", 0.5))
 
 
 def sequences(family: str, split: str, kind: str, seed: int = 0, n_objects=(2, 3, 4, 5), mapping=None,
-              layouts_per_user: int = 12, per_layout: int = 4, n_users=None, cache=True):
-    """Set sequences of one (family, split, kind), cached under datasets/intent_set/."""
+              layouts_per_user: int = 12, per_layout: int = 4, n_users=None, cache=True, n_aug: int = 0):
+    """Set sequences of one (family, split, kind), cached under datasets/intent_set/:
+    each episode as it is, then ``n_aug`` perturbed copies of it
+    (:mod:`tradedctl.intent.augment`, seeded by ``seed``, the family and the episode)."""
+    from tradedctl.intent.setmodel import FEATURES_VERSION
     mapping = mapping or LeapMapping()
     key = f"{family}_{split}_{kind}_s{seed}_n{'-'.join(map(str, np.atleast_1d(n_objects)))}_l{layouts_per_user}" \
-          f"_p{per_layout}_u{n_users}.pkl"
+          f"_p{per_layout}_u{n_users}_f{FEATURES_VERSION}" + (f"_a{n_aug}" if n_aug else "") + ".pkl"
     path = CACHE / key
     if cache and path.is_file():
         return pickle.loads(path.read_bytes())
     eps = dataset.scene_episodes(family, kind, split, n_objects, per_layout, layouts_per_user, seed, mapping,
                                  n_users=n_users)
-    seqs = [dataset.to_set_sequence(e, mapping, family) for e in eps]
+    seqs = []
+    for i, e in enumerate(eps):
+        seqs.append(dataset.to_set_sequence(e, mapping, family))
+        for c in range(n_aug):
+            rng = np.random.default_rng([seed, ord(family), USER_KIND_CODE.get(kind, 9), i, c, 77])
+            seqs.append(dataset.to_set_sequence(e, mapping, family, rng=rng))
     if cache:
         path.parent.mkdir(parents=True, exist_ok=True)
         path.write_bytes(pickle.dumps(seqs))
     return seqs
 
 
-def split_sequences(families, split, seed=0, layouts_per_user=12):
+USER_KIND_CODE = {"normal": 0, "noisy": 1, "biased": 2}
+
+
+def thinned(seqs, every: int):
+    """Every ``every``-th frame of each sequence (training reads frames, not their order:
+    memory for a larger training set)."""
+    if every <= 1:
+        return seqs
+    import dataclasses
+    return [dataclasses.replace(s, hand=s.hand[::every].copy(), objects=s.objects[::every].copy(),
+                                travel=s.travel[::every].copy(), index=s.index[::every].copy()) for s in seqs]
+
+
+def split_sequences(families, split, seed=0, layouts_per_user=12, n_aug=0, thin: int = 1):
     out = []
     for fam in families:
         for kind, share in KIND_MIX:
-            out += sequences(fam, split, kind, seed, layouts_per_user=max(1, int(round(layouts_per_user * share))))
+            out += thinned(sequences(fam, split, kind, seed, n_aug=n_aug,
+                                     layouts_per_user=max(1, int(round(layouts_per_user * share)))), thin)
     return out
 
 
@@ -147,11 +169,13 @@ def train(seqs, val, epochs=14, seed=0, lr=2e-3, batch=512, stride=4, hidden=64,
                                                                              for h in hist]))}
 
 
-def calibrate(model, val):
-    """Temperatures of both heads and the calibrated rule's thresholds, on ``val``."""
+def calibrate(model, val, every: int = 4):
+    """Temperatures of both heads (fitted on every ``every``-th frame: neighbouring
+    frames carry the same information) and the calibrated rule's thresholds, on ``val``."""
     L = [logits(model, s) for s in val]
-    T_o = calibration.fit_temperature([l[0] for l in L], [np.full(len(s.hand), s.obj) for s in val])
-    T_d = calibration.fit_temperature([l[1] for l in L], [np.full(len(s.hand), s.direction) for s in val])
+    T_o = calibration.fit_temperature([l[0][::every] for l in L], [np.full(len(s.hand[::every]), s.obj) for s in val])
+    T_d = calibration.fit_temperature([l[1][::every] for l in L],
+                                      [np.full(len(s.hand[::every]), s.direction) for s in val])
     items = [(calibration.softmax(lo, T_o), calibration.softmax(ld, T_d), s.travel, s.obj, s.direction, s.index,
               s.n_frames, s.hand, s.objects) for (lo, ld), s in zip(L, val)]
     rule, right, decided, frac = calibration.choose_rule(items)
@@ -166,9 +190,17 @@ def main(argv=None):
     ap.add_argument("--epochs", type=int, default=14)
     ap.add_argument("--hidden", type=int, default=64)
     ap.add_argument("--stride", type=int, default=4, help="train on every n-th frame (random phase per epoch)")
+    ap.add_argument("--thin", type=int, default=1, help="keep every n-th training frame in memory (--stride "
+                                                         "counts frames of the episode, a multiple of it)")
     ap.add_argument("--layouts-per-user", type=int, default=12)
     ap.add_argument("--patience", type=int, default=2, help="stop after this many epochs without a better "
                                                              "validation score")
+    ap.add_argument("--augment", type=int, default=2, help="perturbed copies of each training episode "
+                                                          "(tradedctl.intent.augment)")
+    ap.add_argument("--augment-validation", type=int, default=1, help="perturbed copies of each validation "
+                                                                      "episode (epochs, temperatures, rule)")
+    ap.add_argument("--calibrate-every", type=int, default=1, help="calibrate on every n-th validation "
+                                                                   "episode (time)")
     ap.add_argument("--recalibrate", action="store_true", help="only refit the temperatures and the rule of the "
                                                                "model in --out")
     ap.add_argument("--finish", action="store_true", help="calibrate and save the best state of the checkpoint "
@@ -177,14 +209,18 @@ def main(argv=None):
     a = ap.parse_args(argv)
     torch.set_num_threads(1)
     t0 = time.time()
-    tr = [] if a.recalibrate else split_sequences(a.families, "train", a.seed, a.layouts_per_user)
-    val = split_sequences(a.families, "validation", a.seed, 4)
+    if a.stride % a.thin:
+        ap.error("--stride must be a multiple of --thin")
+    tr = [] if a.recalibrate or a.finish else split_sequences(a.families, "train", a.seed, a.layouts_per_user, a.augment,
+                                                  a.thin)
+    val = split_sequences(a.families, "validation", a.seed, 4, a.augment_validation)
+    cal_val = val[::a.calibrate_every]
     print(f"data: {len(tr)} training, {len(val)} validation episodes ({time.time() - t0:.0f} s)", flush=True)
     out = Path(a.out) if a.out else models.MODEL_DIR
     out.mkdir(parents=True, exist_ok=True)
     if a.recalibrate:
         m, meta = models.load("set", out)
-        cal = calibrate(m, val)
+        cal = calibrate(m, cal_val)
         meta.update(cal)
         models.save(m, meta, out)
         print(f"recalibrated {out}: " + json.dumps(cal, default=float))
@@ -199,12 +235,14 @@ def main(argv=None):
         info = {"epochs": len(hist), "history": hist, "stopped": "interrupted; best state kept",
                 "best_epoch": int(np.argmax([h["val_object"] + h["val_direction"] for h in hist]))}
     else:
-        m, info = train(tr, val, a.epochs, a.seed, stride=a.stride, hidden=a.hidden, ckpt=out / "intent_set.ckpt",
+        m, info = train(tr, val, a.epochs, a.seed, stride=a.stride // a.thin, hidden=a.hidden, ckpt=out / "intent_set.ckpt",
                         patience=a.patience)
-    cal = calibrate(m, val)
+    cal = calibrate(m, cal_val)
     print(f"calibration: {cal}", flush=True)
     meta = {"seed": a.seed, "families": a.families, "kinds": [k for k, _ in KIND_MIX], "episodes": len(tr),
             "validation_episodes": len(val), "splits": dataset.SPLITS, "n_objects": [2, 3, 4, 5],
+            "augment": a.augment, "augment_validation": a.augment_validation, "stride": a.stride, "thin": a.thin,
+            "calibrate_every": a.calibrate_every,
             "mapping": LeapMapping().to_dict(), **info, **cal, "train_s": time.time() - t0}
     path = models.save(m, meta, out)
     (out / "intent_set.ckpt").unlink(missing_ok=True)

@@ -1,0 +1,76 @@
+"""Training-time augmentation of hand trajectories and the path-independent object features (no ROS)."""
+import numpy as np
+
+from tradedctl.intent import dataset
+from tradedctl.intent.augment import AugmentConfig, augment, source_times
+from tradedctl.intent.hand import FRAME_RATE, LeapMapping
+from tradedctl.intent.layout import random_layout
+from tradedctl.intent.setmodel import N_OBJECT, OVER, SIDE, _base_arrays, direction_evidence, goal_evidence
+from tradedctl.intent.hand import stack_frames
+from tradedctl.intent.users import SimulatedUser
+from tradedctl.intent.users_b import SimulatedUserB
+
+M = LeapMapping()
+
+
+def _episode(direction="right", family="a"):
+    layout = random_layout(4, n=3)
+    user = SimulatedUser("normal", 1201) if family == "a" else SimulatedUserB("normal", 1201)
+    return user.episode(layout, layout.names[1], direction, seed=3)
+
+
+def test_augmentation_is_seeded_and_keeps_the_goal():
+    ep = _episode("right")
+    a = dataset.to_set_sequence(ep, M, rng=np.random.default_rng(5))
+    b = dataset.to_set_sequence(ep, M, rng=np.random.default_rng(5))
+    c = dataset.to_set_sequence(ep, M, rng=np.random.default_rng(6))
+    assert np.array_equal(a.hand, b.hand) and np.array_equal(a.objects, b.objects)
+    assert len(a.hand) != len(c.hand) or not np.allclose(a.hand, c.hand)
+    assert a.objects.shape[1:] == (3, N_OBJECT) and np.isfinite(a.objects).all() and np.isfinite(a.hand).all()
+    assert a.n_frames == len(a.hand) and 0 < a.onset < a.n_frames and (a.obj, a.direction) == (1, 1)
+    # the perturbed hand still ends where the original did (within the end offset) and turned its palm
+    s0 = dataset.to_set_sequence(ep, M)
+    assert np.linalg.norm(a.objects[-1, a.obj, :3] - s0.objects[-1, s0.obj, :3]) / 10.0 < 0.05
+    assert direction_evidence(a.hand[-1:], 1)[0]
+
+
+def test_time_warp_is_monotone_and_can_hesitate():
+    rng = np.random.default_rng(0)
+    cfg = AugmentConfig(p_hesitate=1.0, hesitate_s=(0.3, 0.3))
+    s = source_times(900, 150, 700, rng, cfg)
+    assert np.all(np.diff(s) >= 0) and s[0] == 0 and s[-1] <= 899
+    stops = np.diff(s) == 0
+    run = max(len(r) for r in "".join("1" if x else "0" for x in stops).split("0"))
+    assert run >= int(0.3 * FRAME_RATE) - 1        # the inserted stop
+
+
+def test_palm_turn_retiming_moves_the_turn():
+    ep = _episode("right")
+    arr = stack_frames(ep.frames)
+    pb, nb, db, gb = _base_arrays(arr, M)
+    onset, end = ep.onset, ep.onset + int(ep.meta["reach"] * FRAME_RATE)
+    cfg = AugmentConfig(speed_sd=0.0, phase_speed=(1.0, 1.0), p_hesitate=0.0, gamma_sd=0.0, bump=0.0, end_sd=0.0,
+                        noise_palm=0.0, noise_vec=0.0, noise_grab=0.0, p_grab_scale=0.0)
+
+    def turned_at(gamma):
+        c = AugmentConfig(**{**cfg.__dict__, "gamma_range": (gamma, gamma)})
+        p, n, d, g, o = augment(pb, nb, db, gb, onset, end, np.random.default_rng(0), c)
+        roll = np.abs(np.arctan2(-n[:, 1], -n[:, 2]))
+        return int(np.argmax(roll >= SIDE))
+    assert turned_at(0.5) < turned_at(1.0) < turned_at(2.0)
+    p, n, d, g, o = augment(pb, nb, db, gb, onset, end, np.random.default_rng(0),
+                            AugmentConfig(**{**cfg.__dict__, "gamma_range": (1.0, 1.0)}))
+    assert np.allclose(p, pb) and o == onset          # no perturbation: the same arrays
+
+
+def test_top_shown_without_a_grab_when_over_the_object():
+    ep = _episode("top", "b")
+    s = dataset.to_set_sequence(ep, M)
+    hand = s.hand.copy()
+    hand[:, 25] = 0.0                                  # a hand that never closes
+    ok = goal_evidence(hand, s.objects, s.obj, 0)
+    over = np.linalg.norm(s.objects[:, s.obj, :2], axis=-1) <= 10 * OVER
+    assert over[-1] and ok[-1] and not ok[:s.onset].any()
+    # closing share: the hand's last 1/2 s moved towards the target at the end of the transport
+    mid = s.onset + int(0.3 * (len(s.hand) - s.onset))
+    assert s.objects[mid, s.obj, 15] > 0.5
