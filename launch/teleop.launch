@@ -10,6 +10,8 @@
          seed:=0                     scene (sim) and user (hand_replay) seed
          objects:="[cup, cube, bowl]"
          model:=mlp|gru|set          intent model
+         model_dir:=                 its weights directory ('' = the package's models/)
+         family:=a|b                 the simulated user's family (tradedctl.intent.families)
          goal_rule:=calibrated|paper the intent node's goal rule (default: config/intent.yaml's);
                                      traded_control acts on its goal_identified
          result_file:=               write the episode's Table III row there (JSON)
@@ -23,6 +25,8 @@
   <arg name="objects" default="[cup, cube, bowl]"/>
   <arg name="model" default="gru"/>
   <arg name="goal_rule" default=""/>
+  <arg name="model_dir" default=""/>
+  <arg name="family" default="a"/>
   <arg name="n_picks" default="3"/>
   <arg name="result_file" default=""/>
   <arg name="exit_when_done" default="true"/>
@@ -44,6 +48,7 @@
     <rosparam command="load" file="$(find tradedctl)/config/intent.yaml"/>
     <param name="model" value="$(arg model)"/>
     <param name="goal_rule" value="$(arg goal_rule)" if="$(eval arg('goal_rule') != '')"/>
+    <param name="model_dir" value="$(arg model_dir)" if="$(eval arg('model_dir') != '')"/>
     <param name="objects_topic" value="/$(arg tracker)_tracker/objects_state"/>
   </node>
 
@@ -68,6 +73,7 @@
 
   <node pkg="tradedctl" type="hand_replay" name="hand_replay" output="screen">
     <param name="user" value="$(arg user)"/>
+    <param name="family" value="$(arg family)"/>
     <param name="seed" value="$(arg seed)"/>
     <param name="bag" value="$(arg bag)"/>
     <param name="bag_topic" value="$(arg bag_topic)"/>

@@ -61,7 +61,8 @@ class Pipeline:
 
     @classmethod
     def load(cls, tracker: str = "particle", intent_model: str = "gru", planner_config=None,
-             detector_path=None, tracker_frames: int = 15, goal_rule: str = None, intent_config=None):
+             detector_path=None, tracker_frames: int = 15, goal_rule: str = None, intent_config=None,
+             model_dir=None):
         """``intent_config``: config/intent.yaml's keys (default: that file, as the
         intent node loads it); ``intent_model`` / ``goal_rule`` override its
         ``model`` / ``goal_rule`` (teleop.launch's ``model`` arg does the same)."""
@@ -71,8 +72,10 @@ class Pipeline:
         from tradedctl.planning.planner import GraspPlanner
         cfg = dict(planner_config or {})
         cfg.setdefault("dropoff_position", DROPOFF_POSITION)
-        pred = IntentPredictor.from_params(load_config() if intent_config is None else intent_config,
-                                           model=intent_model, goal_rule=goal_rule)
+        params = dict(load_config() if intent_config is None else intent_config)
+        if model_dir:
+            params["model_dir"] = str(model_dir)
+        pred = IntentPredictor.from_params(params, model=intent_model, goal_rule=goal_rule)
         return cls(ObjectInitializer(Detector.load(detector_path)), pred, GraspPlanner(cfg), tracker, tracker_frames)
 
 
@@ -119,12 +122,13 @@ def user_choices(names, seed: int, n_picks: int = 3):
     return [str(n) for n in rng.permutation(sorted(names))], [str(d) for d in rng.choice(DIRECTIONS, n_picks)]
 
 
-def episode_user(kind: str, seed: int, mapping=None):
-    """The simulated person of episode ``seed`` (``kind``: normal / noisy / biased):
-    the in-process experiment, hand_replay's teleop mode and the intent
-    experiment's teleop scenes all use this one."""
-    from tradedctl.intent.users import SimulatedUser
-    return SimulatedUser(kind, seed=100003 + seed, mapping=mapping)
+def episode_user(kind: str, seed: int, mapping=None, family: str = "a"):
+    """The simulated person of episode ``seed`` (``kind``: normal / noisy / biased;
+    ``family``: a | b, :mod:`tradedctl.intent.families`): the in-process
+    experiment, hand_replay's teleop mode and the intent experiment's teleop
+    scenes all use this one."""
+    from tradedctl.intent.families import make_user
+    return make_user(family, kind, 100003 + seed, mapping=mapping)
 
 
 def new_timeline() -> dict:
@@ -159,7 +163,7 @@ def _estimate(r):
 
 
 def run_episode(pipe: Pipeline, mode: str = "early", user: str = "normal", seed: int = 0,
-                objects=None, n_picks: int = 3, world=None) -> EpisodeResult:
+                objects=None, n_picks: int = 3, world=None, family: str = "a") -> EpisodeResult:
     """Run one episode; see the module docstring."""
     from tradedctl.intent.layout import Layout
     from tradedctl.sim.world import World
@@ -195,7 +199,8 @@ def run_episode(pipe: Pipeline, mode: str = "early", user: str = "normal", seed:
 
         # -- the user picks the objects one after another (hand_replay's teleop user) --
         from tradedctl.intent.sources import TeleopUserSource
-        person = TeleopUserSource(user, seed, Layout.from_dict({n: T[:3, 3] for n, T in truth.items()}), n_picks)
+        person = TeleopUserSource(user, seed, Layout.from_dict({n: T[:3, 3] for n, T in truth.items()}), n_picks,
+                                  family)
         t_next = 0.0
         for k in range(n_picks):
             real = world.object_poses()            # the person looks at the table

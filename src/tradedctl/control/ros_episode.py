@@ -46,8 +46,10 @@ def free_port() -> int:
 
 
 def run_ros_episode(mode: str = "early", user: str = "normal", seed: int = 0, tracker: str = "particle",
-                    timeout: float = 900.0, model: str = "gru", goal_rule: str = None) -> RosEpisodeResult:
-    """``model``: the intent model; ``goal_rule``: override config/intent.yaml's (None: keep it)."""
+                    timeout: float = 900.0, model: str = "gru", goal_rule: str = None, model_dir: str = "",
+                    family: str = "a") -> RosEpisodeResult:
+    """``model``: the intent model (``model_dir``: its weights directory, '' = the package's);
+    ``goal_rule``: override config/intent.yaml's (None: keep it); ``family``: the simulated user's."""
     objects = episode_objects(seed)
     with tempfile.TemporaryDirectory() as d:
         result = Path(d) / "episode.json"
@@ -56,7 +58,9 @@ def run_ros_episode(mode: str = "early", user: str = "normal", seed: int = 0, tr
         env = dict(os.environ, ROS_MASTER_URI=f"http://localhost:{port}")
         cmd = ["roslaunch", "-p", str(port), "tradedctl", "teleop.launch", f"mode:={mode}", f"user:={user}", f"seed:={seed}",
                f"tracker:={tracker}", f"objects:=[{', '.join(objects)}]", f"result_file:={result}",
-               "exit_when_done:=true", f"model:={model}"] + ([f"goal_rule:={goal_rule}"] if goal_rule else [])
+               "exit_when_done:=true", f"model:={model}", f"family:={family}"] + \
+            ([f"goal_rule:={goal_rule}"] if goal_rule else []) + \
+            ([f"model_dir:={Path(model_dir).resolve()}"] if model_dir else [])
         with open(log, "w") as f:
             try:
                 subprocess.run(cmd, stdout=f, stderr=subprocess.STDOUT, timeout=timeout, check=False, env=env)

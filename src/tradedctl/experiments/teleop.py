@@ -153,6 +153,10 @@ def main(argv=None):
     ap.add_argument("--intent-model", default="gru", choices=("mlp", "gru", "set"))
     ap.add_argument("--goal-rule", default=None, choices=("calibrated", "paper"),
                     help="the intent side's goal rule (default: config/intent.yaml's, as the intent node)")
+    ap.add_argument("--intent-model-dir", default="", help="the intent model's weights directory "
+                                                            "('' = the package's models/)")
+    ap.add_argument("--family", default="a", choices=("a", "b"), help="the simulated users' family "
+                                                                      "(tradedctl.intent.families)")
     ap.add_argument("--out", type=Path, default=Path("results/teleop"))
     ap.add_argument("--quick", action="store_true", help="2 episodes, normal user")
     ap.add_argument("--ros", action="store_true", help="run the episodes through teleop.launch")
@@ -169,16 +173,18 @@ def main(argv=None):
         from functools import partial
         from tradedctl.control.ros_episode import run_ros_episode
         from tradedctl.intent.predictor import IntentPredictor, load_config
-        runner = partial(run_ros_episode, model=a.intent_model, goal_rule=a.goal_rule)
+        runner = partial(run_ros_episode, model=a.intent_model, goal_rule=a.goal_rule, family=a.family,
+                         model_dir=a.intent_model_dir)
         pipe = None
-        rule = IntentPredictor.from_params(load_config(), a.intent_model, a.goal_rule).rule   # the node's
+        cfg = dict(load_config(), **({"model_dir": a.intent_model_dir} if a.intent_model_dir else {}))
+        rule = IntentPredictor.from_params(cfg, a.intent_model, a.goal_rule).rule   # the node's
     else:
         from functools import partial
         from tradedctl.control.episode import Pipeline, run_episode
         from tradedctl.sim.world import World
-        pipe = Pipeline.load(a.tracker, a.intent_model, goal_rule=a.goal_rule)
+        pipe = Pipeline.load(a.tracker, a.intent_model, goal_rule=a.goal_rule, model_dir=a.intent_model_dir or None)
         rule = pipe.predictor.rule
-        runner = partial(run_episode, world=World(seed=a.seed, noise=True))   # one world, reset per episode
+        runner = partial(run_episode, world=World(seed=a.seed, noise=True), family=a.family)   # one world
     per, budgets = {}, {}
     records, pick_rows = [], []
     jobs = [(u, m, a.seed + i) for u in a.users for i in range(a.episodes) for m in a.modes]
@@ -215,7 +221,7 @@ def main(argv=None):
         w.writeheader()
         w.writerows(pick_rows)
     print(table(rows, a.users, a.modes, f"ours ({a.episodes} episodes per cell, seeds {a.seed}.."
-                                        f"{a.seed + a.episodes - 1}, tracker {a.tracker}, intent {a.intent_model}"))
+                                        f"{a.seed + a.episodes - 1}, tracker {a.tracker}, intent {a.intent_model}, family {a.family}"))
     picks = sum(r["picks"] for r in records)
     lifted = sum(r["lifted"] for r in records)
     change = {}       # Early's episode duration against Late's, %

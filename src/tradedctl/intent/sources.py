@@ -78,10 +78,10 @@ class TeleopUserSource:
     """The person of a traded-control episode (``kind``, ``seed``: the in-process
     episode's ``episode_user`` and ``user_choices``) in front of ``layout``."""
 
-    def __init__(self, kind: str, seed: int, layout: Layout, n_picks: int = 3):
+    def __init__(self, kind: str, seed: int, layout: Layout, n_picks: int = 3, family: str = "a"):
         from tradedctl.control.episode import episode_user, user_choices
         self.layout = layout
-        self.user = episode_user(kind, seed)
+        self.user = episode_user(kind, seed, family=family)
         self.order, self.directions = user_choices(sorted(layout.names), seed, n_picks)
 
     def next(self, k: int, on_table) -> Optional[Demonstration]:

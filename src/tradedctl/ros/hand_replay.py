@@ -135,7 +135,8 @@ class HandReplay:
             if first is None:
                 raise ValueError(f"no scene of three objects on {g('scene_topic', '/sim/objects_state')}")
             n = int(g("episodes", 3))
-            return self.teleop(TeleopUserSource(g("user", "normal"), int(g("seed", 0)), Layout.from_dict(first), n),
+            return self.teleop(TeleopUserSource(g("user", "normal"), int(g("seed", 0)), Layout.from_dict(first), n,
+                                                str(g("family", "a"))),
                                n, float(g("pause", 0.5)))
         return self.replay(user_source(g), float(g("pause", 1.0)))
 
