@@ -137,7 +137,7 @@ class HandReplay:
             n = int(g("episodes", 3))
             return self.teleop(TeleopUserSource(g("user", "normal"), int(g("seed", 0)), Layout.from_dict(first), n,
                                                 str(g("family", "a"))),
-                               n, float(g("pause", 0.5)))
+                               n, float(g("pause", 0.5)), int(g("extra_demonstrations", 5)))
         return self.replay(user_source(g), float(g("pause", 1.0)))
 
     # -- modes ----------------------------------------------------------------
@@ -154,10 +154,12 @@ class HandReplay:
         return n
 
     def wait_for_turn(self, timeout: float = 300.0) -> bool:
-        if self.status.wait(lambda s: s.get("phase") == "waiting", timeout=timeout) is None:
+        """Until traded_control waits for a demonstration (False: it is done, or never waited)."""
+        s = self.status.wait(lambda s: s.get("phase") in ("waiting", "done"), timeout=timeout)
+        if s is None:
             self.io.log("traded_control is not waiting for a demonstration; stopping")
             return False
-        return True
+        return s.get("phase") == "waiting"
 
     def demonstrate(self, demo: Demonstration) -> bool:
         self.press(demo.key)
@@ -174,11 +176,12 @@ class HandReplay:
         self.io.log("traded_control did not see the end of the demonstration")
         return False
 
-    def teleop(self, source, episodes: int = 3, pause: float = 0.5) -> int:
+    def teleop(self, source, episodes: int = 3, pause: float = 0.5, extra: int = 5) -> int:
         """A traded-control episode with ``source`` (a ``TeleopUserSource``); returns
-        the demonstrations played."""
+        the demonstrations played. A demonstration that traded_control lost to a fault
+        is asked for again (it waits once more): up to ``extra`` more than ``episodes``."""
         n = 0
-        for k in range(episodes):
+        for k in range(episodes + extra):
             if not self.wait_for_turn():
                 return n
             self.io.sleep(pause)

@@ -12,22 +12,44 @@ from __future__ import annotations
 
 from typing import Callable
 
+import numpy as np
+
 from tradedctl.ros.planning import trajectory_msg
 
 
 class PlannerService:
     def __init__(self, core, execute: Callable, gripper: Callable, diag=None,
-                 log: Callable[[str], None] = lambda s: None, warn: Callable[[str], None] = lambda s: None):
-        """``execute(PlanResult) -> (ok, message)``, ``gripper(closed) -> (ok, message)``."""
+                 log: Callable[[str], None] = lambda s: None, warn: Callable[[str], None] = lambda s: None,
+                 now: Callable[[], float] | None = None):
+        """``execute(PlanResult) -> (ok, message)``, ``gripper(closed) -> (ok, message)``;
+        ``now()``: the graph's clock (s), for the age of the poses each plan starts from."""
         self.core, self.execute, self.gripper, self.diag = core, execute, gripper, diag
-        self.log, self.warn = log, warn
+        self.log, self.warn, self.now = log, warn, now
+        #: age (s) of the object poses at each plan: now minus the stamp of their objects_state
+        self.pose_ages = []
+
+    def pose_age(self):
+        """Age of the poses a plan starts from now (None without poses or a clock); kept in
+        ``pose_ages`` and shown on /diagnostics (last, median, p95)."""
+        stamp = getattr(self.core, "poses_stamp", None)
+        if stamp is None or self.now is None:
+            return None
+        age = float(self.now()) - stamp
+        self.pose_ages.append(age)
+        if self.diag is not None and hasattr(self.diag, "value"):
+            a = np.array(self.pose_ages)
+            self.diag.value("pose age at plan (s): last", f"{age:.3f}")
+            self.diag.value("pose age at plan (s): median", f"{np.median(a):.3f}")
+            self.diag.value("pose age at plan (s): p95", f"{np.percentile(a, 95):.3f}")
+        return age
 
     def on_plan(self, req):
         from tradedctl.srv import PlanGraspResponse
+        age = self.pose_age()
         ok, msg, res = self.core.handle(req.object_name, req.direction, req.motion, req.execute,
                                         self.execute, self.gripper)
         what = f"{req.object_name}/{req.direction}/{req.motion}"
-        (self.log if ok else self.warn)(f"{what}: {msg}")
+        (self.log if ok else self.warn)(f"{what}: {msg}" + ("" if age is None else f" (pose age {age:.3f} s)"))
         if self.diag is not None:
             self.diag.count("plans ok" if ok else "plans failed")
             if not ok:
