@@ -105,6 +105,17 @@ def analyse(inj: dict, result_text) -> dict:
     return out
 
 
+def stop(proc, timeout: float = 30.0) -> None:
+    """Terminate a child (a roslaunch, a node), kill it if it has not ended within ``timeout`` s."""
+    if proc.poll() is not None:
+        return
+    proc.terminate()
+    try:
+        proc.wait(timeout=timeout)
+    except subprocess.TimeoutExpired:
+        proc.kill()
+
+
 def wait_for_master(uri: str, timeout: float) -> bool:
     import xmlrpc.client
     end = time.time() + timeout
@@ -142,11 +153,7 @@ def run_episode(case: str, seed: int, k: int, timeout: float, keep: Path) -> dic
             try:
                 launch.wait(timeout=timeout)
             except subprocess.TimeoutExpired:
-                launch.terminate()
-                try:
-                    launch.wait(timeout=30)
-                except subprocess.TimeoutExpired:
-                    launch.kill()
+                stop(launch)
             if inj is not None:
                 inj.terminate()
                 try:

@@ -22,6 +22,7 @@ import time
 from pathlib import Path
 
 from tradedctl.control.ros_episode import free_port
+from tradedctl.experiments.faults import stop
 
 
 def run(tracker: str, rate: float, seconds: float, seed: int, log) -> dict:
@@ -39,11 +40,7 @@ def run(tracker: str, rate: float, seconds: float, seed: int, log) -> dict:
         line = [x for x in p.stdout.splitlines() if x.startswith("{")]
         return json.loads(line[-1]) if line else {"tracker": tracker, "rate_asked": rate, "error": p.stderr[-500:]}
     finally:
-        launch.terminate()
-        try:
-            launch.wait(timeout=30)
-        except subprocess.TimeoutExpired:
-            launch.kill()
+        stop(launch)
 
 
 def table(rows) -> str:

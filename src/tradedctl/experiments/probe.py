@@ -22,6 +22,7 @@ import time
 from pathlib import Path
 
 from tradedctl.control.ros_episode import free_port
+from tradedctl.experiments.faults import stop
 
 
 def table(results) -> str:
@@ -57,11 +58,7 @@ def main(argv=None):
         wait_for_master(env["ROS_MASTER_URI"], 120.0)
         subprocess.run([sys.executable, "-m", "tradedctl.ros.probe", str(out)], env=env, check=False, timeout=3000)
     finally:
-        launch.terminate()
-        try:
-            launch.wait(timeout=30)
-        except subprocess.TimeoutExpired:
-            launch.kill()
+        stop(launch)
     results = json.loads(out.read_text())
     (a.out / "probe.md").write_text(table(results) + "\n")
     print(table(results))

@@ -43,6 +43,7 @@ import numpy as np
 
 from tradedctl.control.episode import episode_objects
 from tradedctl.control.ros_episode import free_port
+from tradedctl.experiments.faults import stop
 
 CLK = os.sysconf("SC_CLK_TCK")
 SPLIT_NODES = ("/object_initializer", "/particle_tracker", "/intent", "/planner", "/traded_control")
@@ -171,12 +172,7 @@ def main(argv=None):
         if len(samples) % 30 == 0:
             print(f"  wall {samples[-1][0] - t_start:.0f} s, sim {clock['t']:.1f} s, load {samples[-1][2]:.1f}, "
                   f"depth in {samples[-1][4]}, tracked {samples[-1][5]}", flush=True)
-    if launch.poll() is None:
-        launch.terminate()
-        try:
-            launch.wait(30)
-        except subprocess.TimeoutExpired:
-            launch.kill()
+    stop(launch)
     log.close()
     rospy.signal_shutdown("done")
     return report(a, samples, log_path, result, out)
