@@ -35,7 +35,6 @@ import json
 import os
 import re
 import subprocess
-import threading
 import time
 from pathlib import Path
 
@@ -134,69 +133,29 @@ def main(argv=None):
     launch = subprocess.Popen(cmd, stdout=log, stderr=subprocess.STDOUT, env=dict(os.environ))
     print("started:", " ".join(cmd), flush=True)
 
-    import rosgraph
+    from tradedctl.ros.system_monitor import GraphMonitor, save_addresses, wait_for_master
     t_start = time.monotonic()
-    while not rosgraph.is_master_online() and time.monotonic() - t_start < 120:
-        time.sleep(0.5)
-    import rospy
-    from diagnostic_msgs.msg import DiagnosticArray
-    from rosgraph_msgs.msg import Clock
-    rospy.init_node("system_load", anonymous=True, disable_signals=True)
-    clock = {"t": 0.0}
-    diag = {}
-    lock = threading.Lock()
-
-    def on_clock(m):
-        clock["t"] = m.clock.to_sec()
-
-    def on_diag(m):
-        with lock:
-            for st in m.status:
-                diag[st.name.split(":")[0]] = {kv.key: kv.value for kv in st.values}
-
-    rospy.Subscriber("/clock", Clock, on_clock, queue_size=1)
-    rospy.Subscriber("/diagnostics", DiagnosticArray, on_diag, queue_size=20)
+    wait_for_master(120.0)
+    graph = GraphMonitor()
     tracker = f"{a.tracker}_tracker"
     samples = []          # (wall, sim, loadavg, {row: cpu s}, depth in, tracked)
     info_done = a.hosts != "split"
     while launch.poll() is None and time.monotonic() - t_start < a.timeout:
         time.sleep(1.0)
-        with lock:
-            d = dict(diag.get(tracker, {}))
+        d = graph.diagnostics(tracker)
         cpu = sample_cpu(launch.pid)
-        samples.append((time.monotonic(), clock["t"], os.getloadavg()[0], cpu,
+        samples.append((time.monotonic(), graph.sim_time(), os.getloadavg()[0], cpu,
                         int(d.get("depth frames in", 0)), int(d.get("frames tracked", 0))))
         if not info_done and samples[-1][5] > 0:
             info_done = True
-            _save_addresses(out / "rosnode_info.txt")
+            save_addresses(out / "rosnode_info.txt", SPLIT_NODES)
         if len(samples) % 30 == 0:
-            print(f"  wall {samples[-1][0] - t_start:.0f} s, sim {clock['t']:.1f} s, load {samples[-1][2]:.1f}, "
+            print(f"  wall {samples[-1][0] - t_start:.0f} s, sim {samples[-1][1]:.1f} s, load {samples[-1][2]:.1f}, "
                   f"depth in {samples[-1][4]}, tracked {samples[-1][5]}", flush=True)
     stop(launch)
     log.close()
-    rospy.signal_shutdown("done")
+    graph.close()
     return report(a, samples, log_path, result, out)
-
-
-def _save_addresses(path: Path):
-    """rosnode info of the split nodes and every node's URI (the host it binds)."""
-    import rosgraph
-    import rosnode
-    lines = []
-    master = rosgraph.Master("/system_load")
-    for n in sorted(rosnode.get_node_names()):
-        try:
-            lines.append(f"{n}: {master.lookupNode(n)}")
-        except Exception as e:
-            lines.append(f"{n}: ? ({e})")
-    lines.append("")
-    for n in SPLIT_NODES:
-        try:
-            r = subprocess.run(["rosnode", "info", n], capture_output=True, text=True, timeout=60)
-            lines.append(r.stdout)
-        except Exception as e:
-            lines.append(f"rosnode info {n}: {e}")
-    path.write_text("\n".join(lines))
 
 
 def report(a, samples, log_path: Path, result: Path, out: Path):
