@@ -33,6 +33,9 @@ particle_filter:
   initial_sample_count: 300
   anneal_frames: 15
   anneal_start: 0.1
+  # extension: a start the start-up search located (initial_search) restarts with this
+  # spread (linear m, angular rad), sample_count particles and no annealing
+  located_spread: [0.003, 0.02]
   observation:
     occlusion:
       initial_occlusion_prob: 0.1
@@ -66,6 +69,15 @@ initial_search:
   keep: 10
   icp_iterations: 8
   passes: 2                 # objects starting together: the 2nd pass masks the others at their 1st-pass poses
+  # re-lock (startup.relock): every relock_every frames (staggered) a tracked, supported object's
+  # mean is refined by ICP on all its standing points, kept when it beats the filter's pose by
+  # relock_margin net pixels and relock_share of its footprint, turning it by at most relock_max_turn deg
+  relock_every: 10
+  relock_margin: 2.0
+  relock_share: 0.05
+  relock_max_turn: 15.0
+  relock_iterations: 6       # ICP steps, the gate shrinking from relock_gate (m) to 5 mm
+  relock_gate: 0.02
 
 # extension: depth-frame validation before the filter sees a frame
 # (perception/frame_check.py); a rejected frame changes nothing
@@ -92,3 +104,4 @@ track_status:
   min_support_to_move: 0.1  # and its last confidence was at least this (else held where it is)
   support_tolerance: 0.003  # m; a pixel supports the pose within tol = this + factor z^2
   support_sigma_factor: 0.003
+  min_informative_share: 0.25  # support counts only footprint pixels whose render stands out of the surface (at least this share)

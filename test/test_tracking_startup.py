@@ -123,3 +123,110 @@ def test_unsupported_start_is_held_not_carried_off(scene):
         s, = tr.update(d, k / 30.0)
     assert np.linalg.norm(s.T_cam_obj[:3, 3] - T[:3, 3]) < 0.01
     assert s.lost
+
+
+def test_ransac_plane_holds_where_objects_fill_the_region():
+    """A close, steep view: a block covers 60 % of the region. The RANSAC
+    support plane keeps the table's normal; the least-squares one tilts."""
+    from tradedctl.perception.render import PixelGrid
+    from tradedctl.perception.startup import plane_depth, plane_fit, plane_fit_ransac
+    from tradedctl.scene.camera import CameraModel
+    g = PixelGrid(CameraModel(), 4)
+    n_true = np.array([0.0, -0.63, -0.78])
+    n_true /= np.linalg.norm(n_true)
+    dist = 0.8                                        # table plane n.x = -dist (camera frame)
+    zt = -dist / (g.dirs @ n_true)                    # depth of the table along each pixel's ray
+    rng = np.random.default_rng(0)
+    depth = (zt + rng.standard_normal(g.size) * 0.002).astype(np.float32)
+    pix = g.roi(zt[g.size // 2] * g.dirs[g.size // 2], 0.12)
+    block = pix[: int(0.6 * len(pix))]                # rows of the region: objects 4-8 cm nearer
+    base = depth.copy()
+    for top in ("rough", "flat"):                     # (flat: the top of a big box, parallel to the table)
+        depth = base.copy()
+        depth[block] -= rng.uniform(0.04, 0.08, len(block)) if top == "rough" else 0.06
+        coef = plane_fit_ransac(g, pix, depth)
+        up = coef / np.linalg.norm(coef)
+        assert np.degrees(np.arccos(min(1.0, abs(float(up @ n_true))))) < 1.5, top
+        bg = plane_depth(g, coef, pix)
+        assert np.median(np.abs(bg - zt[pix])) < 0.003, top          # the table, not the box's top
+    coef = plane_fit(g, pix, base - np.where(np.isin(np.arange(g.size), block), 0.06, 0.0).astype(np.float32))
+    assert np.median(np.abs(plane_depth(g, coef, pix) - zt[pix])) > 0.01   # least squares: neither
+
+
+def test_levelled_turns_the_nearest_axis_onto_up_and_keeps_yaw():
+    from scipy.spatial.transform import Rotation
+    from tradedctl.perception.startup import levelled
+    up = np.array([0.0, 0.6, 0.8])
+    # an upright pose (its z on up), yawed 40 deg, then tilted 20 deg about a horizontal axis
+    base = Rotation.align_vectors([up], [[0, 0, 1.0]])[0].as_matrix()
+    R_up = Rotation.from_rotvec(np.deg2rad(40) * up).as_matrix() @ base
+    tilt = Rotation.from_rotvec(np.deg2rad(20) * np.cross(up, [1.0, 0, 0]) / np.linalg.norm(np.cross(up, [1.0, 0, 0])))
+    R = tilt.as_matrix() @ R_up
+    L = levelled(R, up)
+    assert np.allclose(L[:, 2], up, atol=1e-9)
+    assert np.allclose(L.T @ L, np.eye(3), atol=1e-9)
+    # the smallest turn: within the 20 deg tilt of the start, and back on the upright pose's yaw
+    assert np.degrees(Rotation.from_matrix(L.T @ R).magnitude()) <= 20.0 + 1e-6
+    assert np.degrees(Rotation.from_matrix(L.T @ R_up).magnitude()) < 8.0
+
+
+@pytest.fixture(scope="module")
+def steep_scene():
+    """Tuning scene 10115 of the robustness benchmark: six objects seen steeply
+    from close by (pitch 51 deg, 0.88 m), a cup and a bowl among them; one
+    noisy frame, and the benchmark's 4 cm / 20 deg start."""
+    from tradedctl.experiments.tracking_robustness import START_ERRORS, build_scene
+    cam, clean, gt, info = build_scene(10115)
+    names = [n for n in info["names"] if info["visible"][n] >= 20]
+    depth = cam.add_noise(clean, np.random.default_rng(10115))
+    depth[~((depth >= cam.near) & (depth <= cam.far))] = np.nan
+    dist, ang = START_ERRORS[1]
+    prng = np.random.default_rng(10115 * 10 + 1)
+    init = {n: perturb(gt[n], prng, cam.T_base_camera, dist, ang) for n in names}
+    return cam, depth, gt, names, init
+
+
+@pytest.mark.parametrize("kind", ["particle", "gaussian"])
+def test_cup_and_bowl_from_above_found_and_supported(steep_scene, kind):
+    """The RANSAC support plane and the levelled hypotheses find them (a
+    least-squares plane tilted 25 deg here, and neither was moved, 2.7 and
+    2.5 cm off); at the truth both are supported."""
+    cam, depth, gt, names, init = steep_scene
+    assert {"cup", "bowl"} <= set(names)
+    tr = _tracker(kind, cam, {n: gt[n] for n in names})
+    st = {s.name: s for s in tr.update(depth, 0.0)}
+    for n in ("cup", "bowl"):
+        assert st[n].confidence > 0.6, (n, st[n].confidence)
+    tr = _tracker(kind, cam, init)
+    st = {s.name: s for s in tr.update(depth, 0.0)}
+    err = {n: _adds(n, st[n].T_cam_obj, gt) for n in names}
+    assert max(err.values()) < 0.01, err
+
+
+@pytest.mark.parametrize("kind", ["particle", "gaussian"])
+def test_relock_turns_a_drifted_yaw_back(scene, kind):
+    """A tracked teapot whose filter mean is turned 12 deg about the vertical
+    (as a slow yaw drift leaves it) is brought back under 6 deg by the
+    re-lock within two re-lock periods; the other objects stay within 1 cm."""
+    from scipy.spatial.transform import Rotation
+    cam, depth, gt, _ = scene
+    tr = _tracker(kind, cam, gt)
+    for k in range(3):
+        tr.update(depth, k / 30.0)
+    f = tr.filter
+    i = f.names.index("teapot")
+    T = f.mean_center_pose(i).copy()
+    up = gt["teapot"][:3, 2]
+    T2 = T.copy()
+    T2[:3, :3] = Rotation.from_rotvec(np.deg2rad(12.0) * up).as_matrix() @ T[:3, :3]
+    f._shift_block(i, T2)
+    f._mean_depth[i] = f._render_mean(i, T2)
+    st = {s.name: s for s in tr.states()}
+    assert metrics.rotation_error("teapot", st["teapot"].T_cam_obj, gt["teapot"]) > 10.0
+    relocks = f.relocks
+    for k in range(3, 3 + 2 * int(f.startup.relock_every)):
+        st = {s.name: s for s in tr.update(depth, k / 30.0)}
+    assert f.relocks > relocks
+    # (the particle filter's own steady error is 2-5 deg)
+    assert metrics.rotation_error("teapot", st["teapot"].T_cam_obj, gt["teapot"]) < 6.0
+    assert max(_adds(n, st[n].T_cam_obj, gt) for n in SCENE) < 0.01

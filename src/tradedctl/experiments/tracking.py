@@ -247,6 +247,8 @@ def main(argv=None):
     ap.add_argument("--teleop-rotation", action="store_true",
                     help="only the asymmetric objects' rotation error over in-process teleop episodes")
     ap.add_argument("--episodes", type=int, default=6, help="teleop-rotation: episodes per tracker")
+    ap.add_argument("--no-continuous", dest="continuous", action="store_false",
+                    help="teleop-rotation: track only the static frames after each (re)start, not the whole episode")
     a = ap.parse_args(argv)
     import yaml
     for c in a.config:

@@ -358,6 +358,43 @@ def _pts(name):
 ASYMMETRIC = ("teapot", "jug", "cup", "lego_toy")
 
 
+def _track_while_stepping(world, adapters, kind):
+    """Feed the episode's tracker a noisy frame every 1/30 s of sim time
+    while ``world`` steps (see :func:`teleop_rotation`). The current
+    ``LibraryPerception`` is found through its ``__init__`` (wrapped again
+    here, on top of the observing wrapper)."""
+    current = {}
+    wrapped_init = adapters.LibraryPerception.__init__
+
+    def init(self, w, *args, **kw):
+        wrapped_init(self, w, *args, **kw)
+        current["p"] = self
+
+    adapters.LibraryPerception.__init__ = init
+    from tradedctl.sim.raycast import RaycastCamera
+    cam = RaycastCamera(world)                 # the sim node's depth camera (ray-cast, Kinect noise)
+    step = world.step
+    state = {"last": -1.0}
+    period = 1.0 / 30.0
+
+    def stepping(seconds=None):
+        n = 1 if seconds is None else max(1, int(round(seconds / world.time_step)))
+        for _ in range(n):
+            step(world.time_step)
+            perc = current.get("p")
+            if perc is None or not perc.tracker.names:
+                continue
+            if world.time < state["last"]:
+                state["last"] = -1.0           # a new episode reset the clock
+            if world.time - state["last"] >= period - 1e-9:
+                state["last"] = world.time
+                try:
+                    perc.tracker.update(cam.render_world(world)[0], world.time)
+                except ValueError:
+                    pass                       # a rejected frame: the tracker is unchanged
+    world.step = stepping
+
+
 def teleop_rotation(a):
     """Rotation error of the asymmetric objects (teapot, jug, cup, lego_toy)
     over whole in-process teleop episodes (``control.episode.run_episode``,
@@ -366,7 +403,17 @@ def teleop_rotation(a):
     asymmetric object still on the table (not held in the gripper) is scored
     against the sim's truth with ``metrics.rotation_error`` (modulo the
     catalogue symmetry). The tracker is wrapped only to observe: its
-    ``update`` is called unchanged and the states it returns are read."""
+    ``update`` is called unchanged and the states it returns are read.
+
+    ``--continuous`` (the default; ``--no-continuous`` for the old run): the
+    tracker also gets a noisy frame every 1/30 s of sim time while the world
+    moves (``World.step``: the arm's approach, grasp, lift, the settling),
+    ray-cast as the sim node casts ``/camera/depth`` (``sim.raycast``), as
+    the tracker node gets them in the ROS system, so
+    that the whole episode is tracked and scored, not only the 15 static
+    frames after each (re)start. (The user's demonstrations do not step the
+    in-process world: the scene is static then, and those frames are not
+    added, which leaves only the harder, moving part of the episode.)"""
     from tradedctl.control import adapters
     from tradedctl.control.episode import Pipeline, run_episode
     from tradedctl.sim.world import World
@@ -401,6 +448,8 @@ def teleop_rotation(a):
         try:
             pipe = Pipeline.load(kind, "gru")
             world = World(seed=a.seed, noise=True)
+            if getattr(a, "continuous", True):
+                _track_while_stepping(world, adapters, kind)
             for i in tqdm(range(n), desc=f"teleop episodes ({kind})"):
                 run_episode(pipe, mode="early", user="normal", seed=a.seed + i, world=world)
             world.close()
@@ -414,7 +463,8 @@ def teleop_rotation(a):
     out = Path(a.out)
     out.mkdir(parents=True, exist_ok=True)
     (out / "teleop_rotation.json").write_text(json.dumps(rows, indent=1))
-    print(f"\nRotation error of the asymmetric objects over {n} teleop episodes (seeds {a.seed}..), degrees")
+    print(f"\nRotation error of the asymmetric objects over {n} teleop episodes (seeds {a.seed}..), degrees, "
+          f"{'whole episodes (every 1/30 s of sim time)' if getattr(a, 'continuous', True) else 'static frames after each (re)start only'}")
     print(f"{'tracker':>9s} {'frames':>7s} {'median':>7s} {'p95':>7s}   (not lost: median / p95)")
     for kind in kinds:
         if f"{kind}_teleop_rot_all_n" in res:

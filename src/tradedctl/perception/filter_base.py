@@ -34,7 +34,18 @@ the tracker (:meth:`hold`): frozen at a given pose until :meth:`release`.
 **Support.** :meth:`support` scores each object's mean pose against the
 frame: the share of its expected footprint where the observed depth lies
 within ``tol(z) = support_tolerance + support_sigma_factor z^2`` of the
-rendered one (the rest is seen behind it, in front of it, or not at all).
+rendered one and stands out of the surface around the object (the rest is
+seen behind it, in front of it, on the table, or not at all). Footprint
+pixels where the model's own render lies on that surface (a bowl's inside
+bottom seen from above) cannot tell the object from the table and are left
+out of the share.
+
+**Re-lock** (``startup.relock_every`` > 0): every that many frames
+(staggered over the objects) a tracked, supported object's proposed mean
+is refined by a few ICP steps on its standing points
+(:func:`startup.relock`) and the block is shifted there
+(:meth:`_shift_block`, the spread kept) when that beats it by the fine
+score; part of the frame's proposal, so a failed frame changes nothing.
 
 **Start-up (and re-lock) search** (``startup.enabled``; :mod:`startup`).
 On the first frame after an object is (re)started (``track``, ``add``, a
@@ -53,7 +64,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from tradedctl.perception.render import DepthRenderer, MeshModel, PixelGrid
-from tradedctl.perception.startup import StartupParams, plane_depth, plane_fit, startup_search
+from tradedctl.perception.startup import StartupParams, plane_depth, plane_fit, relock, startup_search
 
 __all__ = ["ObjectEstimate", "MultiObjectFilter", "FilterError"]
 
@@ -83,6 +94,14 @@ class MultiObjectFilter:
     occluded_margin = 0.03
     #: a block whose last support (:meth:`support`) was below this is not moved
     min_support_to_move = 0.1
+    #: support's denominator: the footprint pixels whose render stands out of the surface, at least this share
+    min_informative_share = 0.25
+    #: (m, rad): a mean pose this near the last rendered one reuses its image (_render_mean)
+    render_reuse = (0.002, np.deg2rad(0.6))
+    #: the surface plane under an object (support) is refitted after this many frames, or when
+    #: the object moved more than ``plane_reuse_move`` m since the last fit
+    plane_reuse_frames = 5
+    plane_reuse_move = 0.005
     support_tolerance = 0.003
     support_sigma_factor = 0.003
 
@@ -97,6 +116,9 @@ class MultiObjectFilter:
         self.names: list[str] = []
         self.models: list[MeshModel] = []
         self._mean_depth: list[np.ndarray] = []      # per object (H*W,) depth at its mean
+        #: frames the filter has taken; re-locks applied (startup.relock)
+        self.frame_count = 0
+        self.relocks = 0
 
     # -- objects -------------------------------------------------------------
     def _index(self, name: str) -> int | None:
@@ -108,6 +130,7 @@ class MultiObjectFilter:
             raise ValueError("names, models and poses differ in length")
         self.names, self.models, self._mean_depth, self.held, self.searching = [], [], [], [], []
         self._support = []
+        self._render_cache, self._plane_cache = {}, {}
         self._reset()
         for n, m, T in zip(names, models, T_cam_objs):
             self.add_object(n, m, T)
@@ -152,11 +175,26 @@ class MultiObjectFilter:
 
     # -- occlusion between objects ------------------------------------------
     def _render_mean(self, i, T) -> np.ndarray:
+        """Object i's depth (H*W,) at pose T. A pose within ``render_reuse``
+        (m, rad) of the last one rendered for that model reuses its image
+        (read-only): a static object's mean jitters by a fraction of a
+        millimetre from frame to frame, far below a downsampled pixel."""
         m = self.models[i]
+        cache = self.__dict__.setdefault("_render_cache", {})
+        key = (self.names[i], id(m))
+        hit = cache.get(key)
+        if hit is not None:
+            T1, d1 = hit
+            dl, da = self.render_reuse
+            if (np.linalg.norm(T1[:3, 3] - T[:3, 3]) <= dl and
+                    np.trace(T1[:3, :3].T @ T[:3, :3]) >= 1.0 + 2.0 * np.cos(da)):
+                return d1
         d = np.full(self.grid.size, np.inf, dtype=np.float32)
         pix = self.grid.roi(T[:3, 3], m.radius)
         if len(pix):
             d[pix] = self.renderer.render(m, T[None, :3, :3], T[None, :3, 3], pix)[0]
+        d.setflags(write=False)
+        cache[key] = (np.array(T, dtype=float), d)
         return d
 
     def _others_depth(self, i, pixels, mean_depth=None) -> np.ndarray:
@@ -209,11 +247,21 @@ class MultiObjectFilter:
             tol = self.support_tolerance + self.support_sigma_factor * r * r
             ok = np.isfinite(y) & (np.abs(y - r) <= tol)
             bg = self._background(i, pix, depth_flat)
+            n = len(pix)
             if bg is not None:
                 # the object must stand out of the surface around it: a pose sunk
-                # into the table (or slid along it) matches the table's depth too
-                ok &= y < bg - tol
-            out.append((float(np.count_nonzero(ok)) / len(pix), int(len(pix))))
+                # into the table (or slid along it) matches the table's depth too.
+                # Only where the model itself stands out of that surface can the
+                # depth tell the object from the table: the pixels whose render
+                # lies on the surface (the inside bottom of a bowl or cup seen from
+                # above, the lowest millimetres of every object) are left out of
+                # the share (but at least min_informative_share of the footprint
+                # is its denominator, so that a pose that renders almost nothing
+                # standing is not supported by a few pixels).
+                informative = r < bg - tol
+                ok &= informative & (y < bg - tol)
+                n = max(int(np.count_nonzero(informative)), int(np.ceil(self.min_informative_share * len(pix))))
+            out.append((float(np.count_nonzero(ok)) / max(n, 1), int(len(pix))))
         self._support = [c for c, _ in out]
         return out
 
@@ -230,12 +278,14 @@ class MultiObjectFilter:
                 for j, d in enumerate(mean_depth):
                     if j != i:
                         np.minimum(others, d, out=others)
-                T, _, _ = startup_search(self.grid, self.renderer, self.models[i], start[i], depth_flat, others,
-                                         self.startup, self.support_tolerance, self.support_sigma_factor,
-                                         extra=[found[i]] if i in found else ())
+                T, score, s0, located = startup_search(self.grid, self.renderer, self.models[i], start[i], depth_flat,
+                                              others, self.startup, self.support_tolerance,
+                                              self.support_sigma_factor, extra=[found[i][0]] if i in found else ())
                 if not np.all(np.isfinite(T)):
                     raise FilterError(f"{self.names[i]}: the start-up search gave a non-finite pose")
-                found[i] = T
+                # located: the pose (the winner, or the start kept) is well supported
+                # by the depth (startup._located)
+                found[i] = (T, located)
                 mean_depth[i] = self._render_mean(i, T)
         return found
 
@@ -249,7 +299,24 @@ class MultiObjectFilter:
         """The depth (at ``pix``) of the surface around object i's footprint:
         a plane fitted (in inverse depth, affine in the image for a plane) to
         the observed pixels of the footprint's box grown by ``margin`` that the
-        object does not cover; None when too few are seen."""
+        object does not cover; None when too few are seen. The fit is reused
+        for ``plane_reuse_frames`` frames while the object moves less than
+        ``plane_reuse_move`` (the table does not move between frames; a moved
+        camera moves every object's mean, which refits it)."""
+        cache = self.__dict__.setdefault("_plane_cache", {})
+        T = self.mean_center_pose(i)
+        key = (self.names[i], id(self.models[i]))
+        hit = cache.get(key)
+        if hit is not None:
+            coef, T1, age = hit
+            if age < self.plane_reuse_frames and np.linalg.norm(T1[:3, 3] - T[:3, 3]) <= self.plane_reuse_move:
+                cache[key] = (coef, T1, age + 1)
+                return None if coef is None else plane_depth(self.grid, coef, pix)
+        coef = self._background_fit(i, pix, depth_flat, margin)
+        cache[key] = (coef, np.array(T, dtype=float), 1)
+        return None if coef is None else plane_depth(self.grid, coef, pix)
+
+    def _background_fit(self, i, pix, depth_flat, margin):
         g = self.grid
         rows, cols = pix // g.width, pix % g.width
         r0, r1 = max(rows.min() - margin, 0), min(rows.max() + margin + 1, g.height)
@@ -258,7 +325,7 @@ class MultiObjectFilter:
         box = (rr * g.width + cc).reshape(-1)
         ring = box[~np.isfinite(self._mean_depth[i][box]) & np.isfinite(depth_flat[box])]
         # least squares, then once more without the outliers (neighbours)
-        return self._plane(ring, depth_flat, pix, iters=2, outlier=3.0)
+        return plane_fit(self.grid, ring, depth_flat, iters=2, outlier=3.0)
 
     # -- the frame -----------------------------------------------------------
     def update(self, depth_flat: np.ndarray, time: float):
@@ -283,12 +350,24 @@ class MultiObjectFilter:
                     if (not self.held[i] and (sup is None or sup >= self.min_support_to_move)
                             and self._informed(i, depth_flat, mean_depth)):
                         new = self._propose_block(i, depth_flat, float(time), mean_depth)
+                    shift = None
                     if new is not None:
                         T = self._proposed_mean(new)
                         if not np.all(np.isfinite(T)):
                             raise FilterError(f"{self.names[i]}: the update gave a non-finite pose")
+                        if self._relock_due(i, sup):
+                            others = np.full(self.grid.size, np.inf, dtype=np.float32)
+                            for j, d in enumerate(mean_depth):
+                                if j != i:
+                                    np.minimum(others, d, out=others)
+                            pc = self.__dict__.get("_plane_cache", {}).get((self.names[i], id(self.models[i])))
+                            T2, s2, s1 = relock(self.grid, self.renderer, self.models[i], T, depth_flat, others,
+                                                self.startup, self.support_tolerance, self.support_sigma_factor,
+                                                coef=None if pc is None else pc[0])
+                            if s2 > s1 and np.all(np.isfinite(T2)):
+                                shift, T = T2, T2
                         mean_depth[i] = self._render_mean(i, T)
-                    pending.append(new)
+                    pending.append(new if shift is None else ("shift", new, shift))
         except FilterError:
             self.rng.bit_generator.state = rng_state
             raise
@@ -296,13 +375,31 @@ class MultiObjectFilter:
             self.rng.bit_generator.state = rng_state
             raise FilterError(f"{type(e).__name__}: {e}") from None
         for i, new in enumerate(pending):
-            if isinstance(new, tuple):
-                self._init_block(i, new[1], new=False)
+            if isinstance(new, tuple) and new[0] == "search":
+                T, located = new[1]
+                if located:
+                    self._init_located(i, T)
+                else:
+                    self._init_block(i, T, new=False)
                 self.searching[i] = False
             elif new is not None:
-                self._commit_block(i, new)
+                if isinstance(new, tuple):
+                    self._commit_block(i, new[1])
+                    self._shift_block(i, new[2])
+                    self.relocks += 1
+                else:
+                    self._commit_block(i, new)
                 self.searching[i] = False
         self._mean_depth = mean_depth
+        self.frame_count += 1
+
+    def _relock_due(self, i, sup) -> bool:
+        """Whether block i is re-locked this frame (``initial_search/relock_every``,
+        staggered over the objects; only a supported, tracked object)."""
+        k = int(self.startup.relock_every)
+        if not self.startup.enabled or k <= 0 or sup is None or sup < self.startup.relock_min_support:
+            return False
+        return (self.frame_count + 7 * i) % k == 0
 
     def estimates(self) -> list[ObjectEstimate]:
         out = []
@@ -325,11 +422,20 @@ class MultiObjectFilter:
         block at that pose (a held object), no initial spread."""
         raise NotImplementedError
 
+    def _init_located(self, i, T_cam_center):
+        """(Re)start block i at a pose the start-up search located (supported
+        by the depth); by default as any restart."""
+        self._init_block(i, T_cam_center, new=False)
+
     def _propose_block(self, i, depth_flat, time, mean_depth):
         """Block i's new state from this frame, without writing it (None: no change)."""
         raise NotImplementedError
 
     def _proposed_mean(self, new) -> np.ndarray:
+        raise NotImplementedError
+
+    def _shift_block(self, i, T_cam_center):
+        """Move block i's mean to ``T_cam_center``, keeping its spread (a re-lock)."""
         raise NotImplementedError
 
     def _commit_block(self, i, new):

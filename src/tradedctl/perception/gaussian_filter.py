@@ -154,6 +154,12 @@ class GaussianFilter(MultiObjectFilter):
         T[:3, :3], T[:3, 3] = new["R"], new["t"]
         return T
 
+    def _shift_block(self, i, T_cam_center):
+        """The nominal pose moved to ``T_cam_center`` (the delta's covariance kept)."""
+        b = self.beliefs[i]
+        b.R = np.array(T_cam_center[:3, :3], dtype=float)
+        b.t = np.array(T_cam_center[:3, 3], dtype=float)
+
     def _commit_block(self, i, new):
         b = self.beliefs[i]
         b.R, b.t, b.x, b.P, b.age = new["R"], new["t"], new["x"], new["P"], new["age"]

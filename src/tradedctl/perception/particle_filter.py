@@ -67,6 +67,9 @@ class ParticleFilterParams:
     initial_sample_count: int = 0            # particles in the first anneal_frames (0: sample_count)
     anneal_frames: int = 0                   # 0: no annealing (DBOT)
     anneal_start: float = 1.0                # likelihood exponent at the first frame
+    #: a start the start-up search located: this spread (linear m, angular rad), no
+    #: annealing, sample_count particles (None: as any restart)
+    located_spread: tuple | None = None
 
     @classmethod
     def from_params(cls, p: dict) -> "ParticleFilterParams":
@@ -83,7 +86,8 @@ class ParticleFilterParams:
                    int(p.get("max_pixels", d.max_pixels)),
                    int(p.get("initial_sample_count", d.initial_sample_count)),
                    int(p.get("anneal_frames", d.anneal_frames)),
-                   float(p.get("anneal_start", d.anneal_start)))
+                   float(p.get("anneal_start", d.anneal_start)),
+                   None if p.get("located_spread") is None else tuple(float(x) for x in p["located_spread"]))
 
 
 def kl_from_uniform(w: np.ndarray) -> float:
@@ -113,12 +117,12 @@ def systematic_resample(w: np.ndarray, rng: np.random.Generator, n: int | None =
 class _Block:
     """The particles of one object."""
 
-    def __init__(self, T, params: ParticleFilterParams, size, rng, restart: bool = True):
-        anneal = restart and params.anneal_frames > 0
+    def __init__(self, T, params: ParticleFilterParams, size, rng, restart: bool = True, spread=None):
+        anneal = restart and params.anneal_frames > 0 and spread is None
         n = max(params.sample_count, params.initial_sample_count) if anneal else params.sample_count
         self.R = np.repeat(T[None, :3, :3], n, axis=0)
         self.t = np.repeat(T[None, :3, 3], n, axis=0)
-        sl, sa = params.initial_spread if restart else (0.0, 0.0)
+        sl, sa = (params.initial_spread if spread is None else spread) if restart else (0.0, 0.0)
         #: frames since (re)start; annealing runs while age < anneal_frames
         self.age = 0 if anneal else max(params.anneal_frames, 0)
         if sl > 0 or sa > 0:
@@ -150,6 +154,25 @@ class ParticleFilter(MultiObjectFilter):
             self.blocks.append(b)
         else:
             self.blocks[i] = b
+
+    def _init_located(self, i, T_cam_center):
+        """A located start (the start-up search's supported winner) needs no
+        wide search: ``located_spread``, no annealing, ``sample_count``
+        particles. (The wide spread and the annealed frames re-scatter a
+        good start by several degrees and cost 2-3x a normal frame.)"""
+        if self.params.located_spread is None:
+            return super()._init_located(i, T_cam_center)
+        self.blocks[i] = _Block(T_cam_center, self.params, self.grid.size, self.rng, True,
+                                spread=self.params.located_spread)
+
+    def _shift_block(self, i, T_cam_center):
+        """All particles moved rigidly with the mean onto ``T_cam_center``."""
+        b = self.blocks[i]
+        T = np.asarray(T_cam_center, dtype=float)
+        dR = T[:3, :3] @ b.mean[:3, :3].T
+        b.R = np.einsum("ij,njk->nik", dR, b.R)
+        b.t = (b.t - b.mean[:3, 3]) @ dR.T + T[:3, 3]
+        b.mean = T.copy()
 
     def mean_center_pose(self, i):
         return self.blocks[i].mean

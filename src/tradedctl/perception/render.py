@@ -199,9 +199,9 @@ class DepthRenderer:
         rays = np.empty((k, 6), dtype=np.float32)
         # origin in the object frame: R^T (0 - t); direction: R^T d (one GEMM for all)
         origin = -np.matmul(t[:, None, :], R)[:, 0]                          # (N, 3)
-        dirs = (d @ R.transpose(1, 0, 2).reshape(3, -1)).reshape(p, n, 3)    # (P, N, 3)
+        dirs = np.matmul(d[None], R)                                         # (N, P, 3): d^T R_n, in order
         rays[:, :3] = np.repeat(origin, mask.sum(axis=1), axis=0)
-        rays[:, 3:] = dirs.transpose(1, 0, 2).reshape(-1, 3).take(flat, axis=0)
+        rays[:, 3:] = dirs.reshape(-1, 3).take(flat, axis=0)
         hit = model.scene.cast_rays(o3d.core.Tensor(rays), nthreads=self.nthreads)["t_hit"].numpy()
         out.reshape(-1)[flat] = hit
         return out

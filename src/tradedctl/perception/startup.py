@@ -13,14 +13,22 @@ The stage, on one (downsampled) depth frame:
 
 1. **The scene around the object.** The observed pixels of a region of
    interest (the object's sphere grown by the search radius), the surface
-   they rest on (a robust plane, in inverse depth affine in the image:
-   :func:`plane_fit`; its normal is the "up" of the search) and the
-   points that stand out of it. Pixels where another tracked object is
+   they rest on (the dominant plane, by RANSAC: :func:`plane_fit_ransac`, in
+   inverse depth affine in the image; its normal is the "up" of the search)
+   and the points that stand out of it. (A least-squares plane tilts by
+   20-30 deg when the objects fill most of the region, a close, steep
+   camera; the cup and bowl seen from above were then never found.) Pixels where another tracked object is
    expected (its current mean render, at or in front of the observed
    depth) are masked: touching objects do not steal each other's points.
 2. **Hypotheses.** Translations on a grid in the support plane (``step``
    apart, within ``radius`` of the start) x yaw candidates about the
-   plane's normal (``0, +-yaw, +-2 yaw, ...``), plus the start itself.
+   plane's normal (``0, +-yaw, +-2 yaw, ...``) x two orientations: the
+   start's, and the start's *levelled* onto the plane (:func:`levelled`:
+   the object axis nearest to the plane's normal turned onto it, i.e. the
+   object resting on a face, the nearest such pose to a tilted start),
+   plus the start itself. A start 20-30 deg tilted rarely renders its rim
+   or top where they are; the coarse score then never ranks it near the
+   truth, and a few ICP steps do not untilt it.
 3. **Coarse score** of all of them with one ray-casting call: +1 per pixel
    whose depth matches the render *and* stands out of the plane, -2 per
    pixel seen behind the render (free space the hypothesis would fill).
@@ -36,7 +44,10 @@ The stage, on one (downsampled) depth frame:
    winner is the best refined hypothesis (fine tolerance, that of
    ``support``), or the start when nothing beats it or the winner's score
    is below ``min_score`` (an object the camera hardly sees is not moved
-   on a guess; the tracker then flags it lost).
+   on a guess; the tracker then flags it lost). The result is *located*
+   when its net score is at least ``located_share`` of its standing
+   footprint: the filter may then restart narrow (the particle filter's
+   ``located_spread``) instead of searching wide again.
 
 Written here instead of taken from a library (open3d's ICP) because the
 point sets are tiny (tens to hundreds of points), the hypotheses must share
@@ -51,7 +62,7 @@ import numpy as np
 from scipy.spatial import cKDTree
 from scipy.spatial.transform import Rotation
 
-__all__ = ["StartupParams", "plane_fit", "startup_search"]
+__all__ = ["StartupParams", "plane_fit", "plane_fit_ransac", "levelled", "startup_search", "relock"]
 
 
 @dataclass
@@ -70,6 +81,16 @@ class StartupParams:
     stand_margin: float = 0.004   # m beyond the support tolerance: stands out of the plane
     behind_weight: float = 2.0
     min_score: float = 3.0        # a winner must score at least this (net matched pixels) to move the start
+    ransac_plane: bool = True     # the support plane by RANSAC (else a robust least-squares fit)
+    levelled: bool = True         # hypotheses also at the start's orientation levelled onto the plane
+    located_share: float = 0.5    # located: net score >= this x the pose's standing footprint
+    relock_every: int = 0         # frames between re-locks of a tracked object (0: off); see relock()
+    relock_margin: float = 2.0    # a re-lock must beat the filter's pose by this net score
+    relock_share: float = 0.05    # ... and by this share of its footprint
+    relock_max_turn: float = 15.0  # deg: a re-lock turning the object more is refused
+    relock_iterations: int = 6    # ICP steps of a re-lock
+    relock_gate: float = 0.02     # m: its first ICP gate (shrinking to 5 mm)
+    relock_min_support: float = 0.3  # only objects whose last support was at least this are re-locked
 
     @classmethod
     def from_params(cls, p: dict | None) -> "StartupParams":
@@ -96,6 +117,76 @@ def plane_fit(grid, ring, depth_flat, iters: int = 3, outlier: float = 2.0):
         if keep.sum() < 8:
             return None
     return coef
+
+
+def plane_fit_ransac(grid, pix, depth_flat, inlier: float = 0.008, trials: int = 96, seed: int = 0):
+    """The dominant plane among the observed pixels ``pix`` (the support the
+    objects rest on), in the same form as :func:`plane_fit`: ``trials``
+    three-pixel planes scored by their depth residuals truncated at
+    ``inlier`` m (plus 0.5 % of the depth) (MSAC), plus one more per pixel
+    seen behind the plane (objects stand in front of their support: a box's
+    top, the table beyond it, is not it); the best is refined by
+    :func:`plane_fit` on its inliers. Unlike a least-squares fit it does not
+    tilt when the objects cover more of the region than the table does (a
+    close camera, several objects); seeded, so the same frame gives the
+    same plane. None when too few pixels."""
+    pix = np.asarray(pix)
+    if len(pix) < 12:
+        return None
+    A = np.column_stack([grid.dirs[pix, 0], grid.dirs[pix, 1], np.ones(len(pix))]).astype(np.float64)
+    z = depth_flat[pix].astype(np.float64)
+    w = 1.0 / z
+    rng = np.random.default_rng(seed)
+    tri = rng.integers(0, len(pix), (int(trials), 3))
+    tri = tri[(tri[:, 0] != tri[:, 1]) & (tri[:, 0] != tri[:, 2]) & (tri[:, 1] != tri[:, 2])]
+    if len(tri) == 0:
+        return plane_fit(grid, pix, depth_flat)
+    M = A[tri]                                             # (T, 3, 3)
+    ok = np.abs(np.linalg.det(M)) > 1e-9
+    if not ok.any():
+        return plane_fit(grid, pix, depth_flat)
+    C = np.linalg.solve(M[ok], w[tri[ok]][..., None])[..., 0]   # (T', 3)
+    wb = C @ A.T                                           # (T', N) inverse depth of each plane
+    with np.errstate(divide="ignore", invalid="ignore"):
+        zp = np.where(wb > 1e-3, 1.0 / wb, np.inf)
+    band = inlier + 0.005 * z[None]
+    r = np.minimum(np.abs(zp - z[None]) / band, 1.0)
+    # MSAC: truncated squared residuals (a plane tilted within the band costs
+    # more than the true one); the support is behind what stands on it: a
+    # plane with pixels seen behind it (a box's top, the table beyond it) pays
+    # for each of them once more
+    behind = z[None] > zp + band
+    best = int(np.argmin((r * r).sum(axis=1) + behind.sum(axis=1)))
+    keep = r[best] < 1.0
+    coef = None
+    for _ in range(3):
+        # refit on the inliers, then take the inliers of the refit (a three-pixel
+        # plane is coarse; its band may graze the objects' lowest points)
+        if keep.sum() < 12:
+            break
+        coef = plane_fit(grid, pix[keep], depth_flat)
+        if coef is None:
+            break
+        zq = plane_depth(grid, coef, pix)
+        keep = np.abs(zq - z) <= 0.5 * (inlier + 0.005 * z)
+    return coef if coef is not None else plane_fit(grid, pix, depth_flat)
+
+
+def levelled(R, up):
+    """``R`` turned by the smallest rotation that brings the object axis
+    (+-x, +-y, +-z of the centred frame) nearest to ``up`` onto ``up``: the
+    pose of an object resting on one of its faces on the support plane, the
+    nearest one to the given, tilted start. (The yaw about ``up`` is kept.)"""
+    ax = R.T @ up                                          # up in the object frame
+    k = int(np.argmax(np.abs(ax)))
+    a = np.zeros(3)
+    a[k] = np.sign(ax[k])
+    cur = R @ a                                            # that object axis in the camera frame
+    v = np.cross(cur, up)
+    s, c = np.linalg.norm(v), float(np.dot(cur, up))
+    if s < 1e-9:
+        return R
+    return Rotation.from_rotvec(v / s * np.arctan2(s, c)).as_matrix() @ R
 
 
 def plane_depth(grid, coef, pix):
@@ -139,10 +230,11 @@ def _score(renderer, model, R, t, pix, y, tol, stand, others, behind_weight):
     return match.sum(axis=1) - behind_weight * behind.sum(axis=1)
 
 
-def _icp(model, R, t, pts, prm):
-    """Point-to-plane ICP of one hypothesis (R, t: T_cam_center) to the observed points."""
+def _icp(model, R, t, pts, prm, iterations=None, gate0=0.02):
+    """Point-to-plane ICP of one hypothesis (R, t: T_cam_center) to the observed points
+    (``iterations`` steps, default ``icp_iterations``, the gate shrinking from ``gate0`` to 5 mm)."""
     P, N, tree = _surface_points(model, prm.model_points)
-    gates = np.geomspace(0.02, 0.005, max(int(prm.icp_iterations), 1))
+    gates = np.geomspace(gate0, 0.005, max(int(prm.icp_iterations if iterations is None else iterations), 1))
     reach = model.radius + 0.01
     for gate in gates:
         near = np.linalg.norm(pts - t, axis=1) <= reach
@@ -170,7 +262,7 @@ def _icp(model, R, t, pts, prm):
 
 def startup_search(grid, renderer, model, T0, depth_flat, others_depth, prm: StartupParams,
                    support_tolerance=0.003, support_sigma_factor=0.003, extra=()):
-    """(T_cam_center 4x4, its score, the start's score): the best pose around
+    """(T_cam_center 4x4, its score, the start's score, located): the best pose around
     ``T0`` (see the module docstring); ``others_depth`` (H*W,): the other
     objects' expected depth (inf: none); ``extra``: more 4x4 candidates
     (refined and scored with the rest, e.g. an earlier pass's result)."""
@@ -178,15 +270,16 @@ def startup_search(grid, renderer, model, T0, depth_flat, others_depth, prm: Sta
     reach = model.radius + prm.radius + 0.01
     pix = grid.roi(T0[:3, 3], reach)
     if len(pix) == 0:
-        return T0, 0.0, 0.0
+        return T0, 0.0, 0.0, False
     pix = pix[np.isfinite(depth_flat[pix])]
     if len(pix) < 10:
-        return T0, 0.0, 0.0
+        return T0, 0.0, 0.0, False
     y = depth_flat[pix].astype(np.float64)
     tol = support_tolerance + support_sigma_factor * y * y
     others = others_depth[pix]
     claimed = np.isfinite(others) & (y > others - 0.02)
-    coef = plane_fit(grid, pix[~claimed], depth_flat)
+    coef = plane_fit_ransac(grid, pix[~claimed], depth_flat) if prm.ransac_plane else \
+        plane_fit(grid, pix[~claimed], depth_flat)
     if coef is not None:
         bg = plane_depth(grid, coef, pix)
         stand = y < bg - tol - prm.stand_margin
@@ -211,12 +304,18 @@ def startup_search(grid, renderer, model, T0, depth_flat, others_depth, prm: Sta
             if np.hypot(i, j) * prm.step <= prm.radius + 1e-9]
     yaws = np.deg2rad(prm.yaw) * np.arange(-prm.yaw_steps, prm.yaw_steps + 1)
     Ry = _rot_about(up, yaws)
+    bases = [T0[:3, :3]]
+    if prm.levelled and coef is not None:
+        Rl = levelled(T0[:3, :3], up)
+        if np.arccos(np.clip((np.trace(Rl.T @ T0[:3, :3]) - 1) / 2, -1, 1)) > np.deg2rad(2.0):
+            bases.append(Rl)
     Rs, ts = [], []
     for a, b in offs:
         tt = T0[:3, 3] + a * e1 + b * e2
         for r in Ry:
-            Rs.append(r @ T0[:3, :3])
-            ts.append(tt)
+            for r0 in bases:
+                Rs.append(r @ r0)
+                ts.append(tt)
     R = np.asarray(Rs)
     t = np.asarray(ts)
     tol_c = np.maximum(tol, prm.coarse_tolerance)
@@ -239,7 +338,77 @@ def startup_search(grid, renderer, model, T0, depth_flat, others_depth, prm: Sta
     sc[~inside] = -np.inf
     w = int(np.argmax(sc))
     if sc[w] <= s0 or sc[w] < prm.min_score:
-        return T0, s0, s0
-    T = np.eye(4)
-    T[:3, :3], T[:3, 3] = cand_R[w], cand_t[w]
-    return T, float(sc[w]), s0
+        T, score = T0, s0
+    else:
+        T = np.eye(4)
+        T[:3, :3], T[:3, 3] = cand_R[w], cand_t[w]
+        score = float(sc[w])
+    return T, score, s0, _located(renderer, model, T, pix, y, tol, claimed, others, score, prm)
+
+
+def _located(renderer, model, T, pix, y, tol, claimed, others, score, prm) -> bool:
+    """Whether the depth supports ``T`` well: a net score of at least
+    ``located_share`` of the pixels where its render stands out, unclaimed,
+    in front of the others (and at least ``min_score``)."""
+    if score < prm.min_score:
+        return False
+    d = renderer.render(model, T[None, :3, :3], T[None, :3, 3], pix)[0]
+    fp = np.isfinite(d) & (d < others) & ~claimed
+    return bool(fp.any() and score >= prm.located_share * np.count_nonzero(fp))
+
+
+def relock(grid, renderer, model, T, depth_flat, others_depth, prm: StartupParams,
+           support_tolerance=0.003, support_sigma_factor=0.003, coef=None):
+    """(T_cam_center, its score, the given pose's score): a few ICP steps
+    from a tracked object's current pose ``T`` on its standing, unclaimed
+    points (as in :func:`startup_search`, without the hypothesis grid),
+    kept only when it beats ``T`` by ``relock_margin`` net pixels and
+    ``relock_share`` of its footprint (fine score) and turns it by at most
+    ``relock_max_turn``.
+
+    Why: a filter's estimate drifts in the directions the depth barely
+    constrains frame by frame (the yaw of a teapot or a cup: the spout or
+    the handle is a few pixels of a frame's budget, and the particle
+    filter's random walk and the occlusion process absorb them), while a
+    registration on all the object's points sees them at once. The filter
+    keeps its spread; only its mean is moved (``_shift_block``). ``coef``:
+    the support plane (:func:`plane_fit` form) when the caller has one (the
+    tracker's support test fits it anyway), else it is fitted here; ICP
+    runs ``relock_iterations`` steps (the pose is close already)."""
+    T = np.asarray(T, float)
+    pix = grid.roi(T[:3, 3], model.radius + 0.02)
+    if len(pix) == 0:
+        return T, 0.0, 0.0
+    pix = pix[np.isfinite(depth_flat[pix])]
+    if len(pix) < 10:
+        return T, 0.0, 0.0
+    y = depth_flat[pix].astype(np.float64)
+    tol = support_tolerance + support_sigma_factor * y * y
+    others = others_depth[pix]
+    claimed = np.isfinite(others) & (y > others - 0.02)
+    if coef is None:
+        coef = plane_fit_ransac(grid, pix[~claimed], depth_flat)
+    if coef is None:
+        return T, 0.0, 0.0
+    stand = (y < plane_depth(grid, coef, pix) - tol - prm.stand_margin) & ~claimed
+    pts = (grid.dirs[pix] * y[:, None])[stand]
+    if len(pts) < 6:
+        return T, 0.0, 0.0
+    R1, t1 = _icp(model, T[:3, :3], T[:3, 3], pts, prm, iterations=prm.relock_iterations, gate0=prm.relock_gate)
+    if not (np.all(np.isfinite(R1)) and np.all(np.isfinite(t1))):
+        return T, 0.0, 0.0
+    d = renderer.render(model, np.stack([T[:3, :3], R1]), np.stack([T[:3, 3], t1]), pix)
+    front = np.isfinite(d) & (d < others[None, :])
+    match = front & (np.abs(y[None] - d) <= tol[None]) & stand[None]
+    behind = front & (y[None] > d + tol[None])
+    sc = (match.sum(axis=1) - prm.behind_weight * behind.sum(axis=1)).astype(float)
+    # significant: by relock_margin net pixels and relock_share of the footprint (a near-symmetric
+    # object's yaw, a cup's, is weakly seen: small score noise must not walk it round);
+    # and a bounded turn (a larger one is an ambiguity, not a drift)
+    fp = np.count_nonzero(front[0] & ~claimed)
+    turn = np.degrees(np.arccos(np.clip((np.trace(T[:3, :3].T @ R1) - 1.0) / 2.0, -1.0, 1.0)))
+    if sc[1] < sc[0] + max(prm.relock_margin, prm.relock_share * fp) or turn > prm.relock_max_turn:
+        return T, float(sc[0]), float(sc[0])
+    out = np.eye(4)
+    out[:3, :3], out[:3, 3] = R1, t1
+    return out, float(sc[1]), float(sc[0])
