@@ -85,6 +85,11 @@ def test_invalid_goals():
     assert c.accept(goal([1.0], [[0.1] * 6]), 0.0, Q0)[0] == INVALID_GOAL
     assert c.accept(goal([1.0], [[np.nan] * 7]), 0.0, Q0)[0] == INVALID_GOAL
     assert c.accept(goal([1.0, 1.0], [Q1, Q1]), 0.0, Q0)[0] == INVALID_GOAL
+    g = goal([1.0], [Q1])
+    g.trajectory.points[0].velocities = [0.0] * 3              # wrong length: refused, not ignored
+    assert c.accept(g, 0.0, Q0)[0] == INVALID_GOAL
+    g.trajectory.points[0].velocities = [np.nan] * 7
+    assert c.accept(g, 0.0, Q0)[0] == INVALID_GOAL
 
     def limits(n, t, Q):
         raise ValueError("joint limits exceeded")

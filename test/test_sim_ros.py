@@ -26,6 +26,23 @@ def test_trajectory_from_msg():
         trajectory_from_msg(JointTrajectory())
 
 
+@pytest.mark.parametrize("field,value,match", [
+    ("velocities", [0.1], "1 velocities for 2 joints"),
+    ("velocities", [0.1, float("nan")], "velocities contain NaN"),
+    ("accelerations", [0.0, 0.0, 0.0], "3 accelerations"),
+    ("effort", [float("inf"), 0.0], "effort contain NaN"),
+])
+def test_trajectory_from_msg_refuses_malformed_optional_fields(field, value, match):
+    m = JointTrajectory(joint_names=["a", "b"])
+    m.points.append(JointTrajectoryPoint(positions=[0.1, 0.2], time_from_start=rospy.Duration.from_sec(1.0)))
+    trajectory_from_msg(m)                                   # no optional fields: fine
+    m.points[0].velocities = [0.0, 0.0]
+    trajectory_from_msg(m)                                   # one a joint: fine
+    setattr(m.points[0], field, value)
+    with pytest.raises(ValueError, match=match):
+        trajectory_from_msg(m)
+
+
 def test_objects_state_in_camera_frame():
     cam = CameraModel()
     T = make_pose(rot_z(0.3), (0.6, -0.3, -0.15))

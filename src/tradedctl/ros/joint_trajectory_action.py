@@ -39,6 +39,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from tradedctl.msg import FollowJointTrajectoryFeedback, FollowJointTrajectoryResult
+from tradedctl.ros.sim import point_error
 
 SUCCESSFUL = FollowJointTrajectoryResult.SUCCESSFUL
 INVALID_GOAL = FollowJointTrajectoryResult.INVALID_GOAL
@@ -99,8 +100,9 @@ class FollowJointTrajectoryCore:
             return INVALID_GOAL, "trajectory has no points"
         Q, t = [], []
         for i, pt in enumerate(tr.points):
-            if len(pt.positions) != len(names):
-                return INVALID_GOAL, f"point {i} has {len(pt.positions)} positions for {len(names)} joints"
+            err = point_error(i, pt, len(names))
+            if err:
+                return INVALID_GOAL, err
             Q.append(list(pt.positions))
             t.append(pt.time_from_start.to_sec())
         Q, t = np.array(Q, dtype=float), np.array(t, dtype=float)

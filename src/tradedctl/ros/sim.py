@@ -11,12 +11,30 @@ from tradedctl.ros.convert import pose_stamped, twist_stamped
 from tradedctl.scene.catalogue import MESH_DIRECTORY, MESH_PACKAGE, spec
 
 
+def point_error(i: int, pt, n_joints: int):
+    """Why point ``i`` of a JointTrajectory with ``n_joints`` joints is malformed, or None.
+
+    Positions must match the joint names; velocities, accelerations and
+    effort are optional (empty) but, when given, must match too and be
+    finite. The follower interpolates positions only, so a malformed
+    optional field would otherwise be accepted silently."""
+    if len(pt.positions) != n_joints:
+        return f"point {i} has {len(pt.positions)} positions for {n_joints} joints"
+    for field in ("velocities", "accelerations", "effort"):
+        v = getattr(pt, field)
+        if len(v) not in (0, n_joints):
+            return f"point {i} has {len(v)} {field} for {n_joints} joints (give none or one a joint)"
+        if len(v) and not np.all(np.isfinite(np.asarray(v, dtype=float))):
+            return f"point {i}: {field} contain NaN or inf"
+    return None
+
+
 def trajectory_from_msg(msg):
     """(joint names, times (N,), positions (N, J)) of a trajectory_msgs/JointTrajectory.
 
-    ValueError says what is wrong (no joints, no points, a point whose
-    positions do not match the joint names). Values (NaN, limits) are checked
-    by ``World.check_trajectory``.
+    ValueError says what is wrong (no joints, no points, a malformed point:
+    ``point_error``). Values (NaN, limits) are checked by
+    ``World.check_trajectory``.
     """
     names = list(msg.joint_names)
     if not names:
@@ -25,8 +43,9 @@ def trajectory_from_msg(msg):
         raise ValueError("trajectory has no points")
     Q, t = [], []
     for i, pt in enumerate(msg.points):
-        if len(pt.positions) != len(names):
-            raise ValueError(f"point {i} has {len(pt.positions)} positions for {len(names)} joints")
+        err = point_error(i, pt, len(names))
+        if err:
+            raise ValueError(err)
         Q.append(list(pt.positions))
         t.append(pt.time_from_start.to_sec())
     return names, np.array(t, dtype=float), np.array(Q, dtype=float)
