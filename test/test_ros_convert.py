@@ -41,3 +41,14 @@ def test_camera_info_roundtrip():
     info = C.camera_info_msg(cam)
     cam2 = C.camera_from_info(info)
     assert np.allclose(cam.K, cam2.K) and (cam2.width, cam2.height) == (640, 480)
+
+
+@pytest.mark.parametrize("K,size", [([0.0] * 9, (640, 480)), ([float("nan")] * 9, (640, 480)),
+                                    ([500, 0, float("inf"), 0, 500, 240, 0, 0, 1], (640, 480)),
+                                    ([500, 0, 320, 0, -500, 240, 0, 0, 1], (640, 480)),
+                                    ([500, 0, 320, 0, 500, 240, 0, 0, 1], (0, 0))])
+def test_camera_from_info_refuses_bad_intrinsics(K, size):
+    """NaN fails every comparison: a NaN K was accepted and rebuilt the trackers' filters (probe #96/#97)."""
+    from sensor_msgs.msg import CameraInfo
+    with pytest.raises(ValueError, match="no valid intrinsics"):
+        C.camera_from_info(CameraInfo(width=size[0], height=size[1], K=K))

@@ -171,6 +171,19 @@ def test_initial_pose_out_of_view_refused(world):
     assert tr.names == []
 
 
+def test_bad_camera_refused_and_filter_kept(world):
+    """A camera with NaN intrinsics must not rebuild the filter (probe #96/#97: it dropped objects)."""
+    import dataclasses
+    tr = MultiObjectTracker("gaussian", camera=world.camera)
+    from tradedctl.geometry import invert
+    T = invert(world.camera.T_base_camera) @ world.object_poses()["cup"]
+    tr.track([TrackRequest("cup", spec("cup").mesh_path, T)])
+    before = tr.filter
+    with pytest.raises(ValueError, match="not finite"):
+        tr.set_camera(dataclasses.replace(world.camera, fx=float("nan")))
+    assert tr.filter is before and tr.names == ["cup"] and np.isfinite(tr.camera.K).all()
+
+
 @pytest.mark.parametrize("kind", ["particle", "gaussian"])
 def test_kidnapped_object_is_lost_and_held(world, kind):
     """The cube moves 15 cm while tracked: lost within 1 s, held where it was last supported."""

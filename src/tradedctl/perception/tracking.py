@@ -178,8 +178,11 @@ class MultiObjectTracker:
 
     # -- camera ------------------------------------------------------------
     def set_camera(self, camera: CameraModel):
-        """Set (or change) the camera; the objects keep their estimates."""
+        """Set (or change) the camera; the objects keep their estimates.
+        ValueError (nothing changes) for a camera without valid intrinsics."""
         with self.lock:
+            if not (np.isfinite(camera.K).all() and camera.fx > 0 and camera.fy > 0):
+                raise ValueError(f"camera intrinsics are not finite and positive: K = {camera.K.tolist()}")
             if camera.width // self.factor < 1 or camera.height // self.factor < 1:
                 raise ValueError(f"camera {camera.width}x{camera.height} is smaller than the downsampling factor")
             same = (self.camera is not None and self.camera.width == camera.width and

@@ -54,9 +54,18 @@ def camera_info_msg(cam: CameraModel, stamp=None) -> CameraInfo:
 
 
 def camera_from_info(msg: CameraInfo, T_base_camera=None) -> CameraModel:
-    """CameraModel from a CameraInfo (intrinsics from K)."""
-    if msg.width <= 0 or msg.height <= 0 or msg.K[0] <= 0:
-        raise ValueError("camera_info has no valid intrinsics")
+    """CameraModel from a CameraInfo (intrinsics from K).
+
+    ValueError unless the size is positive, fx and fy are finite and
+    positive, and the principal point is finite and inside the image (NaN
+    fails every comparison, so each test is written to pass only on good
+    values)."""
+    if not (msg.width > 0 and msg.height > 0):
+        raise ValueError(f"camera_info has no valid intrinsics: size {msg.width}x{msg.height}")
+    fx, fy, cx, cy = (float(msg.K[i]) for i in (0, 4, 2, 5))
+    if not (np.isfinite([fx, fy, cx, cy]).all() and fx > 0 and fy > 0
+            and 0 <= cx <= msg.width and 0 <= cy <= msg.height):
+        raise ValueError(f"camera_info has no valid intrinsics: fx {fx}, fy {fy}, cx {cx}, cy {cy}")
     cam = CameraModel(width=msg.width, height=msg.height, fx=msg.K[0], fy=msg.K[4],
                       cx=msg.K[2], cy=msg.K[5])
     if T_base_camera is not None:
