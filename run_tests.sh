@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # The whole test suite, set-up included: ./run_tests.sh
 #   1. ./setup.sh (apt, venv, catkin workspace; fast when nothing changed)
-#   2. pytest on the library (no ROS master)
+#   2. pytest on the library (no ROS master), two workers
 #   3. every rostest .test under test/ via catkin's run_tests, then catkin_test_results
 # Exits non-zero when any pytest or rostest test fails.
 set -uo pipefail
@@ -15,7 +15,8 @@ mkdir -p "$RESULTS"
 start=$(date +%s)
 
 echo "=== pytest (library) ==="
-python -m pytest -q --junitxml="$RESULTS/pytest.xml" "$@"
+# two workers (pytest-xdist), one per core; a file's tests stay on one worker (module fixtures)
+python -m pytest -q -n 2 --dist loadfile --junitxml="$RESULTS/pytest.xml" "$@"
 py_rc=$?
 [ $py_rc -eq 5 ] && { echo "pytest collected no tests"; py_rc=1; }
 
