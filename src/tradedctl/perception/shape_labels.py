@@ -11,9 +11,14 @@ round. This module combines the two.
 1. **Regions.** The detector's raw output (every class with score >= 0.05,
    not just the best per class) is grouped into class-agnostic regions:
    detections whose masks overlap (IoU >= 0.5) are one object seen under
-   several names; a region needs one detection above the detector's score
-   threshold. Each region keeps the best score per class (0 where the
-   detector did not propose that class) and the mask of its best detection.
+   several names. A region is kept when its *objectness*, the sum of its
+   best per-class scores (at most 1), reaches the detector's score
+   threshold: when the detector is unsure of the name it spreads its
+   confidence over several classes (a half-hidden lego brick behind a jug
+   came out cube 0.45, sphere 0.37, lego 0.20: an object, certainly, of
+   uncertain name), and the name is then for the shape evidence to settle.
+   Each region keeps the best score per class (0 where the detector did not
+   propose that class) and the mask of its best detection.
 2. **Shape evidence** (:func:`describe`), from the region's depth points in
    the camera frame and the table's up axis (the camera pose from tf):
    * the table height under the object: the mode of the heights of the
@@ -90,6 +95,11 @@ class Region:
     scores: np.ndarray          # (7,) best detector score per catalogue class (0: not proposed)
     best: float                 # the best score of any class
 
+    @property
+    def objectness(self) -> float:
+        """Sum of the per-class scores, at most 1: how sure the detector is that an object is there."""
+        return float(min(1.0, self.scores.sum()))
+
 
 @dataclass
 class ShapeEvidence:
@@ -110,7 +120,8 @@ def _iou(a, b) -> float:
 
 def regions(dets: Sequence, score_threshold: float) -> List[Region]:
     """Class-agnostic regions of raw detections (objects with ``label`` 1..7, ``score``,
-    ``mask``, ``box``), best score first; a region needs one member >= ``score_threshold``."""
+    ``mask``, ``box``), best score first; a region is kept when its objectness (the sum of its
+    best per-class scores, at most 1) reaches ``score_threshold``."""
     out: List[Region] = []
     for d in sorted(dets, key=lambda d: -d.score):
         for r in out:
@@ -118,12 +129,10 @@ def regions(dets: Sequence, score_threshold: float) -> List[Region]:
                 r.scores[d.label - 1] = max(r.scores[d.label - 1], d.score)
                 break
         else:
-            if d.score < score_threshold:
-                continue
             s = np.zeros(len(OBJECT_NAMES))
             s[d.label - 1] = d.score
             out.append(Region(d.mask, np.asarray(d.box, float), s, float(d.score)))
-    return out
+    return [r for r in out if r.objectness >= score_threshold]
 
 
 def _heights(points, up):
