@@ -91,7 +91,7 @@ def test_shape_evidence_of_sphere_and_cube():
     assert ll_s[i_s] > ll_s[i_c] + 2 and ll_c[i_c] > ll_c[i_s] + 2
 
 
-def test_regions_merge_names_of_one_object_and_need_one_confident():
+def test_regions_merge_names_of_one_object_and_need_objectness():
     m = np.zeros((20, 20), bool)
     m[5:10, 5:10] = True
     box = np.array([5, 5, 10, 10], float)
@@ -99,3 +99,31 @@ def test_regions_merge_names_of_one_object_and_need_one_confident():
                       Detection(3, "lego_toy", 0.3, box, np.roll(m, 8, axis=1))], 0.5)
     assert len(regs) == 1
     assert regs[0].scores[0] == pytest.approx(0.8) and regs[0].scores[1] == pytest.approx(0.3)
+    # unsure of the name, sure of the object: cube 0.45 + sphere 0.37 + lego 0.2 is one region
+    regs = S.regions([Detection(1, "cube", 0.45, box, m), Detection(2, "sphere", 0.37, box, m),
+                      Detection(3, "lego_toy", 0.2, box, m), Detection(4, "teapot", 0.3, box, ~m)], 0.5)
+    assert len(regs) == 1 and regs[0].objectness == pytest.approx(1.0) and regs[0].best == pytest.approx(0.45)
+
+
+def test_an_unsure_region_takes_only_a_name_left_free():
+    """Named after the confident regions, never with a name one of them took, and dropped when
+    it lies on a confident region (a part of that object)."""
+    cam, depth, seg, up = _scene(45.0)
+    dets = []
+    for c, name in ((1, "cube"), (2, "sphere")):                 # confident and right
+        mm = seg == c
+        ys, xs = np.nonzero(mm)
+        dets.append(Detection(c, name, 0.9, np.array([xs.min(), ys.min(), xs.max() + 1, ys.max() + 1], float), mm))
+    mm = seg == 3                                                 # the lego, unsure: cube 0.3 + lego 0.25
+    ys, xs = np.nonzero(mm)
+    b = np.array([xs.min(), ys.min(), xs.max() + 1, ys.max() + 1], float)
+    dets += [Detection(1, "cube", 0.3, b, mm), Detection(3, "lego_toy", 0.25, b, mm)]
+    part = seg == 1                                               # a part of the cube, seen again
+    rows = np.nonzero(part)[0]
+    part[: int(np.percentile(rows, 67))] = False                 # its lowest third: IoU < 0.5
+    ys, xs = np.nonzero(part)
+    dets += [Detection(4, "teapot", 0.3, np.array([xs.min(), ys.min(), xs.max() + 1, ys.max() + 1], float), part),
+             Detection(5, "cup", 0.3, np.array([xs.min(), ys.min(), xs.max() + 1, ys.max() + 1], float), part)]
+    out = S.label_by_shape(dets, depth, cam, up, 0.5)
+    names = sorted(d.name for d in out)
+    assert names == ["cube", "lego_toy", "sphere"], names

@@ -17,6 +17,9 @@ round. This module combines the two.
    confidence over several classes (a half-hidden lego brick behind a jug
    came out cube 0.45, sphere 0.37, lego 0.20: an object, certainly, of
    uncertain name), and the name is then for the shape evidence to settle.
+   Such a region is named after the confident ones, and only with a class
+   that none of them took (it cannot steal a confident region's name), and
+   not at all when it lies mostly on a confident region.
    Each region keeps the best score per class (0 where the detector did not
    propose that class) and the mask of its best detection.
 2. **Shape evidence** (:func:`describe`), from the region's depth points in
@@ -68,6 +71,9 @@ from tradedctl.scene.catalogue import CATALOGUE, OBJECT_NAMES
 
 #: detections of different classes with at least this mask IoU are one object
 REGION_IOU = 0.5
+#: a region kept for its objectness alone that lies this much (share of its mask) on a confident
+#: region is a part of that object, not another object
+WEAK_OVERLAP = 0.3
 #: the ring around a mask where the table height is read, in pixels of a 640-wide image
 RING_PX = 14
 #: height terms: sigma = HEIGHT_SIGMA + HEIGHT_REL * resting height; log-likelihood capped at -CAP
@@ -300,15 +306,19 @@ def shape_loglik(ev: ShapeEvidence) -> np.ndarray:
 
 
 def assign(regs: Sequence[Region], logliks: Sequence[np.ndarray], floor: float = 0.02,
-           min_total: float = -np.inf) -> Dict[int, int]:
+           min_total: float = -np.inf, taken=()) -> Dict[int, int]:
     """{region index: class id 1..7}, each class at most once (Hungarian), maximising
     log(max(score, floor)) + shape log-likelihood; a region whose total is below ``min_total``
-    is left out."""
+    is left out, and so are the class ids in ``taken``."""
     if not regs:
         return {}
     tot = np.array([np.log(np.maximum(r.scores, floor)) + ll for r, ll in zip(regs, logliks)])
-    rows, cols = linear_sum_assignment(-tot)
-    return {int(r): int(c) + 1 for r, c in zip(rows, cols) if tot[r, c] >= min_total}
+    free = np.array([c + 1 not in set(taken) for c in range(tot.shape[1])])
+    if not free.any():
+        return {}
+    cols_free = np.nonzero(free)[0]
+    rows, cols = linear_sum_assignment(-tot[:, cols_free])
+    return {int(r): int(cols_free[c]) + 1 for r, c in zip(rows, cols) if tot[r, cols_free[c]] >= min_total}
 
 
 def label_by_shape(raw_dets: Sequence, depth, camera, up_cam, score_threshold: float = 0.5,
@@ -328,10 +338,25 @@ def label_by_shape(raw_dets: Sequence, depth, camera, up_cam, score_threshold: f
                 seen.add(c)
                 out.append(Detection(c, name_of_class(c), r.best, r.box, r.mask))
         return out
-    union = np.zeros(depth.shape, bool)
-    for r in regs:
+    # confident regions (one class at the threshold) are named first; a region kept only for
+    # its objectness may then take a class that none of them took, unless it lies mostly on a
+    # confident region (then it is a part of that object seen twice)
+    sure = [r for r in regs if r.best >= score_threshold]
+    weak = [r for r in regs if r.best < score_threshold
+            and not any(np.count_nonzero(r.mask & q.mask) > WEAK_OVERLAP * np.count_nonzero(r.mask) for q in sure)]
+    regs = sure + weak
+    # the confident regions' evidence is what it would be without the unsure ones (their
+    # table rings exclude the confident masks only), so that adding them changes nothing there
+    union_sure = np.zeros(depth.shape, bool)
+    for r in sure:
+        union_sure |= r.mask
+    union = union_sure.copy()
+    for r in weak:
         union |= r.mask
-    lls = [shape_loglik(describe(r.mask, depth, camera, up_cam, others=union & ~r.mask)) for r in regs]
-    lab = assign(regs, lls, floor=floor, min_total=min_total)
+    lls = [shape_loglik(describe(r.mask, depth, camera, up_cam, others=union_sure & ~r.mask)) for r in sure]
+    lls += [shape_loglik(describe(r.mask, depth, camera, up_cam, others=union & ~r.mask)) for r in weak]
+    lab = assign(sure, lls[:len(sure)], floor=floor, min_total=min_total)
+    lab2 = assign(weak, lls[len(sure):], floor=floor, min_total=min_total, taken=lab.values())
+    lab.update({len(sure) + i: c for i, c in lab2.items()})
     out = [Detection(c, name_of_class(c), regs[i].best, regs[i].box, regs[i].mask) for i, c in lab.items()]
     return sorted(out, key=lambda d: -d.score)
