@@ -35,3 +35,24 @@ def test_look_at_optical_frame():
     assert np.allclose(T[:3, 2], [1, 0, 0])    # optical z forward
     assert np.allclose(T[:3, 1], [0, 0, -1])   # image y down
     assert np.allclose(T[:3, 0], [0, -1, 0])   # image x right
+
+
+def test_closed_form_quaternions_match_scipy():
+    """matrix_from_quat / quat_from_matrix are closed forms for speed; scipy is the reference,
+    half turns and slightly non-orthonormal matrices included."""
+    from scipy.spatial.transform import Rotation
+    rng = np.random.default_rng(3)
+    qs = list(rng.normal(size=(300, 4)))
+    qs += [[1, 0, 0, 0], [0, 1, 0, 0], [0, 0, 1, 0], [0, 0, 0, 1], [0.5, 0.5, 0.5, 0.5], [1, 1, 0, 1e-9]]
+    for q in qs:
+        q = np.asarray(q, float) * rng.uniform(0.5, 2.0)          # not unit: normalised first
+        assert np.allclose(G.matrix_from_quat(q), Rotation.from_quat(q / np.linalg.norm(q)).as_matrix(), atol=1e-12)
+        R = Rotation.from_quat(q / np.linalg.norm(q)).as_matrix()
+        ref = Rotation.from_matrix(R).as_quat()
+        ref = ref if ref[3] >= 0 else -ref
+        got = G.quat_from_matrix(R)
+        assert got[3] >= 0 and (np.allclose(got, ref, atol=1e-9) or abs(got[3]) < 1e-9 and np.allclose(np.abs(got @ ref), 1))
+        Rn = R + rng.normal(scale=1e-4, size=(3, 3))              # a little off orthonormal
+        ref = Rotation.from_matrix(Rn).as_quat()
+        ref = ref if ref[3] >= 0 else -ref
+        assert np.allclose(np.abs(G.quat_from_matrix(Rn) @ ref), 1.0, atol=1e-7)

@@ -16,8 +16,9 @@ rather than rolling its own.
 """
 from __future__ import annotations
 
+import math
+
 import numpy as np
-from scipy.spatial.transform import Rotation
 
 __all__ = [
     "make_pose", "pose_from_pq", "pq_from_pose", "invert", "transform_points",
@@ -38,13 +39,40 @@ def make_pose(R=None, t=None) -> np.ndarray:
 
 
 def matrix_from_quat(q) -> np.ndarray:
-    """3x3 rotation from a quaternion (x, y, z, w); it is normalised first."""
-    return Rotation.from_quat(normalize_quat(q)).as_matrix()
+    """3x3 rotation from a quaternion (x, y, z, w); it is normalised first.
+
+    Closed form (the same matrix as scipy's ``Rotation.from_quat(q).as_matrix()``,
+    tested): the sim converts every link pose of every frame, and a scipy
+    ``Rotation`` costs ~10x more for one quaternion."""
+    x, y, z, w = np.asarray(q, dtype=float).reshape(4).tolist()
+    n = math.sqrt(x * x + y * y + z * z + w * w)
+    if not (math.isfinite(n) and n >= 1e-12):
+        raise ValueError(f"not a quaternion: {q}")
+    x, y, z, w = x / n, y / n, z / n, w / n
+    return np.array([[1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
+                     [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
+                     [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)]])
 
 
 def quat_from_matrix(R) -> np.ndarray:
-    """Quaternion (x, y, z, w) with w >= 0 from a 3x3 rotation."""
-    q = Rotation.from_matrix(np.asarray(R, dtype=float)[:3, :3]).as_quat()
+    """Quaternion (x, y, z, w) with w >= 0 from a 3x3 rotation.
+
+    Shepperd's method on the largest of the four squared components (closed
+    form, for the speed reason of :func:`matrix_from_quat`; equal to scipy's
+    ``Rotation.from_matrix`` for rotation matrices, tested)."""
+    m = np.asarray(R, dtype=float)[:3, :3]
+    tr = m[0, 0] + m[1, 1] + m[2, 2]
+    k = int(np.argmax([m[0, 0], m[1, 1], m[2, 2], tr]))
+    if k == 3:
+        q = np.array([m[2, 1] - m[1, 2], m[0, 2] - m[2, 0], m[1, 0] - m[0, 1], 1.0 + tr])
+    else:
+        i, j, l = k, (k + 1) % 3, (k + 2) % 3
+        q = np.empty(4)
+        q[i] = 1.0 + 2.0 * m[i, i] - tr
+        q[j] = m[j, i] + m[i, j]
+        q[l] = m[l, i] + m[i, l]
+        q[3] = m[l, j] - m[j, l]
+    q = q / np.linalg.norm(q)
     return q if q[3] >= 0 else -q
 
 
