@@ -60,6 +60,30 @@ def test_raycast_noise_is_the_kinect_model(world):
     assert abs(r.mean()) < 0.02 and 0.97 < r.std() < 1.03
 
 
+def test_a_still_scene_reuses_its_clean_image(world):
+    """Nothing moved: the composed clean image is reused, with the same noise draws as a
+    caster that composes it again; a moved object composes a new one."""
+    from tradedctl.sim.raycast import RaycastCamera
+    a, b = RaycastCamera(world), RaycastCamera(world)
+    for _ in range(3):                                      # parts seen first culled are cast whole once
+        a.render_world(world, noise=False)
+    for seed in (1, 2):
+        da, sa = a.render(world.link_poses(), world.object_poses(), np.random.default_rng(seed))
+        b._composed = None                                  # b composes every frame
+        db, sb = b.render(world.link_poses(), world.object_poses(), np.random.default_rng(seed))
+        assert a.last_rays == 0
+        assert np.array_equal(da, db, equal_nan=True) and np.array_equal(sa, sb)
+    clean1, _ = a.render_world(world, noise=False)
+    poses = world.object_poses()
+    name = next(iter(poses))
+    T = poses[name].copy()
+    T[0, 3] += 0.05
+    moved, _ = a.render(world.link_poses(), dict(poses, **{name: T}), None)
+    assert a.last_rays > 0 and not np.array_equal(moved, clean1, equal_nan=True)
+    again, _ = a.render_world(world, noise=False)
+    assert np.array_equal(again, clean1, equal_nan=True)
+
+
 def test_load_collada_reads_rethink_meshes():
     from tradedctl.scene import baxter
     from tradedctl.sim.raycast import load_collada

@@ -400,6 +400,9 @@ class RaycastCamera:
         self.object_parts = {}
         self._static = None            # (depth, seg) of the static layer
         self._static_poses = None      # the static links' poses it was rendered at
+        #: the last clean image, for a frame in which nothing moved: (part ids, depth, seg,
+        #: valid pixels, their depths, their noise sigma)
+        self._composed = None
         #: rays cast by the last render (for benchmarks)
         self.last_rays = 0
 
@@ -533,8 +536,10 @@ class RaycastCamera:
         Tcb = self.T_camera_base
         n_rays = 0
         static_poses = np.array([link_poses[n] for n in self.static_links if n in link_poses])
-        if (self._static is None or self._static_poses is None or static_poses.shape != self._static_poses.shape
-                or np.max(np.abs(static_poses - self._static_poses), initial=0.0) > 1e-7):
+        static_same = not (self._static is None or self._static_poses is None
+                           or static_poses.shape != self._static_poses.shape
+                           or np.max(np.abs(static_poses - self._static_poses), initial=0.0) > 1e-7)
+        if not static_same:
             depth = np.full(cam.height * cam.width, np.inf, dtype=np.float32)
             seg = np.zeros(cam.height * cam.width, dtype=np.int32)
             for part in self.world_parts:
@@ -549,6 +554,14 @@ class RaycastCamera:
         todo = [(self.link_parts[n], Tcb @ link_poses[n]) for n in self.moving_links if n in link_poses]
         todo += [(self._object_part(n), Tcb @ np.asarray(T, dtype=float)) for n, T in object_poses.items()]
         moved = []
+        stills = [(c is not None and not c[4] and c[3] and np.max(np.abs(c[0] - T)) <= self.reuse_tol)
+                  for c, T in ((part.cache, T) for part, T in todo)]
+        names = [id(part) for part, _ in todo]
+        if static_same and all(stills) and self._composed is not None and self._composed[0] == names:
+            # nothing moved since the last frame: the same clean image, fresh noise
+            _, depth, seg, ok, z0, sigma = self._composed
+            self.last_rays = 0
+            return self._noisy(depth, seg, ok, z0, sigma, rng)
         for k, (part, T) in enumerate(todo):
             c = part.cache
             still = c is not None and not c[4] and np.max(np.abs(c[0] - T)) <= self.reuse_tol
@@ -565,11 +578,19 @@ class RaycastCamera:
             n_rays += self._cast(part, T, depth, seg, win=win, skip=skip)
         self.last_rays = n_rays
         depth[~((depth >= cam.near) & (depth <= cam.far))] = np.nan
+        ok = np.flatnonzero(np.isfinite(depth))
+        z0 = depth[ok]
+        self._composed = (names, depth, seg, ok, z0, cam.noise_sigma(z0).astype(np.float32))
+        return self._noisy(*self._composed[1:], rng)
+
+    def _noisy(self, depth, seg, ok, z0, sigma, rng):
+        """Copies of the clean (``depth``, ``seg``) with the camera's Kinect noise
+        (``CameraModel.noise_sigma``: ``sigma`` of the valid pixels ``ok`` at depths ``z0``)
+        when ``rng`` is given; the composed images themselves stay clean."""
+        cam = self.camera
+        depth, seg = depth.copy(), seg.copy()
         if rng is not None:
-            # the camera's Kinect model (CameraModel.noise_sigma), drawn for the valid pixels only
-            ok = np.flatnonzero(np.isfinite(depth))
-            z = depth[ok]
-            z += rng.standard_normal(len(z), dtype=np.float32) * cam.noise_sigma(z).astype(np.float32)
+            z = z0 + rng.standard_normal(len(z0), dtype=np.float32) * sigma
             z[~((z >= cam.near) & (z <= cam.far))] = np.nan
             depth[ok] = z
         return depth.reshape(cam.height, cam.width), seg.reshape(cam.height, cam.width)
