@@ -58,6 +58,21 @@ def test_core_without_data():
     assert not ok and "no object poses" in msg
 
 
+def test_core_waits_for_the_first_joint_state():
+    """A planner just respawned may be asked before /joint_states reached it: it waits up
+    to max_pose_wait for the first one (the fault benchmark's intent + planner kill failed
+    a plan this way)."""
+    import threading
+    from sensor_msgs.msg import JointState
+    core = PlannerCore(_FakePlanner(), frame_transforms(), max_pose_wait=2.0)
+    threading.Timer(0.3, core.on_joints, [JointState(name=_FakePlanner.joint_names, position=[0.0] * 7)]).start()
+    q0, err = core.start_state()
+    assert err is None and np.allclose(q0, 0.0)
+    late = PlannerCore(_FakePlanner(), frame_transforms(), max_pose_wait=0.2)
+    q0, err = late.start_state()
+    assert q0 is None and "no joint state" in err and "waited 0.2 s" in err
+
+
 def test_core_keeps_the_stamp_of_its_poses():
     """The planner node reports the age of the poses it plans from: the core keeps the
     stamp of the objects_state they came from (the oldest object's), and only of one it

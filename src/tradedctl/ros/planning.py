@@ -80,7 +80,8 @@ class PlannerCore:
         minus the newest pose stamp of the message (ROS time in the node: simulated
         time runs as the sim does), or, with no ``clock``, the wall time since the
         message arrived. A request finding the poses stale waits up to ``max_pose_wait``
-        s for fresher ones first (a tracker publishes a frame interval apart)."""
+        s for fresher ones first (a tracker publishes a frame interval apart), and one
+        finding no joint state yet as long for the first."""
         self.planner = planner
         self.frames = frames
         self.clock = clock
@@ -131,11 +132,20 @@ class PlannerCore:
         return None
 
     def start_state(self):
+        """(q0, None) or (None, why). A request that finds no joint state yet (a planner
+        just (re)started) waits up to ``max_pose_wait`` s for the first one, as for poses."""
         names = self.planner.joint_names
+        end = time.monotonic() + self.max_pose_wait
+        while time.monotonic() < end:
+            with self._lock:
+                if all(n in self.joints for n in names):
+                    break
+            time.sleep(0.02)
         with self._lock:
             missing = [n for n in names if n not in self.joints]
             if missing:
-                return None, f"no joint state received for {', '.join(missing)}"
+                return None, (f"no joint state received for {', '.join(missing)} "
+                              f"(waited {self.max_pose_wait:g} s)")
             if self.max_joint_age > 0 and time.monotonic() - self.joints_time > self.max_joint_age:
                 return None, "joint states are stale"
             return np.array([self.joints[n] for n in names]), None
