@@ -15,7 +15,6 @@
   </include>
   <node pkg="tradedctl" type="intent" name="intent" output="log" respawn="true" respawn_delay="1">
     <rosparam command="load" file="$(find tradedctl)/config/intent.yaml"/>
-    <param name="model" value="gru"/>
   </node>
   <node pkg="tradedctl" type="planner" name="planner" output="log" respawn="true" respawn_delay="1">
     <rosparam command="load" file="$(find tradedctl)/config/planner.yaml"/>

@@ -9,7 +9,8 @@
          tracker:=particle|gaussian  which tracker perceives the objects
          seed:=0                     scene (sim) and user (hand_replay) seed
          objects:="[cup, cube, bowl]"
-         model:=mlp|gru|set          intent model
+         model:=set|mlp|gru          intent model (set, the default: any number of objects, calibrated
+                                     temperatures for the calibrated goal rule; mlp / gru: 3 objects)
          model_dir:=                 its weights directory ('' = the package's models/)
          family:=a|b                 the simulated user's family (tradedctl.intent.families)
          goal_rule:=calibrated|paper the intent node's goal rule (default: config/intent.yaml's);
@@ -39,7 +40,7 @@
   <arg name="tracker" default="particle"/>
   <arg name="seed" default="0"/>
   <arg name="objects" default="[cup, cube, bowl]"/>
-  <arg name="model" default="gru"/>
+  <arg name="model" default="set"/>
   <arg name="goal_rule" default=""/>
   <arg name="model_dir" default=""/>
   <arg name="family" default="a"/>

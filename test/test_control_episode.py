@@ -78,7 +78,7 @@ def test_ros_episode_launches_the_seeded_scene_and_reads_the_strict_result(monke
     r = ros_episode.run_ros_episode(mode="late", user="noisy", seed=5, goal_rule="paper")
     (cmd,) = calls
     assert cmd[0] == "roslaunch" and cmd[3:5] == ["tradedctl", "teleop.launch"]
-    assert {"mode:=late", "user:=noisy", "seed:=5", "exit_when_done:=true", "model:=gru",
+    assert {"mode:=late", "user:=noisy", "seed:=5", "exit_when_done:=true", "model:=set",
             "goal_rule:=paper"} <= set(cmd)
     assert f"objects:=[{', '.join(episode_objects(5))}]" in cmd
     assert r.objects == episode_objects(5) and r.supervisor.picks == picks

@@ -25,7 +25,7 @@ def test_family_b_is_seeded_and_ends_at_the_grab_point():
     with pytest.raises(ValueError):
         SimulatedUserB("sleepy", 0)
     with pytest.raises(ValueError):
-        make_user("c", "normal", 0)
+        make_user("z", "normal", 0)
 
 
 def test_family_b_turns_the_palm_late_and_moves_in_sub_movements():
@@ -65,3 +65,18 @@ def test_layouts_of_any_size():
     assert {len(e.layout.names) for e in eps} <= {2, 5} and all(e.user == "noisy" for e in eps)
     s = dataset.to_set_sequence(eps[0], LeapMapping())
     assert s.objects.shape[:2] == (len(s.hand), len(eps[0].layout.names)) and len(s.travel) == len(s.hand)
+
+
+def test_held_out_condition_c_is_seeded_and_not_family_b():
+    """Family c (the held-out condition): family B's motion model, persons from wider
+    ranges and their own random streams; seeded; episodes end at the grab point."""
+    from tradedctl.intent.families import make_user
+    layout = random_layout(4)
+    c1 = make_user("c", "normal", 2101).episode(layout, layout.names[1], "top", seed=3)
+    c2 = make_user("c", "normal", 2101).episode(layout, layout.names[1], "top", seed=3)
+    b = make_user("b", "normal", 2101).episode(layout, layout.names[1], "top", seed=3)
+    assert c1.meta["family"] == "c" and b.meta["family"] == "b"
+    assert np.array_equal(c1.frames[-1].palm_center, c2.frames[-1].palm_center)
+    assert len(c1.frames) != len(b.frames) or not np.allclose(c1.frames[-1].palm_center, b.frames[-1].palm_center)
+    goal = c1.meta["goal_leap"]
+    assert np.linalg.norm(np.mean([f.palm_center for f in c1.frames[-20:] if f.is_present], 0) - goal) < 0.02

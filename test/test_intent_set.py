@@ -15,9 +15,9 @@ from tradedctl.ros.intent import TrackedObjects
 torch.set_num_threads(1)
 
 
-@pytest.mark.parametrize("committed", [False, True])
-def test_set_model_is_invariant_to_object_order(committed):
-    m = models.load("set")[0] if committed else IntentSet(16).eval()
+@pytest.mark.parametrize("committed,object_hand", [(False, "all"), (False, "transport"), (True, None)])
+def test_set_model_is_invariant_to_object_order(committed, object_hand):
+    m = models.load("set")[0] if committed else IntentSet(16, object_hand).eval()
     rng = np.random.default_rng(0)
     h = torch.as_tensor(rng.normal(size=(4, N_HAND)), dtype=torch.float32)
     for n in (1, 2, 5, 7):
@@ -36,6 +36,30 @@ def test_set_model_is_invariant_to_object_order(committed):
         lo, ld = m(h, o)
         lp, ldp = m(h, pad, mask)
     assert torch.allclose(lo, lp[:, :3], atol=1e-5) and torch.allclose(ld, ldp, atol=1e-5)
+
+
+def test_transport_object_head_ignores_the_palm_posture(tmp_path):
+    """object_hand="transport": the object scores do not move when only the palm's posture
+    (normal, direction and their change) does; the direction head does read it. It
+    survives a save / load."""
+    from tradedctl.intent.setmodel import COL_POSTURE
+    torch.manual_seed(0)
+    m = IntentSet(16, "transport").eval()
+    rng = np.random.default_rng(1)
+    h = torch.as_tensor(rng.normal(size=(6, N_HAND)), dtype=torch.float32)
+    o = torch.as_tensor(rng.normal(size=(6, 4, N_OBJECT)), dtype=torch.float32)
+    h2 = h.clone()
+    h2[:, COL_POSTURE] += torch.as_tensor(rng.normal(size=(6, 12)), dtype=torch.float32)
+    with torch.no_grad():
+        lo, ld = m(h, o)
+        lo2, ld2 = m(h2, o)
+    assert torch.allclose(lo, lo2, atol=1e-6)
+    assert not torch.allclose(ld, ld2, atol=1e-4)
+    models.save(m, {}, tmp_path)
+    m2, meta = models.load("set", tmp_path)
+    assert meta["object_hand"] == "transport" and m2.object_hand == "transport"
+    with torch.no_grad():
+        assert torch.allclose(m2(h, o)[0], lo)
 
 
 @pytest.mark.parametrize("n", [2, 7])

@@ -60,7 +60,7 @@ class Pipeline:
     tracker_frames: int = 15          # frames tracked before each decision (30 Hz)
 
     @classmethod
-    def load(cls, tracker: str = "particle", intent_model: str = "gru", planner_config=None,
+    def load(cls, tracker: str = "particle", intent_model: str = "set", planner_config=None,
              detector_path=None, tracker_frames: int = 15, goal_rule: str = None, intent_config=None,
              model_dir=None):
         """``intent_config``: config/intent.yaml's keys (default: that file, as the

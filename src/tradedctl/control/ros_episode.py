@@ -46,7 +46,7 @@ def free_port() -> int:
 
 
 def run_ros_episode(mode: str = "early", user: str = "normal", seed: int = 0, tracker: str = "particle",
-                    timeout: float = 900.0, model: str = "gru", goal_rule: str = None, model_dir: str = "",
+                    timeout: float = 900.0, model: str = "set", goal_rule: str = None, model_dir: str = "",
                     family: str = "a") -> RosEpisodeResult:
     """``model``: the intent model (``model_dir``: its weights directory, '' = the package's);
     ``goal_rule``: override config/intent.yaml's (None: keep it); ``family``: the simulated user's."""

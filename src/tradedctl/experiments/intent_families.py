@@ -6,6 +6,10 @@ calibration (ECE, reliability plot) on the held-out family.
     python -m tradedctl.experiments.intent_families --seed 0 \\
         --models a=datasets/intent_models/train_a b=datasets/intent_models/train_b [--quick]
 
+Test family ``c`` is a held-out condition: family B's motion model with
+persons drawn from wider ranges (:meth:`tradedctl.intent.users_b.PersonB.draw_wide`),
+which no model is trained on and no choice sees.
+
 ``--models`` names each model directory by the family it was trained on
 (``python -m tradedctl.intent.train_set --families a --out ...``); ``ab``
 (or a directory trained on both, such as the committed ``models/``) gives
@@ -33,6 +37,7 @@ from tradedctl.intent import calibration, dataset, models
 from tradedctl.intent.goal import CalibratedGoalRule, GoalRule
 from tradedctl.intent.hand import FRAME_RATE, LeapMapping
 from tradedctl.intent.predictor import predict_set
+from tradedctl.intent.setmodel import goal_evidence
 from tradedctl.intent.users import USER_KINDS
 
 COLS = ("decided", "object", "direction", "both", "frame_object", "frame_direction", "decision_s", "decision_pct")
@@ -47,12 +52,14 @@ def test_sequences(family, kind, n_objects=3, layouts_per_user=5, seed=0, n_user
 def score(model, meta, seqs, rule_name="calibrated"):
     """The row's figures, and the moving-part (confidence, correct) pairs of both heads."""
     To, Td = float(meta.get("temperature_object", 1.0)), float(meta.get("temperature_direction", 1.0))
-    rule = CalibratedGoalRule(**meta["rule"]) if rule_name == "calibrated" else GoalRule(80, 300)
+    rule = GoalRule(80, 300) if rule_name == "paper" else CalibratedGoalRule(**meta["rule"])
+    heading = rule_name != "calibrated_noheading"      # an ablation: the heading evidence left out
     dec, ro, rd, fo, fd, t_dec, f_dec = [], [], [], [], [], [], []
     conf = {"object": ([], []), "direction": ([], [])}
     for s in seqs:
         po, pd = predict_set(model, s, To, Td)
-        j, ok_o, ok_d = calibration.goal_outcome(rule, po, pd, s.travel, s.obj, s.direction, s.hand, s.objects)
+        shown = goal_evidence(s.hand, s.objects, po.argmax(1), pd.argmax(1), heading=heading)
+        j, ok_o, ok_d = calibration.goal_outcome(rule, po, pd, s.travel, s.obj, s.direction, shown=shown)
         dec.append(j is not None)
         ro.append(ok_o)
         rd.append(ok_d)
@@ -117,6 +124,11 @@ def main(argv=None):
     ap.add_argument("--out", default="results/intent_families")
     ap.add_argument("--layouts", type=int, default=5, help="test layouts per person (6 persons, 4 reaches each)")
     ap.add_argument("--counts", nargs="+", type=int, default=[2, 3, 5, 7])
+    ap.add_argument("--test-families", nargs="+", default=["a", "b", "c"], choices=("a", "b", "c"),
+                    help="c: the held-out condition (family B's model, wider person ranges; never trained on)")
+    ap.add_argument("--rules", nargs="+", default=["calibrated", "paper"],
+                    choices=("calibrated", "paper", "calibrated_noheading"),
+                    help="goal rules of the per-kind rows (calibrated_noheading: without the heading evidence)")
     ap.add_argument("--quick", action="store_true", help="2 persons, 2 layouts, normal users, 3 and 5 objects")
     a = ap.parse_args(argv)
     torch.set_num_threads(1)
@@ -133,13 +145,13 @@ def main(argv=None):
     rows, curves, csv = {}, {}, []
     print("== goal per user kind (3 objects) ==")
     print(header())
-    for test_fam in ("a", "b"):
+    for test_fam in a.test_families:
         for kind in kinds:
             seqs = test_sequences(test_fam, kind, 3, layouts, a.seed, n_users)
             print(fmt(f"chance   test {test_fam} {kind}", chance(seqs)))
             for trained, (m, meta) in loaded.items():
                 where = "within" if test_fam in trained else "CROSS"
-                for rule in ("calibrated", "paper"):
+                for rule in a.rules:
                     r, conf = score(m, meta, seqs, rule)
                     label = f"train {trained} -> test {test_fam} {kind:<6} {rule:<10} {where}"
                     rows[(trained, test_fam, kind, 3, rule)] = r
@@ -150,7 +162,7 @@ def main(argv=None):
     print("== goal per number of objects (normal users) ==")
     print(header())
     for n in counts:
-        for test_fam in ("a", "b"):
+        for test_fam in a.test_families:
             seqs = test_sequences(test_fam, "normal", n, layouts, a.seed, n_users)
             print(fmt(f"chance   test {test_fam} {n} objects", chance(seqs)))
             for trained, (m, meta) in loaded.items():

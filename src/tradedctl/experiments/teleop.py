@@ -150,7 +150,7 @@ def main(argv=None):
     ap.add_argument("--users", nargs="+", default=list(USERS), choices=USERS)
     ap.add_argument("--modes", nargs="+", default=list(MODES), choices=MODES)
     ap.add_argument("--tracker", default="particle", choices=("particle", "gaussian"))
-    ap.add_argument("--intent-model", default="gru", choices=("mlp", "gru", "set"))
+    ap.add_argument("--intent-model", default="set", choices=("mlp", "gru", "set"))
     ap.add_argument("--goal-rule", default=None, choices=("calibrated", "paper"),
                     help="the intent side's goal rule (default: config/intent.yaml's, as the intent node)")
     ap.add_argument("--intent-model-dir", default="", help="the intent model's weights directory "

@@ -159,14 +159,14 @@ class IntentGRU(_Normalised):
         return self.obj(z), self.dir(z), (h, hist, first, ref_sum, ref_n)
 
 
-def build(kind: str, hidden: int = 64) -> nn.Module:
+def build(kind: str, hidden: int = 64, **options) -> nn.Module:
     if kind == "mlp":
         return IntentMLP(hidden)
     if kind == "gru":
         return IntentGRU(hidden)
     if kind == "set":
         from tradedctl.intent.setmodel import IntentSet
-        return IntentSet(hidden)
+        return IntentSet(hidden, **options)
     raise ValueError(f"unknown intent model {kind!r}; known: {MODEL_KINDS}")
 
 
@@ -179,7 +179,8 @@ def save(model: nn.Module, meta: dict, directory=None):
     pt, js = paths(model.kind, directory)
     pt.parent.mkdir(parents=True, exist_ok=True)
     torch.save(model.state_dict(), pt)
-    js.write_text(json.dumps(dict(meta, kind=model.kind, hidden=model.hidden), indent=1, default=float))
+    extra = {"object_hand": model.object_hand} if model.kind == "set" else {}
+    js.write_text(json.dumps(dict(meta, kind=model.kind, hidden=model.hidden, **extra), indent=1, default=float))
     return pt
 
 
@@ -189,7 +190,8 @@ def load(kind: str, directory=None):
     if not pt.is_file():
         raise FileNotFoundError(f"no intent weights {pt}; train with python -m tradedctl.intent.train")
     meta = json.loads(js.read_text()) if js.is_file() else {}
-    model = build(kind, int(meta.get("hidden", 64)))
+    options = {"object_hand": meta.get("object_hand", "all")} if kind == "set" else {}
+    model = build(kind, int(meta.get("hidden", 64)), **options)
     model.load_state_dict(torch.load(pt, map_location="cpu", weights_only=True))
     model.eval()
     return model, meta

@@ -144,10 +144,40 @@ def direction_evidence(hand, direction, over=None) -> np.ndarray:
 APPROACH = 1.0 / 3.0
 
 
-def goal_evidence(hand, objects, obj, direction) -> np.ndarray:
+#: Heading evidence: while the palm is still in transport (it moved at least STILL = 3 cm,
+#: base frame, over the last 1/2 s: 6 cm/s, a tenth of a slow reach's peak speed), the goal's
+#: object must be one the palm is heading for: its heading score (the larger of the 1/2 s
+#: displacement's cosines to the object's two aim points, above and beside it) at most
+#: HEADING_MARGIN = 0.1 below the best object's. Why: a model trained on one family of users
+#: took the object nearest to the palm mid-transport for the target while the palm was
+#: still heading for another one (the cosines 0.7-0.9 against 0.0-0.5; session 3, the
+#: B-trained model on family A's validation persons). Where the hand is going is the
+#: physical evidence of the object; a hand that has stopped says nothing by its heading.
+#: Over 1/2 s, not 1/6 s: the Noisy user's 1 cm per-frame jitter leaves ~8 mm in a 1/6 s
+#: displacement of 50 ms means, as much as a slow hand's motion (first tried: 1 cm over
+#: 1/6 s, which held half the Noisy validation reaches of the training family undecided).
+STILL, HEADING_MARGIN = 0.03, 0.1
+COL_COS_LAG = slice(12, 14)     # per-object features: cosines of the 1/2 s displacement to the aims
+COL_DISP_LAG = slice(6, 9)      # hand features: the palm's 1/2 s displacement (x MAG)
+
+
+def heading_evidence(hand, objects, obj) -> np.ndarray:
+    """Per frame: is the palm at rest, or heading for object ``obj`` (see :data:`STILL`)?"""
+    h, o = np.atleast_2d(hand), np.asarray(objects)
+    if o.ndim == 2:
+        o = o[None]
+    rows = np.arange(len(o))
+    score = o[..., COL_COS_LAG].max(-1)                                     # (T, N)
+    idx = np.broadcast_to(np.asarray(obj), rows.shape)
+    still = np.linalg.norm(h[:, COL_DISP_LAG], axis=-1) < MAG * STILL
+    return still | (score[rows, idx] >= score.max(-1) - HEADING_MARGIN)
+
+
+def goal_evidence(hand, objects, obj, direction, heading: bool = True) -> np.ndarray:
     """Per frame: does the hand show the goal (object index ``obj`` and ``direction``,
-    per frame or one)? The direction as :func:`direction_evidence`, and the palm has
-    covered :data:`APPROACH` of its way to that object. ``objects``: object features
+    per frame or one)? The direction as :func:`direction_evidence`, the palm has
+    covered :data:`APPROACH` of its way to that object and (``heading``) is heading for
+    it or has stopped (:func:`heading_evidence`). ``objects``: object features
     (T, N, N_OBJECT)."""
     o = np.asarray(objects)
     if o.ndim == 2:
@@ -156,7 +186,8 @@ def goal_evidence(hand, objects, obj, direction) -> np.ndarray:
     idx = np.broadcast_to(np.asarray(obj), rows.shape)
     left, whole = o[rows, idx, 3], o[rows, idx, 7]          # |palm -> object|, |rest -> object| (x MAG)
     over = np.linalg.norm(o[rows, idx, :2], axis=-1) <= MAG * OVER
-    return direction_evidence(hand, direction, over) & (left <= (1 - APPROACH) * whole)
+    ok = direction_evidence(hand, direction, over) & (left <= (1 - APPROACH) * whole)
+    return ok & heading_evidence(hand, o, idx) if heading else ok
 
 
 def _base_arrays(arr: HandArrays, mapping: LeapMapping):
@@ -229,18 +260,46 @@ def travel_of(palm_base, ref) -> np.ndarray:
     return np.linalg.norm(_smoothed(palm_base) - ref[:, :3], axis=1)
 
 
+#: Hand-feature columns of the palm's posture (normal, direction and their change since the
+#: reference). ``object_hand="transport"`` keeps them out of the object head.
+COL_POSTURE = slice(13, 25)
+OBJECT_HAND = ("all", "transport")
+
+
 class IntentSet(nn.Module):
-    """Shared per-object scorer with deep-sets context + a direction head."""
+    """Shared per-object scorer with deep-sets context + a direction head.
+
+    ``object_hand``: what of the hand the object scorer reads. ``"all"`` (the
+    default, and the committed model): every hand feature. ``"transport"``: the
+    palm's displacements and the grab only, not its posture (:data:`COL_POSTURE`);
+    the direction head still reads all of them. The idea: when the palm turns is
+    a per-person habit (early with the transport, Desmurget et al. 1996, or late,
+    after it, Paulignan et al. 1991), not a property of the target; a B-trained
+    scorer switched to a wrong object on family A's reaches near the moment the
+    palm turned. Tried in session 3: it did not remove that switch (the
+    transport-only scorer made it before the turn, toward the object nearest the
+    palm; what removed it is the rule's heading evidence, :func:`heading_evidence`),
+    and it was not better on the training family's validation persons by more
+    than 1 point, so ``"all"`` stays the default.
+    """
     kind = "set"
 
-    def __init__(self, hidden: int = 64):
+    def __init__(self, hidden: int = 64, object_hand: str = "all"):
         super().__init__()
-        self.hidden = hidden
+        if object_hand not in OBJECT_HAND:
+            raise ValueError(f"unknown object_hand {object_hand!r}; known: {OBJECT_HAND}")
+        self.hidden, self.object_hand = hidden, object_hand
+        keep = np.ones(N_HAND, bool)
+        if object_hand == "transport":
+            keep[COL_POSTURE] = False
+        self.register_buffer("obj_cols", torch.as_tensor(np.nonzero(keep)[0]), persistent=False)
         self.register_buffer("h_mean", torch.zeros(N_HAND))
         self.register_buffer("h_std", torch.ones(N_HAND))
         self.register_buffer("o_mean", torch.zeros(N_OBJECT))
         self.register_buffer("o_std", torch.ones(N_OBJECT))
         self.hand = nn.Sequential(nn.Linear(N_HAND, hidden), nn.ReLU())
+        self.hand_obj = nn.Sequential(nn.Linear(int(keep.sum()), hidden), nn.ReLU()) \
+            if object_hand == "transport" else None
         self.phi = nn.Sequential(nn.Linear(N_OBJECT + hidden, hidden), nn.ReLU(), nn.Linear(hidden, hidden),
                                  nn.ReLU())
         self.rho = nn.Sequential(nn.Linear(3 * hidden, hidden), nn.ReLU(), nn.Linear(hidden, 1))
@@ -256,9 +315,11 @@ class IntentSet(nn.Module):
         -> object logits (..., N) (-inf where masked), direction logits (..., 2)."""
         if mask is None:
             mask = torch.ones(o.shape[:-1], dtype=torch.bool)
-        eh = self.hand((h - self.h_mean) / self.h_std)
+        hn = (h - self.h_mean) / self.h_std
+        eh = self.hand(hn)
+        eo = eh if self.hand_obj is None else self.hand_obj(hn[..., self.obj_cols])
         N = o.shape[-2]
-        e = self.phi(torch.cat([(o - self.o_mean) / self.o_std, eh[..., None, :].expand(*eh.shape[:-1], N, -1)], -1))
+        e = self.phi(torch.cat([(o - self.o_mean) / self.o_std, eo[..., None, :].expand(*eo.shape[:-1], N, -1)], -1))
         m = mask[..., None].to(e.dtype)
         mean = (e * m).sum(-2) / m.sum(-2).clamp(min=1.0)
         mx = torch.where(mask[..., None], e, torch.full_like(e, -1e4)).max(-2).values

@@ -118,7 +118,7 @@ def frame_accuracy(model, seqs):
 
 
 def train(seqs, val, epochs=14, seed=0, lr=2e-3, batch=512, stride=4, hidden=64, progress=True, ckpt=None,
-          patience=2):
+          patience=2, object_hand="all"):
     """Adam + cosine schedule; the epoch with the best validation per-frame
     object + direction accuracy (moving part) is kept; training stops after
     ``patience`` epochs without a better one (the persons of the training
@@ -127,7 +127,7 @@ def train(seqs, val, epochs=14, seed=0, lr=2e-3, batch=512, stride=4, hidden=64,
     torch.manual_seed(seed)
     rng = np.random.default_rng(seed)
     n_max = max(s.objects.shape[1] for s in seqs)
-    m = IntentSet(hidden)
+    m = IntentSet(hidden, object_hand)
     Hc = np.concatenate([s.hand for s in seqs])
     Oc = np.concatenate([s.objects.reshape(-1, s.objects.shape[2]) for s in seqs])
     m.set_normalisation(Hc.mean(0), Hc.std(0), Oc.mean(0), Oc.std(0))
@@ -192,6 +192,9 @@ def main(argv=None):
     ap.add_argument("--stride", type=int, default=4, help="train on every n-th frame (random phase per epoch)")
     ap.add_argument("--thin", type=int, default=1, help="keep every n-th training frame in memory (--stride "
                                                          "counts frames of the episode, a multiple of it)")
+    ap.add_argument("--object-hand", default="all", choices=("all", "transport"),
+                    help="hand features the object scorer reads (setmodel.IntentSet; 'transport': tried in "
+                         "session 3, not better)")
     ap.add_argument("--layouts-per-user", type=int, default=12)
     ap.add_argument("--patience", type=int, default=2, help="stop after this many epochs without a better "
                                                              "validation score")
@@ -228,7 +231,7 @@ def main(argv=None):
     if a.finish:
         from tradedctl.intent.setmodel import IntentSet
         ck = torch.load(out / "intent_set.ckpt", weights_only=False)
-        m = IntentSet(a.hidden)
+        m = IntentSet(a.hidden, a.object_hand)
         m.load_state_dict(ck["best"])
         m.eval()
         hist = ck["hist"]
@@ -236,7 +239,7 @@ def main(argv=None):
                 "best_epoch": int(np.argmax([h["val_object"] + h["val_direction"] for h in hist]))}
     else:
         m, info = train(tr, val, a.epochs, a.seed, stride=a.stride // a.thin, hidden=a.hidden, ckpt=out / "intent_set.ckpt",
-                        patience=a.patience)
+                        patience=a.patience, object_hand=a.object_hand)
     cal = calibrate(m, cal_val)
     print(f"calibration: {cal}", flush=True)
     meta = {"seed": a.seed, "families": a.families, "kinds": [k for k, _ in KIND_MIX], "episodes": len(tr),

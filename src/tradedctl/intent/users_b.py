@@ -116,6 +116,27 @@ class PersonB:
             bias=rng.normal(0.0, 0.008, 3), drift=rng.uniform(0.0, 0.003), tremor=rng.uniform(0.0003, 0.0012),
             tremor_hz=rng.uniform(6.0, 11.0), drop_rate=rng.uniform(0.001, 0.005))
 
+    @classmethod
+    def draw_wide(cls, rng: np.random.Generator) -> "PersonB":
+        """A person of the held-out condition ``c``: family B's motion model with its
+        timing and approach parameters drawn from wider ranges than :meth:`draw`'s
+        (faster and slower strokes, a pre-grasp point from 0 (a direct approach) to
+        9 cm, a palm turn from 20 % to 95 % of the reach, up to 40 % of it with the
+        transport, more wrist noise, more curvature). No training, model or rule
+        choice sees these persons: they stand for reaches from a generator we do
+        not have."""
+        lo = rng.uniform(0.3, 1.0)
+        return cls(
+            speed=rng.uniform(0.8, 1.5), rest_range=(lo, min(lo + rng.uniform(0.2, 1.0), 1.8)),
+            hold=rng.uniform(0.3, 1.2), undershoot=rng.uniform(0.75, 0.98), pause_p=rng.uniform(0.0, 0.8),
+            pre_offset=rng.uniform(0.0, 0.09), curvature=rng.uniform(0.0, 0.05),
+            turn_onset=rng.uniform(0.2, 0.95), turn_duration=rng.uniform(0.2, 1.0),
+            pre_turn=rng.uniform(0.0, 0.4), roll_noise=np.deg2rad(rng.uniform(3.0, 12.0)),
+            top_pitch=rng.uniform(-1.0, -0.25), right_roll=rng.uniform(0.9, 1.8),
+            yaw_follow=rng.uniform(0.0, 1.0), grab_final=rng.uniform(0.6, 1.0),
+            bias=rng.normal(0.0, 0.01, 3), drift=rng.uniform(0.0, 0.004), tremor=rng.uniform(0.0002, 0.0015),
+            tremor_hz=rng.uniform(5.0, 12.0), drop_rate=rng.uniform(0.001, 0.006))
+
 
 class SimulatedUserB:
     """A seeded family-B user of kind ``normal``, ``noisy`` or ``biased`` (same
@@ -123,10 +144,10 @@ class SimulatedUserB:
     family = "b"
 
     def __init__(self, kind: str = "normal", seed: int = 0, mapping: LeapMapping | None = None,
-                 person: PersonB | None = None, rate: float = FRAME_RATE):
+                 person: PersonB | None = None, rate: float = FRAME_RATE, family: str = "b"):
         if kind not in USER_KINDS:
             raise ValueError(f"unknown user kind {kind!r}; known: {USER_KINDS}")
-        self.kind, self.seed, self.rate = kind, int(seed), float(rate)
+        self.kind, self.seed, self.rate, self.family = kind, int(seed), float(rate), family
         self.mapping = mapping or LeapMapping()
         self.person = person or PersonB.draw(np.random.default_rng([self.seed, 11]))
         self._rng = np.random.default_rng([self.seed, 12])
@@ -218,5 +239,5 @@ class SimulatedUserB:
         moving = np.nonzero(speed > 0.05 * speed.max())[0]
         onset_i = int(moving[0]) if len(moving) else n_rest
         return Episode(frames, onset_i, target, direction, layout, self.kind,
-                       meta={"rest": rest, "reach": reach, "hold": hold, "goal_leap": grab_pt, "family": "b",
+                       meta={"rest": rest, "reach": reach, "hold": hold, "goal_leap": grab_pt, "family": self.family,
                              "pause": pause, "turn_onset_s": onset, "pre_grasp_leap": pre})
