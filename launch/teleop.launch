@@ -12,7 +12,7 @@
          model:=set|mlp|gru          intent model (set, the default: any number of objects, calibrated
                                      temperatures for the calibrated goal rule; mlp / gru: 3 objects)
          model_dir:=                 its weights directory ('' = the package's models/)
-         family:=a|b                 the simulated user's family (tradedctl.intent.families)
+         family:=a|b|c               the simulated user's family (tradedctl.intent.families; c: held out)
          goal_rule:=calibrated|paper the intent node's goal rule (default: config/intent.yaml's);
                                      traded_control acts on its goal_identified
          result_file:=               write the episode's Table III row there (JSON)

@@ -75,7 +75,11 @@ def plot_timeline(timeline: dict, picks, title: str, path: Path):
     fig, ax = plt.subplots(3, 1, figsize=(11, 7), sharex=True)
     ax[0].plot(t, np.asarray(tl["speed"], dtype=float), lw=0.8)
     ax[0].set_ylabel("hand speed (m/s)")
-    po = np.asarray(tl["p_object"], dtype=float).reshape(len(t), -1)
+    rows = [np.atleast_1d(np.asarray(r if r is not None else [], dtype=float)) for r in tl["p_object"]]
+    width = max([len(r) for r in rows] + [len(tl["names"] or [])])
+    po = np.full((len(t), width), np.nan)      # the set model's object list shrinks as objects are picked
+    for i, r in enumerate(rows):
+        po[i, :len(r)] = r
     for i, n in enumerate(tl["names"] or []):
         ax[1].plot(t, po[:, i], lw=0.8, label=n)
     ax[1].set_ylabel("P(object)")
@@ -155,8 +159,9 @@ def main(argv=None):
                     help="the intent side's goal rule (default: config/intent.yaml's, as the intent node)")
     ap.add_argument("--intent-model-dir", default="", help="the intent model's weights directory "
                                                             "('' = the package's models/)")
-    ap.add_argument("--family", default="a", choices=("a", "b"), help="the simulated users' family "
-                                                                      "(tradedctl.intent.families)")
+    ap.add_argument("--family", default="a", choices=("a", "b", "c"), help="the simulated users' family "
+                                                                           "(tradedctl.intent.families; c: the "
+                                                                           "held-out condition)")
     ap.add_argument("--out", type=Path, default=Path("results/teleop"))
     ap.add_argument("--quick", action="store_true", help="2 episodes, normal user")
     ap.add_argument("--ros", action="store_true", help="run the episodes through teleop.launch")
