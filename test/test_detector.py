@@ -192,3 +192,27 @@ def test_shipped_weights_name_objects_by_shape(shipped):
             assert c["false_pos"] <= 1, (app, c)
     finally:
         w.close()
+
+
+def test_occluding_placement_puts_objects_in_front_of_each_other():
+    """The partial-occlusion test set's placement: seeded, footprints apart, every object after the
+    first nearer the camera (on the table) than some object placed before it."""
+    from tradedctl.perception.dataset import occluding_placement
+    from tradedctl.scene.camera import HEAD_CAMERA_EYE
+    from tradedctl.scene.scenes import footprint, polygon_distance
+    from tradedctl.geometry import rot_z  # noqa: F401  (the poses are rot_z yaws)
+    eye = np.asarray(HEAD_CAMERA_EYE)
+    names = ["cube", "jug", "cup", "teapot"]
+    a = occluding_placement(names, np.random.default_rng(3), eye)
+    b = occluding_placement(names, np.random.default_rng(3), eye)
+    assert list(a) == list(b) and all(np.allclose(a[n], b[n]) for n in a)
+    assert len(a) >= 2 and list(a)[0] == "cube"
+    polys = {n: footprint(n) @ T[:2, :2].T + T[:2, 3] for n, T in a.items()}
+    ks = list(a)
+    for i, n in enumerate(ks):
+        assert np.allclose(a[n][:3, 2], [0, 0, 1])                      # upright
+        for m in ks[:i]:
+            assert polygon_distance(polys[n], polys[m]) >= 0.005 - 1e-9
+        if i:
+            d = lambda k: np.linalg.norm(a[k][:2, 3] - eye[:2])     # noqa: E731
+            assert any(d(n) < d(m) for m in ks[:i]), n

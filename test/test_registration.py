@@ -176,3 +176,23 @@ def test_mesh_pose_gets_the_handle_side_right_on_renders():
         w.close()
     allv = sum(errs.values(), [])
     assert np.median(allv) < 10 and sum(e > 30 for e in allv) <= 1, errs
+
+
+def test_mesh_pose_stands_the_object_on_the_table(frame):
+    """Upright objects resting on the table get their frame's origin on the table read around the
+    mask (within 5 mm); a cloud lifted 10 cm above it is not pulled down."""
+    from scipy.ndimage import binary_erosion
+    f, poses = frame
+    cam = f.camera
+    up = np.asarray(cam.T_base_camera)[:3, :3].T @ np.array([0.0, 0.0, 1.0])
+    Tcb = invert(cam.T_base_camera)
+    from tradedctl.scene.catalogue import spec
+    for n in ("teapot", "cup", "cube"):
+        m = f.seg == spec(n).class_id
+        pts = cam.backproject(f.depth, binary_erosion(m))
+        gt = (Tcb @ poses[n])[:3, 3] @ up
+        table = R.resting_height(pts, n, up, f.depth, cam, m)
+        assert table is not None and abs(table - gt) < 0.005, n
+        r = R.mesh_pose(pts, n, up_cam=up, depth=f.depth, camera=cam, mask=m, upright=True)
+        assert abs(r.T[:3, 3] @ up - gt) < 0.005, n
+        assert R.resting_height(pts + 0.10 * up, n, up, f.depth, cam, m) is None, n

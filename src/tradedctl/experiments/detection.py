@@ -14,7 +14,14 @@ heldout_head           heldout hues  head         9002
 swap_head              swapped       head         9003
 catalogue_pitch30      catalogue     pitch30      9004
 catalogue_pitch60      catalogue     pitch60      9005
+occluded_head          catalogue     head         9006
 =====================  ============  ===========  ====
+
+``occluded_head`` is the partial-occlusion set (``dataset --occlude``, arms
+out in 70 % of the renders): objects placed in front of each other and an
+arm pose chosen to hide part of them, so that many objects are 50-90 %
+visible; it is not in the default ``--conditions`` (run it with
+``--conditions occluded_head``).
 
 ``heldout``: objects painted in hues the training renders never had
 (``dataset.HELDOUT_HUE``); ``swap``: every object in another object's
@@ -70,7 +77,11 @@ CONDITIONS = {
     "swap_head": ("swap", "head", 9003),
     "catalogue_pitch30": ("catalogue", "pitch30", 9004),
     "catalogue_pitch60": ("catalogue", "pitch60", 9005),
+    "occluded_head": ("catalogue", "head", 9006),
 }
+#: Conditions rendered with ``dataset.generate(occlude=True)`` and this share of renders with arms out.
+OCCLUDED = {"occluded_head": 0.7}
+DEFAULT_CONDITIONS = ("catalogue_head", "heldout_head", "swap_head", "catalogue_pitch30", "catalogue_pitch60")
 BASELINE = PACKAGE_ROOT / "models" / "maskrcnn_tiny.pt"
 NEW = PACKAGE_ROOT / "models" / "maskrcnn_rgbd.pt"
 BUCKETS = np.array([0.0, 0.1, 0.3, 0.5, 0.7, 0.9, 1.01])
@@ -163,7 +174,7 @@ def share_rate(vis, lo=0.5, hi=0.9):
 def main(argv=None):
     ap = argparse.ArgumentParser(description="Mask R-CNN detection / error rate per test condition")
     ap.add_argument("--n", type=int, default=200, help="renders per condition")
-    ap.add_argument("--conditions", default=",".join(CONDITIONS))
+    ap.add_argument("--conditions", default=",".join(DEFAULT_CONDITIONS))
     ap.add_argument("--out", default="results/detection")
     ap.add_argument("--weights", default=str(NEW), help="the detector under test")
     ap.add_argument("--baseline", default=str(BASELINE), help="'' for none")
@@ -189,7 +200,10 @@ def main(argv=None):
         app, cam, seed = CONDITIONS[c]
         data = Path(f"datasets/det_test_{c}")
         if not (data / "meta.json").is_file():
-            generate(data, max(n, a.n), seed, appearance=app, camera=cam)
+            if c in OCCLUDED:
+                generate(data, max(n, a.n), seed, p_arms=OCCLUDED[c], appearance=app, camera=cam, occlude=True)
+            else:
+                generate(data, max(n, a.n), seed, appearance=app, camera=cam)
         for tag, wpath, shape in models:
             det = Detector.load(wpath or None, score_threshold=a.score)
             res[(c, tag)] = evaluate(det, data, n, shape=shape, noise_seed=a.noise_seed)

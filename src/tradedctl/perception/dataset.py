@@ -35,6 +35,12 @@ the objects by their shape, not their paint, issue 17). Per render and seeded:
   30 deg (azimuth 117 deg) / from 1.0 m at 60 deg.
 * occlusion: random arm poses in ``--p-arms`` of the samples, and object gaps
   of 0.5-4 cm so that neighbours hide each other (with ``train`` appearance).
+  ``--occlude`` (the partial-occlusion test set, issue 17): the scene is built
+  so that objects hide each other on purpose (:func:`occluding_placement`):
+  every object after the first is put between the camera and an object
+  already placed, shifted sideways, so that it hides a part of it; in
+  ``--p-arms`` of the renders the arms take the one of 6 random poses that
+  leaves the most objects 50-90 % visible.
 
 Shards also hold ``depth`` (K, h, w) uint16 millimetres (0 = no return),
 ``T_base_camera`` (K, 4, 4) and ``poses`` (K, 7, 4, 4) ``T_base_obj`` per
@@ -60,6 +66,8 @@ from tqdm import tqdm
 from tradedctl.scene.catalogue import CATALOGUE, OBJECT_NAMES
 
 SHARD = 100
+#: Random arm poses tried per render of the occlusion set (``--occlude``).
+OCCLUDE_ARM_TRIES = 6
 #: Hue band (HSV hue in [0, 1)) never painted on an object in training: yellow-green/chartreuse,
 #: which no catalogue colour is near. The ``heldout`` test colours are drawn from its inner part
 #: (:data:`HELDOUT_TEST_HUE`) so that training-time colour jitter cannot reach them either.
@@ -110,6 +118,60 @@ def _train_hue(rng) -> float:
     lo, hi = HELDOUT_HUE
     h = rng.uniform(0.0, 1.0 - (hi - lo))
     return h if h < lo else h + (hi - lo)
+
+
+def occluding_placement(names, rng: np.random.Generator, eye, gap: float = 0.005,
+                        tries: int = 200) -> dict:
+    """``{name: T_base_obj}`` upright on the table, built so that objects hide each other: the
+    first object anywhere in the placement region; each next one in front of a random object
+    already placed, on the table ray toward the camera ``eye`` (base frame), at a distance that
+    keeps the footprints ``gap`` apart (plus 0-3 cm) and shifted sideways by up to 0.6 of the
+    two objects' radii (uniform; an object is put in front of one not taller than itself where
+    there is one), so that it hides anything from nothing to most of the one behind.
+    Objects that find no such place are left out (at least one stays). Footprints as
+    ``scene.scenes.place``; the region is widened 10 cm toward the camera."""
+    from tradedctl.geometry import make_pose, rot_z
+    from tradedctl.scene import workspace
+    from tradedctl.scene.scenes import footprint, polygon_distance
+
+    def spec_height(m):
+        return float(CATALOGUE[m].extents[2])
+    x_rng = (workspace.PLACEMENT_X[0] - 0.10, workspace.PLACEMENT_X[1])
+    y_rng = (workspace.PLACEMENT_Y[0] - 0.05, workspace.PLACEMENT_Y[1] + 0.05)
+    eye_xy = np.asarray(eye, float)[:2]
+    placed, polys = {}, []
+    for k, n in enumerate(names):
+        fp = footprint(n)
+        r_n = float(np.linalg.norm(fp, axis=1).max())
+        for _ in range(tries):
+            yaw = rng.uniform(-np.pi, np.pi)
+            if not placed:
+                c = np.array([rng.uniform(*workspace.PLACEMENT_X), rng.uniform(*workspace.PLACEMENT_Y)])
+            else:
+                # hide one that is not taller (a low object in front hides little at a steep camera)
+                hs = [spec_height(m) for m in placed]
+                low = [i for i, h in enumerate(hs) if h <= spec_height(n) + 0.01] or list(range(len(polys)))
+                j = int(low[int(rng.integers(len(low)))])
+                cj, rj, _ = polys[j]
+                ray = eye_xy - cj
+                ray /= max(np.linalg.norm(ray), 1e-9)
+                side = np.array([-ray[1], ray[0]])
+                lat = rng.uniform(-0.6, 0.6) * (r_n + rj)
+                # the nearest distance along the ray that keeps the footprints apart
+                for along in np.arange(0.0, r_n + rj + 0.1, 0.005):
+                    c = cj + along * ray + lat * side
+                    poly = fp @ rot_z(yaw)[:2, :2].T + c
+                    if all(polygon_distance(poly, q) >= gap for _, _, q in polys):
+                        break
+                c = c + rng.uniform(0.0, 0.03) * ray
+            poly = fp @ rot_z(yaw)[:2, :2].T + c
+            if not (x_rng[0] <= c[0] <= x_rng[1] and y_rng[0] <= c[1] <= y_rng[1]):
+                continue
+            if all(polygon_distance(poly, q) >= gap for _, _, q in polys):
+                polys.append((c, r_n, poly))
+                placed[n] = make_pose(rot_z(yaw), (c[0], c[1], workspace.TABLE_TOP_Z))
+                break
+    return placed
 
 
 def random_appearance(rng: np.random.Generator, mode: str, names=OBJECT_NAMES) -> dict:
@@ -167,28 +229,56 @@ def random_camera_pose(rng: np.random.Generator, mode: str):
 
 
 def render_sample(world, rng: np.random.Generator, p_arms: float, seed: int, home: dict | None,
-                  appearance: str = "catalogue", camera: str = "head", base_camera=None):
+                  appearance: str = "catalogue", camera: str = "head", base_camera=None,
+                  occlude: bool = False):
     """One random scene -> (rgb, seg, names, depth, T_base_camera, poses) at the world camera's
-    resolution (``base_camera``: the camera model whose pose ``camera`` changes)."""
-    names = random_objects(rng)
+    resolution (``base_camera``: the camera model whose pose ``camera`` changes; ``occlude``:
+    objects placed to hide each other, :func:`occluding_placement`)."""
+    names = random_objects(rng, min_n=2 if occlude else 1)
     app_rng = np.random.default_rng([seed, 17])   # appearance/camera: own stream, same scenes
     if home is not None:
         world.set_joint_positions(home)
-    gap = {} if appearance != "train" else {"gap": float(app_rng.uniform(0.005, 0.04))}
-    for _ in range(5):
-        try:
-            poses = world.set_scene(names, seed=seed, settle=0.02, **gap)
-            break
-        except ValueError:
-            names = names[:-1] or [names[0]]
-            seed += 7919
+    def set_camera():
+        if base_camera is not None:
+            T = random_camera_pose(app_rng, camera)
+            world.camera = base_camera if T is None else base_camera.with_pose(T)
+
+    if occlude:
+        set_camera()    # first: the placement needs the eye
+        order = list(rng.permutation(names))
+        placement = occluding_placement(order, rng, world.camera.T_base_camera[:3, 3])
+        world.set_object_poses(placement, settle=0.02)
+        names = list(placement)
+    else:
+        gap = {} if appearance != "train" else {"gap": float(app_rng.uniform(0.005, 0.04))}
+        for _ in range(5):
+            try:
+                world.set_scene(names, seed=seed, settle=0.02, **gap)
+                break
+            except ValueError:
+                names = names[:-1] or [names[0]]
+                seed += 7919
     arms = rng.random() < p_arms
-    if arms:
+    if arms and occlude and home is not None:
+        # the arm as an occluder: of a few random arm poses, the one that hides 10-50 % of the
+        # most objects (pixel counts against the render with the arms home)
+        full = world.render().seg
+        n_full = {m: np.count_nonzero(full == CATALOGUE[m].class_id) for m in names}
+        best, best_k = None, -1
+        for _ in range(OCCLUDE_ARM_TRIES):
+            q = random_arm_pose(rng)
+            world.set_joint_positions(q)
+            sg = world.render().seg
+            k = sum(1 for m in names if n_full[m] >= 20 and
+                    0.5 <= np.count_nonzero(sg == CATALOGUE[m].class_id) / n_full[m] < 0.9)
+            if k > best_k:
+                best, best_k = q, k
+        world.set_joint_positions(best)
+    elif arms:
         world.set_joint_positions(random_arm_pose(rng))
     world.set_appearance(**random_appearance(app_rng, appearance, names))
-    if base_camera is not None:
-        T = random_camera_pose(app_rng, camera)
-        world.camera = base_camera if T is None else base_camera.with_pose(T)
+    if not occlude:
+        set_camera()    # after the appearance, as the training sets were drawn
     f = world.render()
     if arms and camera == "random" and home is not None:
         # an arm right in front of a randomly placed camera hides the whole scene: render
@@ -201,7 +291,8 @@ def render_sample(world, rng: np.random.Generator, p_arms: float, seed: int, hom
 
 
 def generate(out, n: int, seed: int, p_arms: float = 0.5, scale: int = 2, noise: bool = False,
-             progress: bool = True, appearance: str = "catalogue", camera: str = "head"):
+             progress: bool = True, appearance: str = "catalogue", camera: str = "head",
+             occlude: bool = False):
     """Render ``n`` samples into shards under ``out`` (resumable)."""
     from tradedctl.scene.camera import CameraModel
     from tradedctl.sim.world import World
@@ -224,7 +315,7 @@ def generate(out, n: int, seed: int, p_arms: float = 0.5, scale: int = 2, noise:
             i = s * SHARD + j
             rng = np.random.default_rng([seed, i])
             rgb, seg, _, depth, T_cam, obj = render_sample(world, rng, p_arms, seed * 1_000_003 + i, home,
-                                                            appearance, camera, base_camera)
+                                                            appearance, camera, base_camera, occlude)
             rgbs.append(rgb)
             segs.append(seg.astype(np.uint8))
             depths.append(np.where(np.isfinite(depth), np.round(depth * 1000.0), 0).astype(np.uint16))
@@ -241,7 +332,7 @@ def generate(out, n: int, seed: int, p_arms: float = 0.5, scale: int = 2, noise:
     bar.close()
     (out / "meta.json").write_text(json.dumps(
         {"n": n, "seed": seed, "p_arms": p_arms, "scale": scale, "noise": noise,
-         "appearance": appearance, "camera": camera, "heldout_hue": list(HELDOUT_HUE),
+         "appearance": appearance, "camera": camera, "occlude": occlude, "heldout_hue": list(HELDOUT_HUE),
          "classes": list(OBJECT_NAMES)}, indent=2) + "\n")
     return out
 
@@ -325,8 +416,10 @@ def main(argv=None):
     ap.add_argument("--noise", action="store_true")
     ap.add_argument("--appearance", default="catalogue", choices=APPEARANCES)
     ap.add_argument("--camera", default="head", help="head, random, pitch30, pitch60 (see module doc)")
+    ap.add_argument("--occlude", action="store_true", help="objects placed to hide each other")
     a = ap.parse_args(argv)
-    generate(a.out, a.n, a.seed, a.p_arms, a.scale, a.noise, appearance=a.appearance, camera=a.camera)
+    generate(a.out, a.n, a.seed, a.p_arms, a.scale, a.noise, appearance=a.appearance, camera=a.camera,
+             occlude=a.occlude)
 
 
 if __name__ == "__main__":

@@ -317,6 +317,29 @@ YAW_SEARCH = {"none": (360.0, 10.0), "z2": (180.0, 10.0), "cube": (90.0, 15.0), 
 RENDER_WEIGHT = 0.03
 
 
+#: The least score margin of the plateau of equally good yaws (mesh_pose_rendered; 0.002 in session 2,
+#: lowered on the development scenes of ``initialization --seed 5``: it swallowed a barely seen handle)
+PLATEAU_FLOOR = 0.001
+#: The final yaw polish (coordinate descent, deg per step size, at most POLISH_MOVES moves each).
+POLISH_DEG = (8.0, 4.0, 2.0, 1.0)
+POLISH_MOVES = 3
+
+
+def _yaw_about(R, z) -> float:
+    """Yaw (deg) of the object's x axis about the unit axis ``z`` (against a fixed reference)."""
+    x = R[:, 0] - z * (R[:, 0] @ z)
+    a = np.array([1.0, 0, 0]) if abs(z[0]) < 0.9 else np.array([0, 1.0, 0])
+    e1 = a - z * (a @ z)
+    e1 /= np.linalg.norm(e1)
+    e2 = np.cross(z, e1)
+    return float(np.degrees(np.arctan2(x @ e2, x @ e1)))
+
+
+def _wrap_deg(d, span) -> float:
+    """``d`` wrapped into (-span/2, span/2]."""
+    return float((d + span / 2.0) % span - span / 2.0)
+
+
 @lru_cache(maxsize=None)
 def _model_tree(name: str):
     """cKDTree of ``model_points(name)`` in the object frame (cached): observed points are mapped
@@ -379,18 +402,54 @@ def _clouds(points_cam, name, seed, n_obs, refine_scale, n_model, coarse_model: 
                            centroid=centroid, centre=centroid + ray * radius)
 
 
+#: resting_height: the observed top (97th percentile of the points' heights) may stand at most
+#: this above the object's upright height over the table read around the mask (m)
+REST_TOL = 0.02
+
+
+def resting_height(points_cam, name, up_cam, depth, camera, mask):
+    """The table's height under a detection (``shape_labels.table_height``; along the unit
+    ``up_cam``, camera frame) when the object seems to stand on it, else None: no observed point
+    (2nd percentile of the heights) more than 1 cm below the table, and the observed top (97th
+    percentile) at most the object's upright height plus :data:`REST_TOL` above it (a lifted
+    object, or a table misread, fails one of them). The lowest points are not required to touch
+    the table: a bulging body (teapot, jug) or a neighbour in front hides the base."""
+    from tradedctl.perception.shape_labels import table_height
+    table, _ = table_height(np.asarray(mask, bool), np.asarray(depth), camera, up_cam)
+    if not np.isfinite(table):
+        return None
+    h = np.asarray(points_cam, float).reshape(-1, 3) @ up_cam
+    low, top = float(np.percentile(h, 2)), float(np.percentile(h, 97))
+    ok = low >= table - 0.01 and top <= table + float(spec(name).extents[2]) + REST_TOL
+    return float(table) if ok else None
+
+
 def mesh_pose_rendered(points_cam, name, up_cam, depth, camera, mask, upright=True, n_obs=100,
                        refine_scale=1.5, n_model=150, refine_iters=15, w=0.1, seed=0,
-                       render_weight=RENDER_WEIGHT, polish_deg=(6.0, 3.0),
-                       plateau_tol: float = 0.1) -> MeshPoseResult:
+                       render_weight=RENDER_WEIGHT, polish_deg=POLISH_DEG, polish_moves: int = POLISH_MOVES,
+                       polish_others: bool = True, plateau_tol: float = 0.1,
+                       on_table: bool = True) -> MeshPoseResult:
     """The symmetry-aware search (module doc): yaws about ``up_cam`` over the object's distinct range
     (:data:`YAW_SEARCH` by ``ObjectSpec.symmetry``), translation-only ICP each, scored by the mean
     distance plus ``render_weight`` x :class:`RenderContext` score; the best three refined by CPD
-    (kept upright when ``upright``) and a local yaw polish."""
+    (kept upright when ``upright``) and a local yaw polish (coordinate descent over
+    :data:`POLISH_DEG`) of the best and of the best candidate at another yaw."""
     c = _clouds(points_cam, name, seed, n_obs, refine_scale, n_model, coarse_model=False)
     obs_c, obs_f, Ym_f, c_model, centroid, centre = c.obs_c, c.obs_f, c.Ym_f, c.c_model, c.centroid, c.centre
     ctx = RenderContext(name, np.asarray(depth), camera, np.asarray(mask, bool), centroid)
     z = np.asarray(up_cam, float) / np.linalg.norm(up_cam)
+    table = resting_height(points_cam, name, z, depth, camera, mask) if (upright and on_table) else None
+
+    def snap(t):
+        # an object resting upright on the table has its frame's origin on the table top
+        if table is None:
+            return t
+        return t + (table - t @ z)[:, None] * z[None]
+
+    def ticp(R, t, obs, iterations=4):
+        for _ in range(iterations):
+            t = snap(_translate_icp(name, obs, R, t, iterations=1))
+        return t
     span, step = YAW_SEARCH.get(spec(name).symmetry, YAW_SEARCH["none"])
     n = max(1, int(round(span / step)))
     base = _up_rotations(z, 1)[0]
@@ -398,7 +457,7 @@ def mesh_pose_rendered(points_cam, name, up_cam, depth, camera, mask, upright=Tr
     Rz = Rotation.from_rotvec(yaws[:, None] * z[None]).as_matrix()
     R = Rz @ base
     t = centre[None] - np.einsum("hij,j->hi", R, c_model)
-    t = _translate_icp(name, obs_c, R, t)
+    t = ticp(R, t, obs_c)
 
     def scores(R, t, obs):
         return _fit(name, obs, R, t) + render_weight * ctx.score(R, t)
@@ -407,7 +466,7 @@ def mesh_pose_rendered(points_cam, name, up_cam, depth, camera, mask, upright=Tr
         if not upright:
             return R, t
         Ts = [upright_projection(make_pose(R[k], t[k]), z, c_model) for k in range(len(R))]
-        return np.array([T[:3, :3] for T in Ts]), np.array([T[:3, 3] for T in Ts])
+        return np.array([T[:3, :3] for T in Ts]), snap(np.array([T[:3, 3] for T in Ts]))
 
     sc = scores(R, t, obs_c)
     top = list(np.argsort(sc)[:3])
@@ -416,7 +475,7 @@ def mesh_pose_rendered(points_cam, name, up_cam, depth, camera, mask, upright=Tr
         # a feature that breaks the symmetry (the cup's handle) hidden behind the body leaves a
         # run of equally good yaws: take the middle of the run around the best, not a random
         # point of it (the yaw error is then at most half the run, usually far less)
-        tol = max(0.002, plateau_tol * float(np.median(sc) - sc.min()))
+        tol = max(PLATEAU_FLOOR, plateau_tol * float(np.median(sc) - sc.min()))
         good = sc <= sc.min() + tol
         b = int(np.argmin(sc))
         lo = hi = 0
@@ -435,20 +494,37 @@ def mesh_pose_rendered(points_cam, name, up_cam, depth, camera, mask, upright=Tr
     k = int(np.argmin(sc))
     if plateau is not None:
         j = len(top)     # the refined middle of the run, unless another yaw is clearly better
-        if sc[j] <= sc[k] + max(0.002, plateau_tol * float(np.median(sc) - sc.min())):
+        if sc[j] <= sc[k] + max(PLATEAU_FLOOR, plateau_tol * float(np.median(sc) - sc.min())):
             k = j
             polish_deg = ()
-    R_best, t_best, s_best = Rc[k], tc[k], float(sc[k])
-    for deg in polish_deg:
-        angs = np.radians([-deg, deg])
-        Rp = Rotation.from_rotvec(angs[:, None] * z[None]).as_matrix() @ R_best
-        c_cam = R_best @ c_model + t_best
-        tp = c_cam[None] - np.einsum("hij,j->hi", Rp, c_model)
-        tp = _translate_icp(name, obs_f, Rp, tp, iterations=2)
-        sp = scores(Rp, tp, obs_f)
-        j = int(np.argmin(sp))
-        if sp[j] < s_best:
-            R_best, t_best, s_best = Rp[j], tp[j], float(sp[j])
+    def polish(R_best, t_best, s_best):
+        # coordinate descent on the yaw: at each step size, move while a turn either way scores better
+        for deg in polish_deg:
+            for _ in range(polish_moves):
+                angs = np.radians([-deg, deg])
+                Rp = Rotation.from_rotvec(angs[:, None] * z[None]).as_matrix() @ R_best
+                c_cam = R_best @ c_model + t_best
+                tp = c_cam[None] - np.einsum("hij,j->hi", Rp, c_model)
+                tp = ticp(Rp, tp, obs_f, iterations=2)
+                sp = scores(Rp, tp, obs_f)
+                j = int(np.argmin(sp))
+                if sp[j] >= s_best:
+                    break
+                R_best, t_best, s_best = Rp[j], tp[j], float(sp[j])
+        return R_best, t_best, s_best
+
+    R_best, t_best, s_best = polish(Rc[k], tc[k], float(sc[k]))
+    if polish_deg and polish_others:
+        # the runner-up of another yaw (more than 2 coarse steps away) is polished too: the
+        # coarse grid may have put the right yaw's basin just below another one's
+        yaw_k = _yaw_about(Rc[k], z)
+        for j in np.argsort(sc):
+            if j == k or abs(_wrap_deg(_yaw_about(Rc[j], z) - yaw_k, span)) <= 2 * step:
+                continue
+            Rj, tj, sj = polish(Rc[j], tc[j], float(sc[j]))
+            if sj < s_best:
+                R_best, t_best, s_best = Rj, tj, sj
+            break
     T = make_pose(R_best, t_best)
     return MeshPoseResult(T, s_best, float(_fit(name, obs_f, R_best[None], t_best[None])[0]), n)
 

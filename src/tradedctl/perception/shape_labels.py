@@ -165,6 +165,34 @@ def _mode(x, bin_m: float = 0.004) -> float:
     return float(np.median(sel))
 
 
+def table_height(region_mask, depth, camera, up_cam, others: Optional[np.ndarray] = None):
+    """(height, noise) of the table under a region, along the unit ``up_cam`` in the camera frame
+    (the dot product of its points with ``up_cam``; nan, nan where too little is seen): the mode of
+    the heights of the depth pixels in a ring around the mask (``others`` kept out), in front of
+    the object (the rows below its centre) where there are enough, and the spread of the ring
+    pixels within 1 cm of it (the depth noise). Used here and by ``registration.mesh_pose``."""
+    up = np.asarray(up_cam, float)
+    up = up / np.linalg.norm(up)
+    ring_px = max(3, int(round(RING_PX * depth.shape[1] / 640.0)))
+    ring = binary_dilation(region_mask, iterations=ring_px) & ~binary_dilation(region_mask, iterations=2)
+    if others is not None:
+        ring &= ~others
+    # the table in front of the object (image rows below its centre), where a camera above the
+    # table sees table rather than the background behind it; the whole ring if that is too small
+    rows = np.nonzero(region_mask)[0]
+    front = ring.copy()
+    front[: int(rows.mean()) + 1] = False
+    rp = camera.backproject(depth, front)
+    if len(rp) < 20:
+        rp = camera.backproject(depth, ring)
+    if len(rp) < 20:
+        return float("nan"), float("nan")
+    rh = _heights(rp, up)
+    table = _mode(rh)
+    near = rh[np.abs(rh - table) < 0.01]
+    return table, (float(np.std(near)) if len(near) >= 5 else float("nan"))
+
+
 def describe(region_mask, depth, camera, up_cam, others: Optional[np.ndarray] = None,
              points=None) -> ShapeEvidence:
     """Shape evidence of one region (see module doc). ``others``: a bool image of the other
@@ -179,26 +207,10 @@ def describe(region_mask, depth, camera, up_cam, others: Optional[np.ndarray] = 
         pts = np.asarray(points, float)
     if len(pts) < 8:
         return ShapeEvidence(len(pts), float("nan"), float("nan"), float("nan"), float("nan"))
-    ring_px = max(3, int(round(RING_PX * depth.shape[1] / 640.0)))
-    ring = binary_dilation(region_mask, iterations=ring_px) & ~binary_dilation(region_mask, iterations=2)
-    if others is not None:
-        ring &= ~others
-    # the table in front of the object (image rows below its centre), where a camera above the
-    # table sees table rather than the background behind it; the whole ring if that is too small
-    rows = np.nonzero(region_mask)[0]
-    front = ring.copy()
-    front[: int(rows.mean()) + 1] = False
-    rp = camera.backproject(depth, front)
-    if len(rp) < 20:
-        rp = camera.backproject(depth, ring)
     h = _heights(pts, up)
     top = float("nan")
-    noise = float("nan")
-    if len(rp) >= 20:
-        rh = _heights(rp, up)
-        table = _mode(rh)
-        near = rh[np.abs(rh - table) < 0.01]
-        noise = float(np.std(near)) if len(near) >= 5 else float("nan")
+    table, noise = table_height(region_mask, depth, camera, up, others)
+    if np.isfinite(table):
         top = float(np.percentile(h, 97) - table)
     flat = pts - np.outer(h, up)
     flat = flat - flat.mean(0)
