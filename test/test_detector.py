@@ -216,3 +216,25 @@ def test_occluding_placement_puts_objects_in_front_of_each_other():
         if i:
             d = lambda k: np.linalg.norm(a[k][:2, 3] - eye[:2])     # noqa: E731
             assert any(d(n) < d(m) for m in ks[:i]), n
+
+
+def test_ensemble_merges_raw_detections_best_first():
+    from tradedctl.perception.detector import Detection, Ensemble
+
+    class Fake:
+        def __init__(self, dets, uses_depth):
+            self.dets, self.uses_depth, self.got = dets, uses_depth, None
+
+        def raw(self, rgb, depth=None):
+            self.got = depth
+            return list(self.dets)
+
+    m = np.zeros((4, 4), bool)
+    a = Fake([Detection(1, "cube", 0.6, np.zeros(4), m), Detection(2, "sphere", 0.3, np.zeros(4), m)], True)
+    b = Fake([Detection(1, "cube", 0.9, np.zeros(4), m), Detection(3, "lego_toy", 0.7, np.zeros(4), m)], False)
+    e = Ensemble([a, b], score_threshold=0.5)
+    depth = np.ones((4, 4), np.float32)
+    raw = e.raw(np.zeros((4, 4, 3), np.uint8), depth)
+    assert [d.score for d in raw] == [0.9, 0.7, 0.6, 0.3]
+    assert a.got is depth and b.got is None and e.uses_depth
+    assert [(d.label, d.score) for d in e.detect(np.zeros((4, 4, 3), np.uint8), depth)] == [(1, 0.9), (3, 0.7)]

@@ -46,7 +46,8 @@ the catalogue; each object once); ``--noise-seed`` adds Kinect noise to the
 depth. The ``new`` rows are the RGB-D, colour-randomised weights
 (``models/maskrcnn_rgbd.pt``), the baseline rows the first weights (the
 default ``models/maskrcnn_tiny.pt``, trained on the catalogue colours from
-the head camera only), the chance row
+the head camera only), ``both+shape`` the two together (``detector.Ensemble``:
+every raw detection of both, named by the shape labels), the chance row
 a detector that names a matched object at random (error 6/7).
 
     python -m tradedctl.experiments.detection
@@ -65,7 +66,7 @@ from tqdm import tqdm
 
 from tradedctl import PACKAGE_ROOT
 from tradedctl.perception.dataset import generate, load_shards
-from tradedctl.perception.detector import Detector, detection_rates, match_detections
+from tradedctl.perception.detector import Detector, Ensemble, detection_rates, match_detections
 from tradedctl.perception.shape_labels import label_by_shape
 from tradedctl.scene.camera import CameraModel
 from tradedctl.scene.catalogue import OBJECT_NAMES
@@ -190,6 +191,8 @@ def main(argv=None):
     models = [("new", a.weights, False)] + ([] if a.no_shape else [("new+shape", a.weights, True)])
     if a.baseline:
         models += [("baseline", a.baseline, False)] + ([] if a.no_shape else [("base+shape", a.baseline, True)])
+        if not a.no_shape:
+            models += [("both+shape", (a.weights, a.baseline), True)]
     out = Path(a.out)
     out.mkdir(parents=True, exist_ok=True)
     res = {}
@@ -205,7 +208,10 @@ def main(argv=None):
             else:
                 generate(data, max(n, a.n), seed, appearance=app, camera=cam)
         for tag, wpath, shape in models:
-            det = Detector.load(wpath or None, score_threshold=a.score)
+            if isinstance(wpath, tuple):
+                det = Ensemble([Detector.load(w) for w in wpath], score_threshold=a.score)
+            else:
+                det = Detector.load(wpath or None, score_threshold=a.score)
             res[(c, tag)] = evaluate(det, data, n, shape=shape, noise_seed=a.noise_seed)
     print(f"detection: {n} test renders per condition (own seeds), score >= {a.score}, depth noise "
           f"{'Kinect, seed %d' % a.noise_seed if a.noise_seed is not None else 'none'}; "

@@ -283,6 +283,31 @@ class Detector:
         return dets
 
 
+class Ensemble:
+    """Several detectors over one image (e.g. the RGB-D weights and the first RGB weights): ``raw``
+    is all their raw detections, best first, so that ``shape_labels`` groups them into regions
+    and names each by the best score any member gave a class plus the shape evidence; ``detect``
+    as :meth:`Detector.detect`. Issue 17: on the partial-occlusion renders the RGB-D weights miss
+    cluttered objects the RGB weights find, and the RGB weights name by paint, which the shape
+    labels overrule."""
+
+    def __init__(self, detectors, score_threshold: float = 0.5):
+        self.detectors = list(detectors)
+        self.score_threshold = float(score_threshold)
+
+    @property
+    def uses_depth(self) -> bool:
+        return any(d.uses_depth for d in self.detectors)
+
+    def raw(self, rgb, depth=None) -> list:
+        out = []
+        for d in self.detectors:
+            out += d.raw(rgb, depth if d.uses_depth else None)
+        return sorted(out, key=lambda d: -d.score)
+
+    detect = Detector.detect
+
+
 def targets_from_seg(seg, min_pixels: int = 1):
     """Mask R-CNN targets from a class-id segmentation (one instance per
     class id): dict(boxes (N,4) float, labels (N,) int64, masks (N,H,W) uint8)."""
