@@ -243,3 +243,17 @@ def test_a_plan_failing_while_only_the_initialiser_is_down_is_the_plans_own():
     rep = tc.run_pick(cmd)
     assert not rep.planned and ports.calls.count("plan grasp") == 1    # not retried for the initialiser
     assert any("find" in f for f in rep.faults)                        # ... but the find after it waits for it
+
+
+def test_a_resync_that_sees_nothing_again_and_again_tracks_from_the_last_estimates():
+    """The arm over the table hides every remaining object from a restarted tracker's find:
+    after resync_patience finds that saw none, they are tracked from their last estimates
+    (the fault benchmark's seed-4 episode re-found nothing for 200 s before this)."""
+    tc, ports, clock = faulty_machine([])
+    tc.remember(["cup", "cube"])
+    tc.resync_needed, tc.resync_patience = True, 3
+    ports.find = lambda names: (ports.calls.append("find (hidden)"), Found({}, "cup: not detected; cube: not detected"))[1]
+    tracked = []
+    ports.track = lambda names: (tracked.append(list(names)), "")[1]
+    assert [tc.resync() for _ in range(3)] == [False, False, True]
+    assert len(tracked) == 1 and {"cube", "cup"} <= set(tracked[0]) and not tc.resync_needed

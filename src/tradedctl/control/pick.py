@@ -109,7 +109,7 @@ class TradedControl:
                  log: Callable[[str], None] = lambda s: None,
                  score: Callable[[str], None] = None, recovery=None, resume_timeout: float = 120.0,
                  fault_grace: float = 2.0, max_resumes: int = 3, not_needed=("intent", "hand_replay"),
-                 needs: Optional[Dict[str, set]] = None):
+                 needs: Optional[Dict[str, set]] = None, resync_patience: int = 5):
         self.sv = supervisor
         self.picked = set()         # objects this episode has picked (the robot's verdict)
         self.perception = perception
@@ -130,6 +130,10 @@ class TradedControl:
         self.needs = needs
         self.known = set()          # every object perceived in this episode (what a restarted tracker is given)
         self.resync_needed = False  # the tracker restarted (empty): find and track the remaining objects
+        #: finds in a row that saw none of the objects before a resync tracks them all from
+        #: their last estimates
+        self.resync_patience = int(resync_patience)
+        self._resync_misses = 0
         self.busy = False           # a pick is running (its worker resyncs; else the driver calls resync)
         self._perceiving = threading.RLock()
 
@@ -319,13 +323,24 @@ class TradedControl:
             found = self.perception.find(names)
             got = [n for n in names if n in found.poses]
             if not got:
-                self.log(f"resync: nothing found ({found.message}); will retry")
-                self.stage = stage
-                return False
+                self._resync_misses += 1
+                if self._resync_misses < self.resync_patience:
+                    self.log(f"resync: nothing found ({found.message}); will retry")
+                    self.stage = stage
+                    return False
+                # nothing seen again and again (the arm over the table hides them, or the camera
+                # is blocked): track them all from their last estimates; the tracker flags the
+                # ones the depth does not support, and the initializer re-finds those once visible
+                self.log(f"resync: nothing found {self._resync_misses} times ({found.message}); "
+                         f"tracking {', '.join(names)} from their last estimates")
             # the ones not found (e.g. the object in the gripper, hard to detect there) from
             # their last estimates, where there are any
             tracked = names
             err = self.perception.track(names) if len(got) < len(names) else "not tried"
+            if err and not got:
+                self.log(f"resync: tracking from the last estimates failed: {err}; will retry")
+                self.stage = stage
+                return False
             if err:
                 tracked = got
                 err = self.perception.track(got)
@@ -334,6 +349,7 @@ class TradedControl:
                 self.log(f"resync: re-tracking failed: {err}; will retry")
                 return False
             self.resync_needed = False
+            self._resync_misses = 0
             wait = getattr(self.perception, "wait_ready", None)
             if wait is not None:
                 wait(10.0)
