@@ -198,7 +198,8 @@ def main(argv=None):
     res = {}
     if a.rows:
         models = [m for m in models if m[0] in a.rows.split(",")]
-    main_tag = "new+shape" if any(m[0] == "new+shape" for m in models) else "new"
+    tags = [m[0] for m in models]
+    main_tag = next((t for t in ("new+shape", "new") if t in tags), tags[0] if tags else "new")
     for c in conds:
         app, cam, seed = CONDITIONS[c]
         data = Path(f"datasets/det_test_{c}")
