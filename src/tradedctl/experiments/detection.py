@@ -69,6 +69,7 @@ from tradedctl.perception.dataset import generate, load_shards
 from tradedctl.perception.detector import Detector, Ensemble, detection_rates, match_detections
 from tradedctl.perception.shape_labels import label_by_shape
 from tradedctl.scene.camera import CameraModel
+from tradedctl.scene import workspace
 from tradedctl.scene.catalogue import OBJECT_NAMES
 
 PAPER = {"detection_rate": 92.73, "error_rate": 0.16, "images": 4798}
@@ -148,7 +149,7 @@ def evaluate(det: Detector, data, n: int, progress=True, shape: bool = False, no
             if m:
                 p["classified"] += 1
                 p["wrong"] += int(m != g)
-            vis.append((shares.get(g, 1.0), int(m != 0), int(m != 0 and m != g)))
+            vis.append((shares.get(g, 1.0), int(m != 0), int(m != 0 and m != g), float(poses[i][g - 1][0, 3])))
     tot = detection_rates(counts)
     tot["per_class"] = per_class
     tot["visible"] = vis
@@ -247,6 +248,14 @@ def main(argv=None):
     for tag, *_ in models:
         print(f"  {tag:9s}" + "  ".join(f"[{lo:.1f},{hi:.1f}): {r:5.1f} (n={k})"
                                          for lo, hi, k, r in bucket_rates(allv[tag])))
+    x0 = workspace.PLACEMENT_X[0]
+    print(f"the same, objects inside / nearer the robot than the scenes' placement region (base x >= {x0} m):")
+    for tag, *_ in models:
+        for side, sel in (("inside", lambda v: v[3] >= x0), ("nearer", lambda v: v[3] < x0)):
+            sub = [v for v in allv[tag] if sel(v)]
+            if sub:
+                print(f"  {tag:9s} {side:6s} " + "  ".join(f"[{lo:.1f},{hi:.1f}): {r:5.1f} (n={k})"
+                                                         for lo, hi, k, r in bucket_rates(sub)))
     with open(out / "detection.csv", "w", newline="") as fh:
         wr = csv.writer(fh)
         wr.writerow(["condition", "model", "detection_rate", "error_rate", "wrong", "false_pos_per_image",
