@@ -63,6 +63,10 @@ class Ports:
             self.poses.pop(self.held, None)       # carried away: the next find will not see it
         return True, "done"
 
+    def back_out(self, plan):
+        self._enter(f"back out {plan.trajectory}", plan.duration)
+        return True, "done"
+
     def gripper(self, closed):
         self._enter("close" if closed else "open", 0.5)
         if closed and self.holding:
@@ -146,7 +150,9 @@ def test_a_gripper_that_closed_on_nothing_did_not_pick():
     assert "cup" in ports.tracked
     # a retrieve needs a held object: the arm does not carry nothing to the drop-off
     assert "plan retrieve" not in ports.calls and "execute retrieve" not in ports.calls
-    assert ports.calls[-3:] == ["open", "find", "track"] and not rep.executed
+    # the gripper opened, the arm backs out the way it came before the objects are found again
+    # (it would hide them from the camera otherwise)
+    assert ports.calls[-4:] == ["open", "back out grasp", "find", "track"] and not rep.executed
 
 
 def test_a_failed_plan_moves_nothing_and_reperceives_before_waiting():
@@ -199,3 +205,21 @@ def test_restrict_acts_on_goal_identified_over_the_objects_left():
         restrict(e, {"cup", "cube", "bowl"})
     with pytest.raises(ValueError, match="differ in length"):
         restrict(IntentEstimate(("cup",), (0.5, 0.5), ("top",), (1.0,), "cup", "top", True), set())
+
+
+def test_the_ros_robot_backs_out_along_the_reversed_trajectory():
+    """RosRobot.back_out: points reversed, times mirrored, velocities negated (no master)."""
+    import rospy
+    from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
+    from tradedctl.ros.traded_control import RosRobot
+    sent = []
+    robot = RosRobot(None, "/sim/execute_trajectory", "/sim/set_gripper")
+    robot.execute = lambda plan: (sent.append(plan), (True, "done"))[1]
+    tr = JointTrajectory(joint_names=["a", "b"])
+    for t, q, v in ((0.0, [0.0, 0.0], [0.0, 0.0]), (1.0, [0.5, -0.5], [0.4, -0.4]), (2.5, [1.0, -1.0], [0.0, 0.0])):
+        tr.points.append(JointTrajectoryPoint(positions=q, velocities=v, time_from_start=rospy.Duration.from_sec(t)))
+    assert robot.back_out(Plan(True, "", 0.0, tr, 2.5)) == (True, "done")
+    back = sent[0].trajectory
+    assert [p.time_from_start.to_sec() for p in back.points] == pytest.approx([0.0, 1.5, 2.5])
+    assert [list(p.positions) for p in back.points] == [[1.0, -1.0], [0.5, -0.5], [0.0, 0.0]]
+    assert list(back.points[1].velocities) == [-0.4, 0.4] and sent[0].duration == pytest.approx(2.5)

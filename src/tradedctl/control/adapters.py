@@ -112,6 +112,15 @@ class WorldRobot:
         self.clock.t += self.world.time - w0
         return ok, msg
 
+    def back_out(self, plan: Plan):
+        """The plan's trajectory backwards (its end is where the arm is)."""
+        r = plan.trajectory
+        t = np.asarray(r.times, dtype=float)
+        w0 = self.world.time
+        ok, msg = self.world.execute_trajectory(r.joint_names, t[-1] - t[::-1], np.asarray(r.positions)[::-1])
+        self.clock.t += self.world.time - w0
+        return ok, msg
+
     def gripper(self, closed: bool) -> Gripper:
         w0 = self.world.time
         ok, msg = self.world.set_gripper(self.arm, closed=closed)

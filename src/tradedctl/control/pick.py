@@ -195,6 +195,7 @@ class TradedControl:
         with self.lock:
             self.sv.plan_finished(t, True)
         ok, msg = self._execute_grasp(plan, rep)
+        at_grasp = ok                         # the arm stands at the grasp pose, over the table
         if ok and rep.holding is False:       # a retrieve needs a held object: do not carry nothing away
             ok, msg = False, "nothing grasped; retrieve not run"
         if ok:
@@ -208,6 +209,7 @@ class TradedControl:
                 self.stage = "retrieving"
                 ok, msg = self.robot.execute(ret)
                 msg = "" if ok else f"retrieve execution failed: {msg}"
+                at_grasp = False
         rep.executed = ok
         if self.score is not None:
             self.score(obj)
@@ -215,6 +217,8 @@ class TradedControl:
         g = self.robot.gripper(False)            # hand the object over at the drop-off
         if not g.ok:
             self.log(f"pick {cmd.pick_index}: opening the gripper failed: {g.message}")
+        if at_grasp and not rep.undone:
+            self._back_out(cmd, plan)
         t_done = self.clock.now()
         self._reperceive(rep)
         rep.picked = rep.executed and rep.holding is not False and not rep.refound_on_table
@@ -357,6 +361,19 @@ class TradedControl:
                        + (f" ({', '.join(n for n in tracked if n not in got)} from the last estimate: "
                           f"{found.message})" if len(got) < len(tracked) else ""))
             return True
+
+    def _back_out(self, cmd: PlanCommand, plan: Plan):
+        """The grasp ended with nothing to carry away (nothing grasped, or no retrieve): the
+        arm would stay over the table, hiding the objects from the camera for the finds that
+        follow. Back out the way it came (the grasp trajectory reversed: collision-free as it
+        came in), the gripper already open."""
+        back = getattr(self.robot, "back_out", None)
+        if back is None:
+            return
+        self.stage = "backing out"
+        ok, m = back(plan)
+        self.log(f"pick {cmd.pick_index}: backed out along the grasp path" if ok
+                 else f"pick {cmd.pick_index}: backing out failed: {m}")
 
     def _undo(self, cmd: PlanCommand, rep: PickReport):
         """A pick that cannot be finished after a fault: open the gripper, retract to a known pose."""

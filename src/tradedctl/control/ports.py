@@ -92,6 +92,10 @@ class Robot(Protocol):
     def gripper(self, closed: bool) -> Gripper:
         """Close (grasp) or open (release) the gripper."""
 
+    def back_out(self, plan: Plan) -> Tuple[bool, str]:
+        """Run an executed plan's trajectory backwards, from its end to its start (optional:
+        the pick machine backs out of a grasp that carried nothing away when there is one)."""
+
 
 class Clock(Protocol):
     def now(self) -> float:

@@ -161,6 +161,21 @@ class RosRobot:
         traj = trajectory_msg(names, t, cur + s[:, None] * (goal - cur), ds[:, None] * (goal - cur)[None, :])
         return self.execute(Plan(True, "retract", 0.0, traj, dur))
 
+    def back_out(self, plan: Plan):
+        """The plan's JointTrajectory backwards: points in reverse order, times mirrored,
+        velocities negated (its end is where the arm is)."""
+        from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
+        tr = plan.trajectory
+        if tr is None or not tr.points:
+            return False, "no trajectory to back out along"
+        T = tr.points[-1].time_from_start.to_sec()
+        back = JointTrajectory(joint_names=list(tr.joint_names))
+        for pt in reversed(tr.points):
+            back.points.append(JointTrajectoryPoint(
+                positions=list(pt.positions), velocities=[-v for v in pt.velocities],
+                time_from_start=rospy.Duration.from_sec(T - pt.time_from_start.to_sec())))
+        return self.execute(Plan(True, "back out", 0.0, back, T))
+
     joints = None      # () -> {joint: position}, set by the node
 
     def gripper(self, closed: bool) -> Gripper:
