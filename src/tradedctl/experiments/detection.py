@@ -14,7 +14,14 @@ heldout_head           heldout hues  head         9002
 swap_head              swapped       head         9003
 catalogue_pitch30      catalogue     pitch30      9004
 catalogue_pitch60      catalogue     pitch60      9005
+occluded_head          catalogue     head         9006
 =====================  ============  ===========  ====
+
+``occluded_head`` is the partial-occlusion set (``dataset --occlude``, arms
+out in 70 % of the renders): objects placed in front of each other and an
+arm pose chosen to hide part of them, so that many objects are 50-90 %
+visible; it is not in the default ``--conditions`` (run it with
+``--conditions occluded_head``).
 
 ``heldout``: objects painted in hues the training renders never had
 (``dataset.HELDOUT_HUE``); ``swap``: every object in another object's
@@ -39,7 +46,8 @@ the catalogue; each object once); ``--noise-seed`` adds Kinect noise to the
 depth. The ``new`` rows are the RGB-D, colour-randomised weights
 (``models/maskrcnn_rgbd.pt``), the baseline rows the first weights (the
 default ``models/maskrcnn_tiny.pt``, trained on the catalogue colours from
-the head camera only), the chance row
+the head camera only), ``both+shape`` the two together (``detector.Ensemble``:
+every raw detection of both, named by the shape labels), the chance row
 a detector that names a matched object at random (error 6/7).
 
     python -m tradedctl.experiments.detection
@@ -58,9 +66,10 @@ from tqdm import tqdm
 
 from tradedctl import PACKAGE_ROOT
 from tradedctl.perception.dataset import generate, load_shards
-from tradedctl.perception.detector import Detector, detection_rates, match_detections
+from tradedctl.perception.detector import Detector, Ensemble, detection_rates, match_detections
 from tradedctl.perception.shape_labels import label_by_shape
 from tradedctl.scene.camera import CameraModel
+from tradedctl.scene import workspace
 from tradedctl.scene.catalogue import OBJECT_NAMES
 
 PAPER = {"detection_rate": 92.73, "error_rate": 0.16, "images": 4798}
@@ -70,7 +79,11 @@ CONDITIONS = {
     "swap_head": ("swap", "head", 9003),
     "catalogue_pitch30": ("catalogue", "pitch30", 9004),
     "catalogue_pitch60": ("catalogue", "pitch60", 9005),
+    "occluded_head": ("catalogue", "head", 9006),
 }
+#: Conditions rendered with ``dataset.generate(occlude=True)`` and this share of renders with arms out.
+OCCLUDED = {"occluded_head": 0.7}
+DEFAULT_CONDITIONS = ("catalogue_head", "heldout_head", "swap_head", "catalogue_pitch30", "catalogue_pitch60")
 BASELINE = PACKAGE_ROOT / "models" / "maskrcnn_tiny.pt"
 NEW = PACKAGE_ROOT / "models" / "maskrcnn_rgbd.pt"
 BUCKETS = np.array([0.0, 0.1, 0.3, 0.5, 0.7, 0.9, 1.01])
@@ -136,7 +149,7 @@ def evaluate(det: Detector, data, n: int, progress=True, shape: bool = False, no
             if m:
                 p["classified"] += 1
                 p["wrong"] += int(m != g)
-            vis.append((shares.get(g, 1.0), int(m != 0), int(m != 0 and m != g)))
+            vis.append((shares.get(g, 1.0), int(m != 0), int(m != 0 and m != g), float(poses[i][g - 1][0, 3])))
     tot = detection_rates(counts)
     tot["per_class"] = per_class
     tot["visible"] = vis
@@ -163,7 +176,7 @@ def share_rate(vis, lo=0.5, hi=0.9):
 def main(argv=None):
     ap = argparse.ArgumentParser(description="Mask R-CNN detection / error rate per test condition")
     ap.add_argument("--n", type=int, default=200, help="renders per condition")
-    ap.add_argument("--conditions", default=",".join(CONDITIONS))
+    ap.add_argument("--conditions", default=",".join(DEFAULT_CONDITIONS))
     ap.add_argument("--out", default="results/detection")
     ap.add_argument("--weights", default=str(NEW), help="the detector under test")
     ap.add_argument("--baseline", default=str(BASELINE), help="'' for none")
@@ -179,19 +192,28 @@ def main(argv=None):
     models = [("new", a.weights, False)] + ([] if a.no_shape else [("new+shape", a.weights, True)])
     if a.baseline:
         models += [("baseline", a.baseline, False)] + ([] if a.no_shape else [("base+shape", a.baseline, True)])
+        if not a.no_shape:
+            models += [("both+shape", (a.weights, a.baseline), True)]
     out = Path(a.out)
     out.mkdir(parents=True, exist_ok=True)
     res = {}
     if a.rows:
         models = [m for m in models if m[0] in a.rows.split(",")]
-    main_tag = "new+shape" if any(m[0] == "new+shape" for m in models) else "new"
+    tags = [m[0] for m in models]
+    main_tag = next((t for t in ("new+shape", "new") if t in tags), tags[0] if tags else "new")
     for c in conds:
         app, cam, seed = CONDITIONS[c]
         data = Path(f"datasets/det_test_{c}")
         if not (data / "meta.json").is_file():
-            generate(data, max(n, a.n), seed, appearance=app, camera=cam)
+            if c in OCCLUDED:
+                generate(data, max(n, a.n), seed, p_arms=OCCLUDED[c], appearance=app, camera=cam, occlude=True)
+            else:
+                generate(data, max(n, a.n), seed, appearance=app, camera=cam)
         for tag, wpath, shape in models:
-            det = Detector.load(wpath or None, score_threshold=a.score)
+            if isinstance(wpath, tuple):
+                det = Ensemble([Detector.load(w) for w in wpath], score_threshold=a.score)
+            else:
+                det = Detector.load(wpath or None, score_threshold=a.score)
             res[(c, tag)] = evaluate(det, data, n, shape=shape, noise_seed=a.noise_seed)
     print(f"detection: {n} test renders per condition (own seeds), score >= {a.score}, depth noise "
           f"{'Kinect, seed %d' % a.noise_seed if a.noise_seed is not None else 'none'}; "
@@ -226,6 +248,14 @@ def main(argv=None):
     for tag, *_ in models:
         print(f"  {tag:9s}" + "  ".join(f"[{lo:.1f},{hi:.1f}): {r:5.1f} (n={k})"
                                          for lo, hi, k, r in bucket_rates(allv[tag])))
+    x0 = workspace.PLACEMENT_X[0]
+    print(f"the same, objects inside / nearer the robot than the scenes' placement region (base x >= {x0} m):")
+    for tag, *_ in models:
+        for side, sel in (("inside", lambda v: v[3] >= x0), ("nearer", lambda v: v[3] < x0)):
+            sub = [v for v in allv[tag] if sel(v)]
+            if sub:
+                print(f"  {tag:9s} {side:6s} " + "  ".join(f"[{lo:.1f},{hi:.1f}): {r:5.1f} (n={k})"
+                                                         for lo, hi, k, r in bucket_rates(sub)))
     with open(out / "detection.csv", "w", newline="") as fh:
         wr = csv.writer(fh)
         wr.writerow(["condition", "model", "detection_rate", "error_rate", "wrong", "false_pos_per_image",
