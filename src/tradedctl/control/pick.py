@@ -13,6 +13,11 @@ The ``traded_control`` node (ROS adapters) and the in-process experiment
 (library adapters) drive this same machine, so Table III measured either way
 measures the same thing.
 
+A grasp that carries nothing away (the gripper closed on nothing, or no
+retrieve could be planned) releases and backs out along its own trajectory,
+reversed (``Robot.back_out``, where the port has one), before the objects are
+found again: an arm left over the table hides them from the camera.
+
 What is left on the table is decided from perception and the robot's own
 word, never from ground truth: a pick succeeded when the grasp and the
 retrieve were executed, the gripper closed on something (where the robot can
@@ -33,7 +38,8 @@ track) that fails while a dependency it needs is down, or with one going
 down within ``fault_grace`` s of the failure, is not a failed pick. The
 machine notes it, waits up to ``resume_timeout`` s for the dependency to come
 back, gives a restarted tracker its objects again (:meth:`resync`: find the
-objects still on the table, track them) and retries the step, up to
+objects still on the table, track them; after ``resync_patience`` finds that
+saw none of them, from their last estimates) and retries the step, up to
 ``max_resumes`` times a step; so a pick interrupted while planning or
 executing is finished. Where it cannot be finished (the retrieve cannot be
 planned once the planner is back), it is undone safely: the gripper is
