@@ -548,24 +548,24 @@ class RaycastCamera:
                 if n in link_poses:
                     n_rays += self._cast(self.link_parts[n], Tcb @ link_poses[n], depth, seg)
             self._static, self._static_poses = (depth, seg), static_poses
-        depth, seg = self._static[0].copy(), self._static[1].copy()
         # moving links and objects: those at their last cast's pose first (free), then the
         # others nearest first, each skipping the pixels already nearer than it can be
         todo = [(self.link_parts[n], Tcb @ link_poses[n]) for n in self.moving_links if n in link_poses]
         todo += [(self._object_part(n), Tcb @ np.asarray(T, dtype=float)) for n, T in object_poses.items()]
-        moved = []
-        stills = [(c is not None and not c[4] and c[3] and np.max(np.abs(c[0] - T)) <= self.reuse_tol)
+        # still: at the pose of its last (not full-image) cast; reusable: that cast was complete
+        stills = [c is not None and not c[4] and np.max(np.abs(c[0] - T)) <= self.reuse_tol
                   for c, T in ((part.cache, T) for part, T in todo)]
+        reusable = [st and part.cache[3] for st, (part, _) in zip(stills, todo)]
         names = [id(part) for part, _ in todo]
-        if static_same and all(stills) and self._composed is not None and self._composed[0] == names:
+        if static_same and all(reusable) and self._composed is not None and self._composed[0] == names:
             # nothing moved since the last frame: the same clean image, fresh noise
             _, depth, seg, ok, z0, sigma = self._composed
             self.last_rays = 0
             return self._noisy(depth, seg, ok, z0, sigma, rng)
-        for k, (part, T) in enumerate(todo):
-            c = part.cache
-            still = c is not None and not c[4] and np.max(np.abs(c[0] - T)) <= self.reuse_tol
-            if still and c[3]:
+        depth, seg = self._static[0].copy(), self._static[1].copy()
+        moved = []
+        for k, ((part, T), still, reuse) in enumerate(zip(todo, stills, reusable)):
+            if reuse:
                 n_rays += self._cast(part, T, depth, seg)
             else:
                 win = self._window(part, T)
