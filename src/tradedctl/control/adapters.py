@@ -9,6 +9,7 @@ sim seconds it took.
 """
 from __future__ import annotations
 
+import dataclasses
 import time
 
 import numpy as np
@@ -116,10 +117,8 @@ class WorldRobot:
         """The plan's trajectory backwards (its end is where the arm is)."""
         r = plan.trajectory
         t = np.asarray(r.times, dtype=float)
-        w0 = self.world.time
-        ok, msg = self.world.execute_trajectory(r.joint_names, t[-1] - t[::-1], np.asarray(r.positions)[::-1])
-        self.clock.t += self.world.time - w0
-        return ok, msg
+        back = dataclasses.replace(r, times=t[-1] - t[::-1], positions=np.asarray(r.positions)[::-1])
+        return self.execute(Plan(True, "back out", 0.0, back, float(t[-1])))
 
     def gripper(self, closed: bool) -> Gripper:
         w0 = self.world.time

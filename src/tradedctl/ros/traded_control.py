@@ -164,16 +164,15 @@ class RosRobot:
     def back_out(self, plan: Plan):
         """The plan's JointTrajectory backwards: points in reverse order, times mirrored,
         velocities negated (its end is where the arm is)."""
-        from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
+        from tradedctl.ros.planning import trajectory_msg
         tr = plan.trajectory
         if tr is None or not tr.points:
             return False, "no trajectory to back out along"
+        pts = tr.points[::-1]
         T = tr.points[-1].time_from_start.to_sec()
-        back = JointTrajectory(joint_names=list(tr.joint_names))
-        for pt in reversed(tr.points):
-            back.points.append(JointTrajectoryPoint(
-                positions=list(pt.positions), velocities=[-v for v in pt.velocities],
-                time_from_start=rospy.Duration.from_sec(T - pt.time_from_start.to_sec())))
+        vel = [[-v for v in p.velocities] for p in pts] if all(p.velocities for p in pts) else None
+        back = trajectory_msg(tr.joint_names, [T - p.time_from_start.to_sec() for p in pts],
+                              [p.positions for p in pts], vel)
         return self.execute(Plan(True, "back out", 0.0, back, T))
 
     joints = None      # () -> {joint: position}, set by the node
