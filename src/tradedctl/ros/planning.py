@@ -131,16 +131,20 @@ class PlannerCore:
             self.joints_time = time.monotonic()
         return None
 
+    def _wait_for(self, ready):
+        """Poll ``ready()`` every 20 ms until it holds or ``max_pose_wait`` s have passed."""
+        end = time.monotonic() + self.max_pose_wait
+        while not ready() and time.monotonic() < end:
+            time.sleep(0.02)
+
     def start_state(self):
         """(q0, None) or (None, why). A request that finds no joint state yet (a planner
         just (re)started) waits up to ``max_pose_wait`` s for the first one, as for poses."""
         names = self.planner.joint_names
-        end = time.monotonic() + self.max_pose_wait
-        while time.monotonic() < end:
+        def have_joints():
             with self._lock:
-                if all(n in self.joints for n in names):
-                    break
-            time.sleep(0.02)
+                return all(n in self.joints for n in names)
+        self._wait_for(have_joints)
         with self._lock:
             missing = [n for n in names if n not in self.joints]
             if missing:
@@ -156,9 +160,7 @@ class PlannerCore:
                 why = "; ".join(self.problems) if self.problems else "none received yet"
                 return None, f"no object poses received ({why})"
         if self.max_pose_age > 0:
-            end = time.monotonic() + self.max_pose_wait
-            while self.pose_age() > self.max_pose_age and time.monotonic() < end:
-                time.sleep(0.02)
+            self._wait_for(lambda: self.pose_age() <= self.max_pose_age)
             age = self.pose_age()
             if age > self.max_pose_age:
                 return None, (f"object poses are stale: the newest is {age:.2f} s old (max_pose_age "
