@@ -238,3 +238,84 @@ def test_ensemble_merges_raw_detections_best_first():
     assert [d.score for d in raw] == [0.9, 0.7, 0.6, 0.3]
     assert a.got is depth and b.got is None and e.uses_depth
     assert [(d.label, d.score) for d in e.detect(np.zeros((4, 4, 3), np.uint8), depth)] == [(1, 0.9), (3, 0.7)]
+
+
+def test_train_on_several_sets_with_shares_and_own_validation_sets(tmp_path):
+    """``--data a:share[:start],b:share`` draws each set's share of images per epoch (a share
+    below 1 a subset, above 1 repeats); ``--val-data`` validates on sets of their own and keeps
+    every set's figures in the exported history."""
+    rgb, seg = synthetic(12, seed=1)
+    write_shards(tmp_path / "a", rgb, seg)
+    rgb2, seg2 = synthetic(4, seed=2)
+    write_shards(tmp_path / "b", rgb2, seg2)
+    write_shards(tmp_path / "v", *synthetic(3, seed=3))
+    cfg = {"min_size": 60, "max_size": 80}
+    # a: images 2..11 (10) at share 0.4 -> 4 an epoch; b: 4 images at share 2 -> 8: 12 an epoch, 3 steps
+    model, state = TD.train(f"{tmp_path / 'a'}:0.4:2,{tmp_path / 'b'}:2", tmp_path / "run", epochs=1, batch=4,
+                            seed=0, export=tmp_path / "w.pt", progress=False, config=cfg,
+                            val_data=f"{tmp_path / 'v'},{tmp_path / 'a'}:0:2", paste=0.5)
+    assert state["epoch"] == 1 and state["step"] == 3
+    info = json.loads((tmp_path / "w.json").read_text())
+    assert info["train_images"] == 14 and info["epoch_images"] == 12 and info["val_images"] == 5
+    h = state["history"][-1]
+    # --val-first: the starting weights are validated first and set the score to beat
+    _, st2 = TD.train(f"{tmp_path / 'a'}:0.4:2", tmp_path / "run2", epochs=1, batch=4, seed=0,
+                      progress=False, config=cfg, val_data=str(tmp_path / "v"), val_first=True)
+    assert len(st2["history"]) == 2 and st2["history"][0]["loss"] is None and st2["history"][0]["step"] == 0
+    assert set(h["val_sets"]) == {str(tmp_path / "v"), f"{tmp_path / 'a'}:0:2"}
+    assert h["val_sets"][str(tmp_path / "v")]["gt"] == 9
+
+
+def test_table_region_places_objects_nearer_the_robot():
+    """``--region table`` (issue 17): the scenes and the occlusion placement use the whole table
+    front, nearer the robot than the scenes' region, and stay on the table."""
+    from tradedctl.perception.dataset import REGIONS, occluding_placement, region_ranges
+    from tradedctl.scene import workspace
+    from tradedctl.scene.camera import HEAD_CAMERA_EYE
+    from tradedctl.scene.scenes import footprint, place
+    (x0, x1), (y0, y1) = region_ranges("table")
+    assert region_ranges("placement") == (workspace.PLACEMENT_X, workspace.PLACEMENT_Y)
+    assert x0 < workspace.PLACEMENT_X[0] and y0 < workspace.PLACEMENT_Y[0]
+    with pytest.raises(ValueError):
+        region_ranges("floor")
+    edge = workspace.TABLE_CENTER[0] - workspace.TABLE_SIZE[0] / 2
+    xs = []
+    for s in range(6):
+        p = place(["cube", "cup", "bowl"], s, *REGIONS["table"], gap=0.01)
+        xs += [T[0, 3] for T in p.values()]
+        o = occluding_placement(["cube", "jug", "cup"], np.random.default_rng(s),
+                                np.asarray(HEAD_CAMERA_EYE), region="table", first=(0.62, -0.3))
+        for n, T in o.items():
+            poly = footprint(n) @ T[:2, :2].T + T[:2, 3]
+            assert poly[:, 0].min() >= edge - 1e-9, n
+        assert np.all(np.abs(next(iter(o.values()))[:2, 3] - (0.62, -0.3)) <= 0.05 + 1e-9)
+    assert min(xs) < workspace.PLACEMENT_X[0]
+
+
+def test_paste_occluder_hides_part_of_an_object_and_keeps_depth_in_front():
+    """Copy-paste occlusion: a class the image lacks is pasted over part of one of its objects;
+    the segmentation names the pasted pixels, the hidden object keeps the rest, and the pasted
+    depth lies in front of the object it hides."""
+    from tradedctl.perception.dataset import paste_occluder
+    h, w = 60, 80
+    rgb = np.full((h, w, 3), 90, np.uint8)
+    seg = np.zeros((h, w), np.uint8)
+    seg[20:40, 30:50] = 3
+    rgb[seg == 3] = (200, 0, 0)
+    depth = np.full((h, w), 1.2, np.float32)
+    depth[seg == 3] = 1.0
+    srgb = np.full((h, w, 3), 50, np.uint8)
+    sseg = np.zeros((h, w), np.uint8)
+    sseg[5:17, 5:17] = 5
+    srgb[sseg == 5] = (0, 0, 250)
+    sdep = np.full((h, w), 0.9, np.float32)
+    r2, s2, d2 = paste_occluder(rgb, seg, depth, srgb, sseg, sdep, np.random.default_rng(0))
+    hidden = 1 - np.count_nonzero(s2 == 3) / 400
+    assert 0.03 <= hidden <= 0.9
+    assert np.count_nonzero(s2 == 5) >= 40 and np.all(r2[s2 == 5] == (0, 0, 250))
+    assert np.all(d2[(s2 == 5) & (seg == 3)] < 1.0)
+    assert np.array_equal(seg, np.where(seg == 3, 3, 0))      # inputs untouched
+    # nothing to paste: the image already has every class the source has
+    r3, s3, _ = paste_occluder(rgb, seg, depth, srgb, np.where(sseg == 5, 3, 0).astype(np.uint8), sdep,
+                               np.random.default_rng(0))
+    assert s3 is seg

@@ -15,6 +15,7 @@ swap_head              swapped       head         9003
 catalogue_pitch30      catalogue     pitch30      9004
 catalogue_pitch60      catalogue     pitch60      9005
 occluded_head          catalogue     head         9006
+table_head             catalogue     head         9007
 =====================  ============  ===========  ====
 
 ``occluded_head`` is the partial-occlusion set (``dataset --occlude``, arms
@@ -22,6 +23,12 @@ out in 70 % of the renders): objects placed in front of each other and an
 arm pose chosen to hide part of them, so that many objects are 50-90 %
 visible; it is not in the default ``--conditions`` (run it with
 ``--conditions occluded_head``).
+
+``table_head`` (session 4) places the objects over the whole table front the arms
+reach (``dataset --region table``: base x 0.45-0.85 m), also nearer the robot
+than the scenes' region, where the first RGB-D weights had never seen an
+object; not in the default ``--conditions`` either. ``--data-dirs`` evaluates
+on other rendered sets (e.g. a validation set), named after their folders.
 
 ``heldout``: objects painted in hues the training renders never had
 (``dataset.HELDOUT_HUE``); ``swap``: every object in another object's
@@ -80,7 +87,10 @@ CONDITIONS = {
     "catalogue_pitch30": ("catalogue", "pitch30", 9004),
     "catalogue_pitch60": ("catalogue", "pitch60", 9005),
     "occluded_head": ("catalogue", "head", 9006),
+    "table_head": ("catalogue", "head", 9007),
 }
+#: Conditions whose objects stand elsewhere than the scenes' region (``dataset.REGIONS``).
+REGION = {"table_head": "table"}
 #: Conditions rendered with ``dataset.generate(occlude=True)`` and this share of renders with arms out.
 OCCLUDED = {"occluded_head": 0.7}
 DEFAULT_CONDITIONS = ("catalogue_head", "heldout_head", "swap_head", "catalogue_pitch30", "catalogue_pitch60")
@@ -185,10 +195,14 @@ def main(argv=None):
     ap.add_argument("--noise-seed", type=int, default=None, help="add Kinect depth noise (this seed)")
     ap.add_argument("--no-shape", action="store_true", help="leave out the '+shape' rows")
     ap.add_argument("--rows", default="", help="only these rows, e.g. new,new+shape,baseline")
+    ap.add_argument("--data-dirs", default="",
+                    help="comma list of rendered sets to evaluate as well (named after their folders)")
     a = ap.parse_args(argv)
     torch.set_num_threads(1)
     n = 20 if a.quick else a.n
     conds = [c for c in a.conditions.split(",") if c]
+    dirs = {Path(d).name: Path(d) for d in a.data_dirs.split(",") if d}
+    conds += list(dirs)
     models = [("new", a.weights, False)] + ([] if a.no_shape else [("new+shape", a.weights, True)])
     if a.baseline:
         models += [("baseline", a.baseline, False)] + ([] if a.no_shape else [("base+shape", a.baseline, True)])
@@ -202,13 +216,16 @@ def main(argv=None):
     tags = [m[0] for m in models]
     main_tag = next((t for t in ("new+shape", "new") if t in tags), tags[0] if tags else "new")
     for c in conds:
-        app, cam, seed = CONDITIONS[c]
-        data = Path(f"datasets/det_test_{c}")
-        if not (data / "meta.json").is_file():
+        if c in dirs:
+            data = dirs[c]
+        else:
+            app, cam, seed = CONDITIONS[c]
+            data = Path(f"datasets/det_test_{c}")
+        if not (data / "meta.json").is_file() and c not in dirs:
             if c in OCCLUDED:
                 generate(data, max(n, a.n), seed, p_arms=OCCLUDED[c], appearance=app, camera=cam, occlude=True)
             else:
-                generate(data, max(n, a.n), seed, appearance=app, camera=cam)
+                generate(data, max(n, a.n), seed, appearance=app, camera=cam, region=REGION.get(c, "placement"))
         for tag, wpath, shape in models:
             if isinstance(wpath, tuple):
                 det = Ensemble([Detector.load(w) for w in wpath], score_threshold=a.score)

@@ -78,6 +78,20 @@ APPEARANCES = ("catalogue", "train", "heldout", "swap")
 #: looking at the head camera's look-at point (pitch30 from the robot's left front, where a camera
 #: that low and far can stand clear of Baxter's torso).
 CAMERA_CONDITIONS = {"pitch30": (30.0, 0.85, 117.0), "pitch60": (60.0, 1.0, None)}
+#: Where a render's objects stand (``--region``), base-frame x and y ranges of the object centres:
+#: ``placement`` is the scenes' region (``workspace.PLACEMENT_X/Y``); ``table`` is the whole table
+#: front the arms reach (from the table's near edge, x 0.40, out to 0.85 m, and 10-15 cm beyond the
+#: placement region on either side), so that a detector trained on it has seen objects nearer the
+#: robot than the scenes put them (issue 17: the first RGB-D weights found 45 % there).
+REGIONS = {"placement": None, "table": ((0.45, 0.85), (-0.80, 0.10))}
+
+
+def region_ranges(region: str):
+    """(x_range, y_range) of a ``REGIONS`` name."""
+    from tradedctl.scene import workspace
+    if region not in REGIONS:
+        raise ValueError(f"unknown region {region!r}; known: {', '.join(REGIONS)}")
+    return REGIONS[region] or (workspace.PLACEMENT_X, workspace.PLACEMENT_Y)
 
 
 def random_arm_pose(rng: np.random.Generator) -> dict:
@@ -121,7 +135,7 @@ def _train_hue(rng) -> float:
 
 
 def occluding_placement(names, rng: np.random.Generator, eye, gap: float = 0.005,
-                        tries: int = 200) -> dict:
+                        tries: int = 200, region: str = "placement", first=None) -> dict:
     """``{name: T_base_obj}`` upright on the table, built so that objects hide each other: the
     first object anywhere in the placement region; each next one in front of a random object
     already placed, on the table ray toward the camera ``eye`` (base frame), at a distance that
@@ -129,15 +143,21 @@ def occluding_placement(names, rng: np.random.Generator, eye, gap: float = 0.005
     two objects' radii (uniform; an object is put in front of one not taller than itself where
     there is one), so that it hides anything from nothing to most of the one behind.
     Objects that find no such place are left out (at least one stays). Footprints as
-    ``scene.scenes.place``; the region is widened 10 cm toward the camera."""
+    ``scene.scenes.place``; the ``region`` (:data:`REGIONS`; the first object's centre) is widened
+    10 cm toward the camera and 5 cm to either side (``table``: footprints on the table). ``first``:
+    (x, y) about which the first object is put (within 5 cm; e.g. where a random camera looks)."""
     from tradedctl.geometry import make_pose, rot_z
     from tradedctl.scene import workspace
     from tradedctl.scene.scenes import footprint, polygon_distance
 
     def spec_height(m):
         return float(CATALOGUE[m].extents[2])
-    x_rng = (workspace.PLACEMENT_X[0] - 0.10, workspace.PLACEMENT_X[1])
-    y_rng = (workspace.PLACEMENT_Y[0] - 0.05, workspace.PLACEMENT_Y[1] + 0.05)
+    rx, ry = region_ranges(region)
+    # the table's near edge: only the other regions are held on it (the occlusion test set of the
+    # scenes' region, seed 9006, was drawn without this test and stays reproducible)
+    edge = workspace.TABLE_CENTER[0] - workspace.TABLE_SIZE[0] / 2 if region != "placement" else -np.inf
+    x_rng = (max(rx[0] - 0.10, edge + 0.02), rx[1])
+    y_rng = (ry[0] - 0.05, ry[1] + 0.05)
     eye_xy = np.asarray(eye, float)[:2]
     placed, polys = {}, []
     for k, n in enumerate(names):
@@ -146,7 +166,11 @@ def occluding_placement(names, rng: np.random.Generator, eye, gap: float = 0.005
         for _ in range(tries):
             yaw = rng.uniform(-np.pi, np.pi)
             if not placed:
-                c = np.array([rng.uniform(*workspace.PLACEMENT_X), rng.uniform(*workspace.PLACEMENT_Y)])
+                if first is None:
+                    c = np.array([rng.uniform(*rx), rng.uniform(*ry)])
+                else:
+                    c = np.clip(np.asarray(first, float)[:2] + rng.uniform(-0.05, 0.05, 2),
+                                [rx[0], ry[0]], [rx[1], ry[1]])
             else:
                 # hide one that is not taller (a low object in front hides little at a steep camera)
                 hs = [spec_height(m) for m in placed]
@@ -165,7 +189,8 @@ def occluding_placement(names, rng: np.random.Generator, eye, gap: float = 0.005
                         break
                 c = c + rng.uniform(0.0, 0.03) * ray
             poly = fp @ rot_z(yaw)[:2, :2].T + c
-            if not (x_rng[0] <= c[0] <= x_rng[1] and y_rng[0] <= c[1] <= y_rng[1]):
+            if not (x_rng[0] <= c[0] <= x_rng[1] and y_rng[0] <= c[1] <= y_rng[1]) \
+                    or poly[:, 0].min() < edge:   # on the table
                 continue
             if all(polygon_distance(poly, q) >= gap for _, _, q in polys):
                 polys.append((c, r_n, poly))
@@ -205,8 +230,9 @@ def random_appearance(rng: np.random.Generator, mode: str, names=OBJECT_NAMES) -
             "light_direction": [np.cos(el) * np.cos(az), np.cos(el) * np.sin(az), np.sin(el)]}
 
 
-def random_camera_pose(rng: np.random.Generator, mode: str):
-    """``T_base_camera`` for one render (``head``: None = the camera model's own pose)."""
+def random_camera_pose(rng: np.random.Generator, mode: str, region: str = "placement"):
+    """``T_base_camera`` for one render (``head``: None = the camera model's own pose; ``random``:
+    looking at a point of ``region``)."""
     from tradedctl.scene import workspace
     from tradedctl.scene.camera import HEAD_CAMERA_TARGET, camera_pose
     if mode == "head":
@@ -218,8 +244,8 @@ def random_camera_pose(rng: np.random.Generator, mode: str):
         raise ValueError(f"unknown camera {mode!r}; known: head, random, {', '.join(CAMERA_CONDITIONS)}")
     d0 = np.asarray(HEAD_CAMERA_TARGET) - np.asarray((0.1884, 0.0, 0.7497))
     az0 = np.degrees(np.arctan2(-d0[1], -d0[0]))
-    tgt = np.array([rng.uniform(*workspace.PLACEMENT_X), rng.uniform(*workspace.PLACEMENT_Y),
-                    workspace.TABLE_TOP_Z])
+    rx, ry = region_ranges(region)
+    tgt = np.array([rng.uniform(*rx), rng.uniform(*ry), workspace.TABLE_TOP_Z])
     pitch = rng.uniform(10.0, 60.0)
     az = az0 + rng.uniform(-35.0, 35.0)
     dist = rng.uniform(0.55, 1.5)
@@ -230,27 +256,37 @@ def random_camera_pose(rng: np.random.Generator, mode: str):
 
 def render_sample(world, rng: np.random.Generator, p_arms: float, seed: int, home: dict | None,
                   appearance: str = "catalogue", camera: str = "head", base_camera=None,
-                  occlude: bool = False):
+                  occlude: bool = False, region: str = "placement"):
     """One random scene -> (rgb, seg, names, depth, T_base_camera, poses) at the world camera's
     resolution (``base_camera``: the camera model whose pose ``camera`` changes; ``occlude``:
-    objects placed to hide each other, :func:`occluding_placement`)."""
+    objects placed to hide each other, :func:`occluding_placement`; ``region``: where the
+    objects stand, :data:`REGIONS`)."""
     names = random_objects(rng, min_n=2 if occlude else 1)
     app_rng = np.random.default_rng([seed, 17])   # appearance/camera: own stream, same scenes
     if home is not None:
         world.set_joint_positions(home)
     def set_camera():
         if base_camera is not None:
-            T = random_camera_pose(app_rng, camera)
+            T = random_camera_pose(app_rng, camera, region)
             world.camera = base_camera if T is None else base_camera.with_pose(T)
 
     if occlude:
         set_camera()    # first: the placement needs the eye
         order = list(rng.permutation(names))
-        placement = occluding_placement(order, rng, world.camera.T_base_camera[:3, 3])
+        T_cam = world.camera.T_base_camera
+        first = None
+        if camera == "random":   # the scene where the camera looks (its axis on the table)
+            from tradedctl.scene import workspace
+            o, z = T_cam[:3, 3], T_cam[:3, 2]
+            if z[2] < -1e-3:
+                first = o + (workspace.TABLE_TOP_Z - o[2]) / z[2] * z
+        placement = occluding_placement(order, rng, T_cam[:3, 3], region=region, first=first)
         world.set_object_poses(placement, settle=0.02)
         names = list(placement)
     else:
         gap = {} if appearance != "train" else {"gap": float(app_rng.uniform(0.005, 0.04))}
+        if REGIONS[region] is not None:
+            gap["x_range"], gap["y_range"] = REGIONS[region]
         for _ in range(5):
             try:
                 world.set_scene(names, seed=seed, settle=0.02, **gap)
@@ -292,7 +328,7 @@ def render_sample(world, rng: np.random.Generator, p_arms: float, seed: int, hom
 
 def generate(out, n: int, seed: int, p_arms: float = 0.5, scale: int = 2, noise: bool = False,
              progress: bool = True, appearance: str = "catalogue", camera: str = "head",
-             occlude: bool = False):
+             occlude: bool = False, region: str = "placement"):
     """Render ``n`` samples into shards under ``out`` (resumable)."""
     from tradedctl.scene.camera import CameraModel
     from tradedctl.sim.world import World
@@ -315,7 +351,8 @@ def generate(out, n: int, seed: int, p_arms: float = 0.5, scale: int = 2, noise:
             i = s * SHARD + j
             rng = np.random.default_rng([seed, i])
             rgb, seg, _, depth, T_cam, obj = render_sample(world, rng, p_arms, seed * 1_000_003 + i, home,
-                                                            appearance, camera, base_camera, occlude)
+                                                            appearance, camera, base_camera, occlude,
+                                                            region)
             rgbs.append(rgb)
             segs.append(seg.astype(np.uint8))
             depths.append(np.where(np.isfinite(depth), np.round(depth * 1000.0), 0).astype(np.uint16))
@@ -332,7 +369,7 @@ def generate(out, n: int, seed: int, p_arms: float = 0.5, scale: int = 2, noise:
     bar.close()
     (out / "meta.json").write_text(json.dumps(
         {"n": n, "seed": seed, "p_arms": p_arms, "scale": scale, "noise": noise,
-         "appearance": appearance, "camera": camera, "occlude": occlude, "heldout_hue": list(HELDOUT_HUE),
+         "appearance": appearance, "camera": camera, "occlude": occlude, "region": region, "heldout_hue": list(HELDOUT_HUE),
          "classes": list(OBJECT_NAMES)}, indent=2) + "\n")
     return out
 
@@ -364,20 +401,73 @@ def depth_from_mm(d) -> np.ndarray:
     return np.where(d > 0, d.astype(np.float32) / 1000.0, np.nan).astype(np.float32)
 
 
+def paste_occluder(rgb, seg, depth, src_rgb, src_seg, src_depth, rng: np.random.Generator,
+                   hide=(0.1, 0.5)):
+    """Copy-paste occlusion (training-time augmentation, issue 17): one object of another render
+    (``src_*``), of a class the image lacks, pasted in front of one of the image's objects so that
+    it hides a ``hide`` share of it (drawn; the offset that comes nearest of 12 tries). The pasted
+    pixels keep their colours and their depth relief, moved ``3-15 cm`` nearer the camera than the
+    hidden object, so that the depth channels see a nearer object with its own shape; the
+    segmentation takes the pasted class there. Returns new (rgb, seg, depth), or the inputs
+    unchanged when no object or no pasteable one is found. Written here (not a library) because
+    it must keep the render's one-instance-per-class segmentation and its depth consistent."""
+    h, w = seg.shape
+    have = [int(c) for c in np.unique(seg) if 0 < c < 8 and np.count_nonzero(seg == c) >= 100]
+    cand = [int(c) for c in np.unique(src_seg) if 0 < c < 8 and c not in np.unique(seg)
+            and np.count_nonzero(src_seg == c) >= 60]
+    if not have or not cand:
+        return rgb, seg, depth
+    t, c = int(rng.choice(have)), int(rng.choice(cand))
+    sm = src_seg == c
+    sv, su = np.nonzero(sm)
+    tm = seg == t
+    tv, tu = np.nonzero(tm)
+    r_t, r_p = np.sqrt(tm.sum() / np.pi), np.sqrt(sm.sum() / np.pi)
+    goal = rng.uniform(*hide)
+    best = None
+    for _ in range(12):
+        ang = rng.uniform(0, 2 * np.pi)
+        dist = rng.uniform(0.2, 1.1) * (r_t + r_p)
+        dv = int(round(tv.mean() + dist * np.sin(ang) - sv.mean()))
+        du = int(round(tu.mean() + dist * np.cos(ang) - su.mean()))
+        v2, u2 = sv + dv, su + du
+        ok = (v2 >= 0) & (v2 < h) & (u2 >= 0) & (u2 < w)
+        if ok.sum() < 40:
+            continue
+        share = np.count_nonzero(tm[v2[ok], u2[ok]]) / tm.sum()
+        if best is None or abs(share - goal) < abs(best[0] - goal):
+            best = (share, v2[ok], u2[ok], sv[ok], su[ok])
+    if best is None or best[0] < 0.03 or best[0] > 0.9:
+        return rgb, seg, depth
+    _, v2, u2, v1, u1 = best
+    rgb, seg = rgb.copy(), seg.copy()
+    rgb[v2, u2] = src_rgb[v1, u1]
+    seg[v2, u2] = c
+    if depth is not None and src_depth is not None:
+        depth = depth.copy()
+        zt = np.nanmedian(depth[tm]) if np.isfinite(depth[tm]).any() else np.nan
+        zs = src_depth[v1, u1]
+        if np.isfinite(zt) and np.isfinite(zs).any():
+            depth[v2, u2] = zs - np.nanmedian(zs) + max(zt - rng.uniform(0.03, 0.15), 0.3)
+    return rgb, seg, depth
+
+
 class DetectionDataset(torch.utils.data.Dataset):
     """Torch data set over arrays (rgb, seg[, depth metres]); augmented when ``augment``
     (``aug_params``: overrides of ``augment.DEFAULT``). With ``depth`` the images get the
     detector's three depth-feature channels; when augmenting, Kinect noise is added to the
-    depth first in ``p_depth_noise`` of the samples."""
+    depth first in ``p_depth_noise`` of the samples, and in ``p_paste`` of them an object of
+    another sample is pasted in front of one of the image's objects first (:func:`paste_occluder`)."""
 
     def __init__(self, rgb, seg, augment: bool = False, seed: int = 0, min_pixels: int = 6, depth=None,
-                 aug_params: dict | None = None, p_depth_noise: float = 0.5):
+                 aug_params: dict | None = None, p_depth_noise: float = 0.5, p_paste: float = 0.0):
         self.rgb, self.seg, self.depth = rgb, seg, depth
         self.augment = augment
         self.seed = seed
         self.min_pixels = min_pixels
         self.aug_params = dict(aug_params or {})
         self.p_depth_noise = p_depth_noise
+        self.p_paste = p_paste
         self.epoch = 0
 
     def __len__(self):
@@ -386,11 +476,16 @@ class DetectionDataset(torch.utils.data.Dataset):
     def __getitem__(self, i):
         from tradedctl.perception.augment import augment as aug, masks_to_target
         from tradedctl.perception.detector import depth_features, targets_from_seg
-        img = torch.from_numpy(self.rgb[i]).permute(2, 0, 1).float() / 255.0
-        t = targets_from_seg(self.seg[i], min_pixels=1)
         rng = np.random.default_rng([self.seed, self.epoch, i])
+        rgb, seg = self.rgb[i], self.seg[i]
+        d = self.depth[i] if self.depth is not None else None
+        if self.augment and self.p_paste > 0 and rng.random() < self.p_paste:
+            j = int(rng.integers(len(self.rgb)))
+            rgb, seg, d = paste_occluder(rgb, seg, d, self.rgb[j], self.seg[j],
+                                         self.depth[j] if self.depth is not None else None, rng)
+        img = torch.from_numpy(np.ascontiguousarray(rgb)).permute(2, 0, 1).float() / 255.0
+        t = targets_from_seg(seg, min_pixels=1)
         if self.depth is not None:
-            d = self.depth[i]
             if self.augment and rng.random() < self.p_depth_noise:
                 from tradedctl.scene.camera import CameraModel
                 d = CameraModel.add_noise(CameraModel(), d, rng)
@@ -417,9 +512,11 @@ def main(argv=None):
     ap.add_argument("--appearance", default="catalogue", choices=APPEARANCES)
     ap.add_argument("--camera", default="head", help="head, random, pitch30, pitch60 (see module doc)")
     ap.add_argument("--occlude", action="store_true", help="objects placed to hide each other")
+    ap.add_argument("--region", default="placement", choices=list(REGIONS),
+                    help="where the objects stand: the scenes' region or the whole reachable table front")
     a = ap.parse_args(argv)
     generate(a.out, a.n, a.seed, a.p_arms, a.scale, a.noise, appearance=a.appearance, camera=a.camera,
-             occlude=a.occlude)
+             occlude=a.occlude, region=a.region)
 
 
 if __name__ == "__main__":
