@@ -52,7 +52,11 @@ particle_filter:
     angular_sigma_x: 0.02
     angular_sigma_y: 0.02
     angular_sigma_z: 0.02
-    velocity_factor: 0.8
+    # DBOT: 0.8. Ours 0: with a damped random walk on the velocity, a static object's
+    # weakly seen yaw (a lego's, a jug's) drifts like an integrated random walk (10-45 deg
+    # within 4 s on the head camera from the truth, static tuning scenes of episode seeds
+    # 3, 7, 10, 11); a plain random walk on the pose halves its p95 there (README, Tracking)
+    velocity_factor: 0.0
 
 # extension: the start-up (and re-lock) search both trackers share
 # (perception/startup.py): on the first frame of a (re)started object, a
@@ -102,6 +106,7 @@ track_status:
   max_occluded_share: 0.5   # at most this share of it is seen well in front of the render (occluded),
   occluded_margin: 0.03     # m: "well in front"
   min_support_to_move: 0.1  # and its last confidence was at least this (else held where it is)
-  support_tolerance: 0.003  # m; a pixel supports the pose within tol = this + factor z^2
+  support_tolerance: 0.003  # m; a pixel supports the pose within tol = this + factor z^2 (the floor, Kinect) ...
   support_sigma_factor: 0.003
+  support_noise_factor: 2.5  # ... or this x the depth noise measured on the frames where larger (0: the floor only)
   min_informative_share: 0.25  # support counts only footprint pixels whose render stands out of the surface (at least this share)

@@ -98,7 +98,8 @@ def test_pose_in_view():
 def snapshot(tr):
     f = tr.filter
     blocks = f.blocks if tr.kind == "particle" else f.beliefs
-    return copy.deepcopy([vars(b) for b in blocks]), copy.deepcopy(f.rng.bit_generator.state), list(f.held)
+    return (copy.deepcopy([vars(b) for b in blocks]), copy.deepcopy(f.rng.bit_generator.state), list(f.held),
+            getattr(f, "_rel", None))
 
 
 def same(a, b):

@@ -230,3 +230,65 @@ def test_relock_turns_a_drifted_yaw_back(scene, kind):
     # (the particle filter's own steady error is 2-5 deg)
     assert metrics.rotation_error("teapot", st["teapot"].T_cam_obj, gt["teapot"]) < 6.0
     assert max(_adds(n, st[n].T_cam_obj, gt) for n in SCENE) < 0.01
+
+
+def test_relative_noise_measures_the_frame_and_ignores_edges_and_holes():
+    """A table with blocks standing on it (depth edges), holes and spurious
+    returns: the second-difference measure reads the pixel noise within
+    15 %, for depth-proportional noise and for Kinect-like noise alike."""
+    from tradedctl.perception.render import PixelGrid
+    from tradedctl.perception.startup import relative_noise
+    from tradedctl.scene.camera import CameraModel
+    g = PixelGrid(CameraModel(), 4)
+    n = np.array([0.0, -0.63, -0.78])
+    n /= np.linalg.norm(n)
+    zt = (-1.0 / (g.dirs @ n)).reshape(g.height, g.width)        # a table 1 m away
+    rng = np.random.default_rng(0)
+    scene = zt.copy()
+    for _ in range(6):                                            # blocks 3-10 cm tall
+        r0, c0 = rng.integers(10, g.height - 20), rng.integers(10, g.width - 20)
+        scene[r0:r0 + 12, c0:c0 + 15] -= rng.uniform(0.03, 0.10)
+    for sigma_of in (lambda z: 0.005 * z, lambda z: 0.0012 + 0.0019 * (z - 0.4) ** 2):
+        d = scene + rng.standard_normal(scene.shape) * sigma_of(scene)
+        d[rng.random(d.shape) < 0.05] = np.nan                    # holes
+        spur = rng.random(d.shape) < 0.005
+        d[spur] = rng.uniform(0.4, 4.0, int(spur.sum()))
+        rel_true = float(np.median(sigma_of(scene) / scene))
+        rel = relative_noise(d)
+        assert rel is not None and abs(rel - rel_true) < 0.15 * rel_true, (rel, rel_true)
+    assert relative_noise(np.full((5, 5), np.nan)) is None
+
+
+def test_tolerance_is_the_floor_unless_the_measured_noise_is_larger():
+    from tradedctl.perception.startup import tolerance
+    z = np.array([0.8, 1.0, 1.5])
+    floor = 0.003 + 0.003 * z * z
+    assert np.allclose(tolerance(z, 0.003, 0.003), floor)
+    assert np.allclose(tolerance(z, 0.003, 0.003, 0.001, 2.5), floor)          # Kinect-like: the floor
+    assert np.allclose(tolerance(z, 0.003, 0.003, 0.005, 2.5), np.maximum(floor, 0.0125 * z))
+    assert np.allclose(tolerance(z, 0.003, 0.003, 0.005, 0.0), floor)          # off
+
+
+@pytest.mark.parametrize("kind", ["particle", "gaussian"])
+def test_measured_noise_keeps_a_true_pose_supported_under_noisier_depth(scene, kind):
+    """Depth-proportional noise of 0.5 % of z with edge drop-outs and holes
+    (the robustness benchmark's second model): with the tolerance from the
+    measured noise, objects tracked from the truth stay supported; with the
+    Kinect-fitted floor alone a fifth of their true surface pixels fail it."""
+    from tradedctl.experiments.tracking_robustness import other_noise
+    cam, depth, gt, _ = scene
+    conf = {}
+    for k in (0.0, None):
+        cfg = default_params(kind)
+        if k is not None:
+            cfg["track_status"]["support_noise_factor"] = k
+        tr = _tracker(kind, cam, gt, cfg)
+        rng = np.random.default_rng(5)
+        for f in range(4):
+            st = tr.update(other_noise(depth, rng), f / 30.0)
+        conf[k] = float(np.mean([s.confidence for s in st]))
+        if k is None:
+            assert 0.0040 < tr.filter._rel < 0.0060          # it measured the 0.5 %
+            assert all(_adds(s.name, s.T_cam_obj, gt) < 0.01 for s in st)
+    assert conf[None] > conf[0.0] + 0.05, conf
+    assert conf[None] > 0.6, conf

@@ -42,6 +42,9 @@ class BodyTailPixelModel:
     uniform_tail_max: float = 5000.0
     bg_offset: float = 0.1
     occlusion_margin: float = 0.03
+    #: extension: the body's std is at least this x the depth noise the tracker measures on the
+    #: frames (startup.relative_noise; needs filter_base.support_noise_factor > 0; 0: fg_noise_std only)
+    measured_noise_factor: float = 0.0
 
     @classmethod
     def from_params(cls, p: dict) -> "BodyTailPixelModel":
@@ -49,7 +52,8 @@ class BodyTailPixelModel:
         return cls(float(p.get("fg_noise_std", d.fg_noise_std)), float(p.get("tail_weight", d.tail_weight)),
                    float(p.get("uniform_tail_min", d.uniform_tail_min)),
                    float(p.get("uniform_tail_max", d.uniform_tail_max)),
-                   float(p.get("bg_offset", d.bg_offset)), float(p.get("occlusion_margin", d.occlusion_margin)))
+                   float(p.get("bg_offset", d.bg_offset)), float(p.get("occlusion_margin", d.occlusion_margin)),
+                   float(p.get("measured_noise_factor", d.measured_noise_factor)))
 
     def body_weight(self, y, y_hat, S):
         """Posterior body probability of observed ``y`` given predicted mean and variance."""

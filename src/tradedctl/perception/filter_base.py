@@ -33,12 +33,17 @@ the tracker (:meth:`hold`): frozen at a given pose until :meth:`release`.
 
 **Support.** :meth:`support` scores each object's mean pose against the
 frame: the share of its expected footprint where the observed depth lies
-within ``tol(z) = support_tolerance + support_sigma_factor z^2`` of the
-rendered one and stands out of the surface around the object (the rest is
+within ``tol(z)`` of the rendered one and stands out of the surface around
+the object (the rest is
 seen behind it, in front of it, on the table, or not at all). Footprint
 pixels where the model's own render lies on that surface (a bowl's inside
 bottom seen from above) cannot tell the object from the table and are left
-out of the share.
+out of the share. ``tol(z) = support_tolerance + support_sigma_factor z^2``
+(a floor, fitted to the Kinect's noise), raised to ``support_noise_factor``
+x the depth noise measured on the frames (:func:`startup.relative_noise`,
+relative to the depth, smoothed over the frames) where that is larger: a
+noisier sensor than the floor was fitted to is measured, not assumed. The
+start-up search and the re-lock use the same rule.
 
 **Re-lock** (``startup.relock_every`` > 0): every that many frames
 (staggered over the objects) a tracked, supported object's proposed mean
@@ -64,7 +69,8 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from tradedctl.perception.render import DepthRenderer, MeshModel, PixelGrid
-from tradedctl.perception.startup import StartupParams, plane_depth, plane_fit, relock, startup_search
+from tradedctl.perception.startup import (StartupParams, plane_depth, plane_fit, relative_noise, relock,
+                                          startup_search, tolerance)
 
 __all__ = ["ObjectEstimate", "MultiObjectFilter", "FilterError"]
 
@@ -104,6 +110,10 @@ class MultiObjectFilter:
     plane_reuse_move = 0.005
     support_tolerance = 0.003
     support_sigma_factor = 0.003
+    #: tol(z) is at least this x the depth noise measured on the frames (startup.relative_noise; 0: the floor only)
+    support_noise_factor = 0.0
+    #: weight of a new frame's noise measure in the smoothed one
+    noise_smoothing = 0.3
 
     def __init__(self, grid: PixelGrid, nthreads: int = 1, seed: int = 0):
         self.grid = grid
@@ -244,9 +254,10 @@ class MultiObjectFilter:
                 continue
             r = d[pix]
             y = depth_flat[pix]
-            tol = self.support_tolerance + self.support_sigma_factor * r * r
-            ok = np.isfinite(y) & (np.abs(y - r) <= tol)
             bg = self._background(i, pix, depth_flat)
+            tol = tolerance(r, self.support_tolerance, self.support_sigma_factor, self._rel_noise(),
+                            self.support_noise_factor).astype(np.float32)
+            ok = np.isfinite(y) & (np.abs(y - r) <= tol)
             n = len(pix)
             if bg is not None:
                 # the object must stand out of the surface around it: a pose sunk
@@ -280,7 +291,8 @@ class MultiObjectFilter:
                         np.minimum(others, d, out=others)
                 T, score, s0, located = startup_search(self.grid, self.renderer, self.models[i], start[i], depth_flat,
                                               others, self.startup, self.support_tolerance,
-                                              self.support_sigma_factor, extra=[found[i][0]] if i in found else ())
+                                              self.support_sigma_factor, extra=[found[i][0]] if i in found else (),
+                                              noise_factor=self.support_noise_factor, rel_noise=self._rel_noise())
                 if not np.all(np.isfinite(T)):
                     raise FilterError(f"{self.names[i]}: the start-up search gave a non-finite pose")
                 # located: the pose (the winner, or the start kept) is well supported
@@ -316,6 +328,29 @@ class MultiObjectFilter:
         cache[key] = (coef, np.array(T, dtype=float), 1)
         return None if coef is None else plane_depth(self.grid, coef, pix)
 
+    def _noise_of(self, i):
+        """The depth noise (m) at object i's depth: the frames' smoothed
+        relative noise (:func:`startup.relative_noise`) x its depth. None
+        before any measure, or with ``support_noise_factor`` 0."""
+        rel = self._rel_noise()
+        return None if rel is None else rel * float(self.mean_center_pose(i)[2, 3])
+
+    def _rel_noise(self):
+        if self.support_noise_factor <= 0:
+            return None
+        return self.__dict__.get("_rel", None)
+
+    def _measure_noise(self, depth_flat):
+        """The smoothed relative noise after this frame (not stored: update commits it)."""
+        if self.support_noise_factor <= 0:
+            return None
+        s = relative_noise(depth_flat.reshape(self.grid.height, self.grid.width))
+        old = self.__dict__.get("_rel", None)
+        if s is None:
+            return old
+        a = float(self.noise_smoothing)
+        return s if old is None else (1.0 - a) * old + a * s
+
     def _background_fit(self, i, pix, depth_flat, margin):
         g = self.grid
         rows, cols = pix // g.width, pix % g.width
@@ -336,6 +371,9 @@ class MultiObjectFilter:
         if not np.all(np.isnan(depth_flat) | np.isfinite(depth_flat)):
             raise FilterError("depth has infinite values")
         rng_state = self.rng.bit_generator.state
+        rel_before = self.__dict__.get("_rel", None)
+        # the frame's noise measure is used by this frame's tests (restored if the frame fails)
+        self._rel = self._measure_noise(depth_flat)
         mean_depth = list(self._mean_depth)
         pending = []
         try:
@@ -363,16 +401,19 @@ class MultiObjectFilter:
                             pc = self.__dict__.get("_plane_cache", {}).get((self.names[i], id(self.models[i])))
                             T2, s2, s1 = relock(self.grid, self.renderer, self.models[i], T, depth_flat, others,
                                                 self.startup, self.support_tolerance, self.support_sigma_factor,
-                                                coef=None if pc is None else pc[0])
+                                                coef=None if pc is None else pc[0],
+                                                noise_factor=self.support_noise_factor, rel_noise=self._rel_noise())
                             if s2 > s1 and np.all(np.isfinite(T2)):
                                 shift, T = T2, T2
                         mean_depth[i] = self._render_mean(i, T)
                     pending.append(new if shift is None else ("shift", new, shift))
         except FilterError:
             self.rng.bit_generator.state = rng_state
+            self._rel = rel_before
             raise
         except (np.linalg.LinAlgError, FloatingPointError, ValueError, ZeroDivisionError) as e:
             self.rng.bit_generator.state = rng_state
+            self._rel = rel_before
             raise FilterError(f"{type(e).__name__}: {e}") from None
         for i, new in enumerate(pending):
             if isinstance(new, tuple) and new[0] == "search":

@@ -199,7 +199,12 @@ class GaussianFilter(MultiObjectFilter):
         dd = deltas - d0
         C = (dd * wc[:, None]).T @ dh                                    # (6, P)
         H = np.linalg.solve(M, C)                                        # (6, P)
-        r2 = (pm.fg_noise_std * noise) ** 2
+        r = pm.fg_noise_std
+        sig = self._noise_of(i) if pm.measured_noise_factor > 0 else None
+        if sig is not None:
+            # a noisier sensor than fg_noise_std was chosen for: each pixel tells less
+            r = max(r, pm.measured_noise_factor * sig)
+        r2 = (r * noise) ** 2
         omega = np.maximum(S - np.sum(H * C, axis=0), 0.0) + r2
         bw = pm.body_weight(ye, yh, S + r2)
         wi = bw / omega

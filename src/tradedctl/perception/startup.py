@@ -62,7 +62,8 @@ import numpy as np
 from scipy.spatial import cKDTree
 from scipy.spatial.transform import Rotation
 
-__all__ = ["StartupParams", "plane_fit", "plane_fit_ransac", "levelled", "startup_search", "relock"]
+__all__ = ["StartupParams", "plane_fit", "plane_fit_ransac", "levelled", "startup_search", "relock",
+           "relative_noise", "tolerance"]
 
 
 @dataclass
@@ -195,6 +196,62 @@ def plane_depth(grid, coef, pix):
     return np.where(wb > 1e-3, 1.0 / np.maximum(wb, 1e-3), np.inf)
 
 
+def relative_noise(depth_hw, min_pixels: int = 50):
+    """The depth noise of one frame, relative to the depth (std of dz / z),
+    measured on the frame itself: 1.4826 x the median absolute deviation
+    (twice; the second time without values beyond 4 spreads) of the second
+    differences of inverse depth along the image rows and columns, each
+    scaled to ``z dw / sqrt(6)`` (``1/z`` is affine in the image on a plane,
+    so its second difference is zero there and ``6 var(w)`` with white
+    noise; depth edges, holes and spurious returns are outliers).
+    ``depth_hw``: (H, W) metres, NaN = no return. None when fewer than
+    ``min_pixels`` triples are seen.
+
+    Why: the pixel tests (support, the start-up score, the re-lock) need a
+    depth tolerance at least a few times the sensor's noise. A fixed
+    ``tol(z)`` fitted to one sensor (the Kinect's axial model) rejects a
+    fifth of a noisier sensor's pixels on the true surface (noise of 0.5 % of
+    z: 5 mm at 1 m against a 6 mm tolerance). The residuals of the support
+    plane fitted around each object measure the same where that fit is
+    good, but read 1.2-1.5 % of z under 0.2 % Kinect noise from a low
+    camera (pitch 12 deg: the surround is the neighbours' fronts, not the
+    table); the second differences need no model of the scene."""
+    d = np.asarray(depth_hw, np.float64)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        w = 1.0 / d
+    parts = []
+    for ax in (0, 1):
+        lo = np.take(w, range(0, w.shape[ax] - 2), axis=ax)
+        mid = np.take(w, range(1, w.shape[ax] - 1), axis=ax)
+        hi = np.take(w, range(2, w.shape[ax]), axis=ax)
+        zm = np.take(d, range(1, d.shape[ax] - 1), axis=ax)
+        parts.append(((lo - 2.0 * mid + hi) * zm).reshape(-1))
+    r = np.concatenate(parts) / np.sqrt(6.0)
+    r = r[np.isfinite(r)]
+    if len(r) < min_pixels:
+        return None
+    med = float(np.median(r))
+    s = 1.4826 * float(np.median(np.abs(r - med)))
+    r2 = r[np.abs(r - med) <= max(4.0 * s, 1e-6)]
+    if len(r2) >= min_pixels:
+        med = float(np.median(r2))
+        s = 1.4826 * float(np.median(np.abs(r2 - med)))
+    return s if np.isfinite(s) and s > 0 else None
+
+
+def tolerance(z, support_tolerance, support_sigma_factor, rel_noise=None, noise_factor: float = 0.0):
+    """The per-pixel depth tolerance at depth ``z``: the fixed floor
+    ``support_tolerance + support_sigma_factor z^2``, raised to
+    ``noise_factor`` x the measured noise ``rel_noise`` x z
+    (:func:`relative_noise`) where that is larger (``noise_factor`` 0 or no
+    ``rel_noise``: the floor)."""
+    z = np.asarray(z, np.float64)
+    tol = support_tolerance + support_sigma_factor * z * z
+    if rel_noise is not None and noise_factor > 0 and np.isfinite(rel_noise):
+        tol = np.maximum(tol, noise_factor * float(rel_noise) * z)
+    return tol
+
+
 def _surface_points(model, n, seed=0):
     """(n, 3) points and normals on the model's surface (centred frame), cached on the model."""
     key = ("_startup_points", n)
@@ -261,11 +318,14 @@ def _icp(model, R, t, pts, prm, iterations=None, gate0=0.02):
 
 
 def startup_search(grid, renderer, model, T0, depth_flat, others_depth, prm: StartupParams,
-                   support_tolerance=0.003, support_sigma_factor=0.003, extra=()):
+                   support_tolerance=0.003, support_sigma_factor=0.003, extra=(), noise_factor=0.0,
+                   rel_noise=None):
     """(T_cam_center 4x4, its score, the start's score, located): the best pose around
     ``T0`` (see the module docstring); ``others_depth`` (H*W,): the other
     objects' expected depth (inf: none); ``extra``: more 4x4 candidates
-    (refined and scored with the rest, e.g. an earlier pass's result)."""
+    (refined and scored with the rest, e.g. an earlier pass's result);
+    ``noise_factor`` > 0: the fine tolerance is at least that many times the
+    frame's measured noise ``rel_noise`` (:func:`tolerance`)."""
     T0 = np.asarray(T0, float)
     reach = model.radius + prm.radius + 0.01
     pix = grid.roi(T0[:3, 3], reach)
@@ -275,7 +335,7 @@ def startup_search(grid, renderer, model, T0, depth_flat, others_depth, prm: Sta
     if len(pix) < 10:
         return T0, 0.0, 0.0, False
     y = depth_flat[pix].astype(np.float64)
-    tol = support_tolerance + support_sigma_factor * y * y
+    tol = tolerance(y, support_tolerance, support_sigma_factor, rel_noise, noise_factor)
     others = others_depth[pix]
     claimed = np.isfinite(others) & (y > others - 0.02)
     coef = plane_fit_ransac(grid, pix[~claimed], depth_flat) if prm.ransac_plane else \
@@ -358,7 +418,7 @@ def _located(renderer, model, T, pix, y, tol, claimed, others, score, prm) -> bo
 
 
 def relock(grid, renderer, model, T, depth_flat, others_depth, prm: StartupParams,
-           support_tolerance=0.003, support_sigma_factor=0.003, coef=None):
+           support_tolerance=0.003, support_sigma_factor=0.003, coef=None, noise_factor=0.0, rel_noise=None):
     """(T_cam_center, its score, the given pose's score): a few ICP steps
     from a tracked object's current pose ``T`` on its standing, unclaimed
     points (as in :func:`startup_search`, without the hypothesis grid),
@@ -374,7 +434,9 @@ def relock(grid, renderer, model, T, depth_flat, others_depth, prm: StartupParam
     keeps its spread; only its mean is moved (``_shift_block``). ``coef``:
     the support plane (:func:`plane_fit` form) when the caller has one (the
     tracker's support test fits it anyway), else it is fitted here; ICP
-    runs ``relock_iterations`` steps (the pose is close already)."""
+    runs ``relock_iterations`` steps (the pose is close already).
+    ``noise_factor`` > 0: the tolerance is at least that many times the
+    frame's measured noise ``rel_noise`` (:func:`tolerance`)."""
     T = np.asarray(T, float)
     pix = grid.roi(T[:3, 3], model.radius + 0.02)
     if len(pix) == 0:
@@ -383,14 +445,15 @@ def relock(grid, renderer, model, T, depth_flat, others_depth, prm: StartupParam
     if len(pix) < 10:
         return T, 0.0, 0.0
     y = depth_flat[pix].astype(np.float64)
-    tol = support_tolerance + support_sigma_factor * y * y
     others = others_depth[pix]
     claimed = np.isfinite(others) & (y > others - 0.02)
     if coef is None:
         coef = plane_fit_ransac(grid, pix[~claimed], depth_flat)
     if coef is None:
         return T, 0.0, 0.0
-    stand = (y < plane_depth(grid, coef, pix) - tol - prm.stand_margin) & ~claimed
+    bg = plane_depth(grid, coef, pix)
+    tol = tolerance(y, support_tolerance, support_sigma_factor, rel_noise, noise_factor)
+    stand = (y < bg - tol - prm.stand_margin) & ~claimed
     pts = (grid.dirs[pix] * y[:, None])[stand]
     if len(pts) < 6:
         return T, 0.0, 0.0

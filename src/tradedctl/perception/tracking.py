@@ -196,7 +196,7 @@ class MultiObjectTracker:
             self.filter = cls(grid, self.fparams, nthreads=self.nthreads, seed=self.seed)
             sp = self.cfg.get("track_status", {}) or {}
             for k in ("min_observed_share", "max_occluded_share", "occluded_margin", "min_support_to_move", "support_tolerance",
-                      "support_sigma_factor", "min_informative_share"):
+                      "support_sigma_factor", "min_informative_share", "support_noise_factor"):
                 if k in sp:
                     setattr(self.filter, k, float(sp[k]))
             self.filter.startup = StartupParams.from_params(self.cfg.get("initial_search"))
