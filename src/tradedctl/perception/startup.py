@@ -219,14 +219,9 @@ def relative_noise(depth_hw, min_pixels: int = 50):
     d = np.asarray(depth_hw, np.float64)
     with np.errstate(divide="ignore", invalid="ignore"):
         w = 1.0 / d
-    parts = []
-    for ax in (0, 1):
-        lo = np.take(w, range(0, w.shape[ax] - 2), axis=ax)
-        mid = np.take(w, range(1, w.shape[ax] - 1), axis=ax)
-        hi = np.take(w, range(2, w.shape[ax]), axis=ax)
-        zm = np.take(d, range(1, d.shape[ax] - 1), axis=ax)
-        parts.append(((lo - 2.0 * mid + hi) * zm).reshape(-1))
-    r = np.concatenate(parts) / np.sqrt(6.0)
+    rows = (w[:-2] - 2.0 * w[1:-1] + w[2:]) * d[1:-1]
+    cols = (w[:, :-2] - 2.0 * w[:, 1:-1] + w[:, 2:]) * d[:, 1:-1]
+    r = np.concatenate([rows.reshape(-1), cols.reshape(-1)]) * (1.0 / np.sqrt(6.0))
     r = r[np.isfinite(r)]
     if len(r) < min_pixels:
         return None
