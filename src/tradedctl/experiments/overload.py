@@ -6,7 +6,8 @@
 Each (tracker, rate) runs ``<tracker>_tracker.launch`` on a master of its own
 (wall time) and ``tradedctl.ros.overload`` beside it: achieved input rate,
 output rate, output latency p50 / p95 / max (output arrival minus the depth
-stamp), the tracker's RSS at start and end and its CPU seconds. The
+stamp), the tracker's RSS at start, half-way and end, its growth over the
+second half (MB/min), and its CPU seconds. The
 trivial baseline row is 2 Hz (below the tracker's capacity: no frame
 dropped). Writes ``overload.json`` and ``overload.md``. Subprocesses only;
 no rospy here.
@@ -44,15 +45,16 @@ def run(tracker: str, rate: float, seconds: float, seed: int, log) -> dict:
 
 
 def table(rows) -> str:
-    lines = ["| tracker | asked Hz | achieved in Hz | out Hz | latency p50 / p95 / max (s) | RSS start -> end (MB) | "
-             "tracker CPU s | s |", "|---|---|---|---|---|---|---|---|"]
+    lines = ["| tracker | asked Hz | achieved in Hz | out Hz | latency p50 / p95 / max (s) | RSS start -> half -> end (MB) | "
+             "2nd-half growth (MB/min) | tracker CPU s | s |", "|---|---|---|---|---|---|---|---|---|"]
     for r in rows:
         if "error" in r:
-            lines.append(f"| {r['tracker']} | {r['rate_asked']} | error | | | | | |")
+            lines.append(f"| {r['tracker']} | {r['rate_asked']} | error | | | | | | |")
             continue
         lines.append(f"| {r['tracker']} | {r['rate_asked']:g} | {r['rate_in']} | {r['rate_out']} | "
                      f"{r['latency_p50']} / {r['latency_p95']} / {r['latency_max']} | "
-                     f"{r['rss_start_mb']} -> {r['rss_end_mb']} | {r['tracker_cpu_s']} | {r['seconds']} |")
+                     f"{r['rss_start_mb']} -> {r.get('rss_half_mb')} -> {r['rss_end_mb']} | "
+                     f"{r.get('rss_growth_second_half_mb_per_min')} | {r['tracker_cpu_s']} | {r['seconds']} |")
     return "\n".join(lines)
 
 

@@ -8,7 +8,9 @@ at each publication (the content does not matter for the load; the tracker
 does the same work per frame). Recorded: the achieved input rate, the output
 rate of ``objects_state``, the latency of each output (arrival wall time
 minus the stamp of the depth frame it answers), and the node's RSS
-(``/proc/<pid>/status``) at the start and end. Prints one JSON line.
+(``/proc/<pid>/status``) at the start, half-way and the end, sampled every
+5 s besides: the growth over the second half (MB/min, least squares) tells a
+warm-up that levels off from a leak. Prints one JSON line.
 """
 from __future__ import annotations
 
@@ -35,6 +37,15 @@ def rss_mb(pid: int) -> float:
             if line.startswith("VmRSS:"):
                 return int(line.split()[1]) / 1024.0
     return float("nan")
+
+
+def second_half_slope(t, v, span: float):
+    """Least-squares RSS growth (MB/min) over the samples of the run's second half, or None."""
+    t, v = np.asarray(t, float), np.asarray(v, float)
+    keep = t >= span / 2
+    if keep.sum() < 3:
+        return None
+    return round(float(np.polyfit(t[keep], v[keep], 1)[0]) * 60.0, 2)
 
 
 def main(tracker: str, rate: float, seconds: float, seed: int = 0):
@@ -88,7 +99,12 @@ def main(tracker: str, rate: float, seconds: float, seed: int = 0):
     n_in, t0 = 0, time.time()
     period = 1.0 / rate
     nxt = t0
+    rss_t, rss_v, next_rss = [], [], t0
     while time.time() - t0 < seconds:
+        if time.time() >= next_rss:
+            rss_t.append(time.time() - t0)
+            rss_v.append(rss_mb(pid))
+            next_rss += 5.0
         img.header.stamp = rospy.Time.from_sec(time.time())
         pub_d.publish(img)
         n_in += 1
@@ -99,6 +115,8 @@ def main(tracker: str, rate: float, seconds: float, seed: int = 0):
     span = time.time() - t0
     time.sleep(2.0)
     rss1 = rss_mb(pid)
+    rss_t.append(time.time() - t0)
+    rss_v.append(rss1)
     cpu1 = open(f"/proc/{pid}/stat").read().split()
     tick = 100.0
     cpu_s = (int(cpu1[13]) + int(cpu1[14]) - int(cpu0[13]) - int(cpu0[14])) / tick
@@ -111,6 +129,8 @@ def main(tracker: str, rate: float, seconds: float, seed: int = 0):
                       "latency_p95": round(float(np.percentile(L, 95)), 3) if len(L) else None,
                       "latency_max": round(float(L.max()), 3) if len(L) else None,
                       "rss_start_mb": round(rss0, 1), "rss_end_mb": round(rss1, 1),
+                      "rss_half_mb": round(float(np.interp(span / 2, rss_t, rss_v)), 1),
+                      "rss_growth_second_half_mb_per_min": second_half_slope(rss_t, rss_v, span),
                       "tracker_cpu_s": round(cpu_s, 1), "frame": f"{img.width}x{img.height}"}), flush=True)
     rospy.signal_shutdown("done")
 
