@@ -1,6 +1,7 @@
 # Parameters of the planner node (scripts/planner); the planner's own under planner/.
 objects_topic: /sim/objects_state        # or /particle_tracker/objects_state, /gaussian_tracker/objects_state
 joint_states_topic: /joint_states
+gripper_state_topic: /robot/end_effector/right_gripper/state   # EndEffectorState: a retrieve needs 'gripping' (none published: finger joints)
 execute_action: /robot/limb/right/follow_joint_trajectory   # FollowJointTrajectory (sim or real Baxter); '' = execute_service
 goal_time_tolerance: 0.5                 # s, sent with each goal
 execute_service: /sim/execute_trajectory

@@ -8,6 +8,7 @@ clock_rate: 240.0                # /clock
 joint_state_rate: 50.0           # /joint_states
 tf_rate: 30.0                    # /tf (robot links)
 objects_state_rate: 30.0         # /sim/objects_state, /sim/objects_state_base
+gripper_state_rate: 10.0         # /robot/end_effector/<gripper_arm>_gripper/state (EndEffectorState, as a Baxter)
 camera_rate: 5.0                 # depth_source render: depth + rgb + camera_info (a 640x480 frame costs ~0.3 s of CPU)
 depth_source: raycast            # raycast: depth by ray casting (tradedctl.sim.raycast) at depth_rate; render: pybullet
 depth_rate: 30.0                 # depth_source raycast: depth + camera_info + segmentation

@@ -89,3 +89,34 @@ def test_core_keeps_the_stamp_of_its_poses():
     bad.objects_state[0].pose.header.stamp = genpy.Time(20, 0)
     assert core.on_objects(bad)                    # rejected: poses and stamp unchanged
     assert core.poses_stamp == 12.0 and set(core.poses) == {"cup", "cube"}
+
+
+def test_retrieve_needs_a_gripping_gripper():
+    """With the gripper's EndEffectorState, a retrieve from an open (or closed-on-nothing)
+    gripper is refused, one that grips is planned; a state older than the request or still
+    moving is waited for (up to max_pose_wait) and, if none settles, the finger joints
+    decide (open: cannot tell)."""
+    import threading
+    import genpy
+    from tradedctl.msg import EndEffectorState
+    now = [100.0]
+    core = PlannerCore(_FakePlanner(), frame_transforms(), clock=lambda: now[0], max_pose_wait=0.3)
+
+    def state(gripping, moving, t, pos):
+        return EndEffectorState(timestamp=genpy.Time.from_sec(t), gripping=int(gripping), moving=int(moving),
+                                position=pos)
+    assert core.gripper_empty() == ""                           # no state, no fingers: cannot tell
+    assert core.on_gripper_state(state(False, False, 100.0, 100.0)) is None
+    assert "holds nothing" in core.gripper_empty() and "100 % open" in core.gripper_empty()
+    ok, msg, res = core.handle("cup", "top", "retrieve", False)
+    assert not ok and "holds nothing" in msg and res is None
+    core.on_gripper_state(state(True, False, 100.0, 40.0))
+    assert core.gripper_empty() == ""
+    # an old state (before the request) saying 'not gripping' is not trusted: a newer one is waited for
+    core.on_gripper_state(state(False, False, 99.5, 100.0))
+    threading.Timer(0.1, core.on_gripper_state, [state(True, False, 100.0, 35.0)]).start()
+    assert core.gripper_empty() == ""
+    core.on_gripper_state(state(False, True, 100.0, 60.0))      # still moving, nothing settles: fingers decide
+    assert core.gripper_empty() == ""
+    assert "out of range" in core.on_gripper_state(state(5, False, 100.0, 10.0))
+    assert core.gripper[0] is False and core.gripper[1] is True  # the rejected state changed nothing

@@ -106,6 +106,27 @@ def test_the_loop_publishes_at_its_rates(core):
     assert got["clock"] in (239, 240, 241) and got["joint_state"] in (49, 50, 51)
     assert got["tf"] in (29, 30, 31) and got["objects"] in (29, 30, 31) and got["frame"] in (1, 2, 3)
     assert out.n["static"] == 1 and [c for _, _, c in out.last["static"][0]] == ["base", core.cam.frame_id]
+    assert out.n.get("gripper_state", 0) - n0.get("gripper_state", 0) in (9, 10, 11)
+
+
+def test_gripper_state_says_closed_on_nothing_and_open(core):
+    """The EndEffectorState the sim publishes: a gripper closed in the air grips nothing
+    (missed), an open one is at 100 % and not gripping."""
+    from tradedctl.ros.sim import end_effector_state_msg
+    assert _serve(core, core.gripper, True)[0]
+    for _ in range(30):
+        core.step()
+    arm, state, t = core.out.last["gripper_state"]
+    assert arm == "right" and state["closed"] and state["held"] is None and not state["moving"]
+    m = end_effector_state_msg(state, None)
+    assert (m.gripping, m.missed, m.moving) == (m.STATE_FALSE, m.STATE_TRUE, m.STATE_FALSE)
+    assert m.position < 5.0
+    assert _serve(core, core.gripper, False)[0]
+    for _ in range(30):
+        core.step()
+    state = core.out.last["gripper_state"][1]
+    m = end_effector_state_msg(state, None)
+    assert not state["closed"] and m.position > 95.0 and m.gripping == m.STATE_FALSE and m.missed == m.STATE_FALSE
 
 
 def test_a_trajectory_runs_to_its_end_and_refusals_move_nothing(core):

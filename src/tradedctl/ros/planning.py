@@ -24,7 +24,8 @@ from tradedctl.scene.catalogue import OBJECT_NAMES, object_name_from_mesh
 NODE_PARAMS = {"planner": {}, "objects_topic": "/sim/objects_state", "joint_states_topic": "/joint_states",
                "execute_action": "/robot/limb/right/follow_joint_trajectory", "goal_time_tolerance": 0.5,
                "execute_service": "/sim/execute_trajectory", "gripper_service": "/sim/set_gripper",
-               "service_timeout": 30.0, "max_pose_age": 0.5, "max_pose_wait": 1.0, "max_joint_age": 0.0}
+               "service_timeout": 30.0, "max_pose_age": 0.5, "max_pose_wait": 1.0, "max_joint_age": 0.0,
+               "gripper_state_topic": "/robot/end_effector/right_gripper/state"}
 
 
 def objects_state_to_poses(msg, frames):
@@ -98,6 +99,8 @@ class PlannerCore:
         self.joints = {}
         self.joints_time = None
         self.problems = []
+        #: the gripper's last EndEffectorState (gripping, moving, stamp s, position %), or None
+        self.gripper = None
 
     # --- subscribers ----------------------------------------------------
     def on_objects(self, msg):
@@ -129,6 +132,15 @@ class PlannerCore:
                 if np.isfinite(v):
                     self.joints[n] = float(v)
             self.joints_time = time.monotonic()
+        return None
+
+    def on_gripper_state(self, msg):
+        """``EndEffectorState`` of the planning arm's gripper (a Baxter's, or the sim's)."""
+        vals = (msg.gripping, msg.moving)
+        if any(v not in (0, 1, 2) for v in vals) or not np.isfinite(msg.position):
+            return f"gripper state: flags {vals} or position {msg.position} out of range"
+        with self._lock:
+            self.gripper = (msg.gripping == 1, msg.moving == 1, msg.timestamp.to_sec(), float(msg.position))
         return None
 
     def _wait_for(self, ready):
@@ -169,12 +181,27 @@ class PlannerCore:
             return dict(self.poses), None
 
     def gripper_empty(self, arm: str = "right") -> str:
-        """Why the gripper holds nothing ('' = it holds something, or cannot tell), from
-        its finger joints: both fingers at their *closed* limit is a gripper shut on
-        nothing. Fingers at the open limit cannot tell: an object as wide as the opening
-        (the lego brick across, the teapot) keeps them there when held, and the
-        sim's gripper answer ("nothing grasped") is what the pick machine acts on.
-        No finger state: cannot tell."""
+        """Why the gripper holds nothing ('' = it holds something, or cannot tell).
+
+        With the gripper's ``EndEffectorState`` (:meth:`on_gripper_state`): a settled
+        state stamped at or after the request (it waits up to ``max_pose_wait`` s for
+        one) that is not ``gripping`` refuses, open or closed. Without one, from the
+        finger joints: both fingers at their *closed* limit is a gripper shut on
+        nothing; at the open limit they cannot tell (an object as wide as the opening,
+        the lego brick across or the teapot, keeps them there when held)."""
+        if self.gripper is not None and self.clock is not None:
+            asked = self.clock()
+            def settled():
+                with self._lock:
+                    return self.gripper[2] >= asked - 1e-6 and not self.gripper[1]
+            self._wait_for(settled)
+            with self._lock:
+                gripping, moving, stamp, pos = self.gripper
+            if stamp >= asked - 1e-6 and not moving:
+                if gripping:
+                    return ""
+                return (f"retrieve refused: the {arm} gripper reports it holds nothing (not gripping, "
+                        f"{pos:.0f} % open); grasp an object first")
         from tradedctl.scene import baxter
         lims = baxter.joints()
         with self._lock:

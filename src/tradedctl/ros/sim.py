@@ -75,6 +75,23 @@ def joint_state_msg(positions: dict, velocities: dict, stamp) -> JointState:
     return m
 
 
+def end_effector_state_msg(state: dict, stamp, gripper_id: int = 65538):
+    """``EndEffectorState`` (baxter_core_msgs' fields) of ``World.gripper_state``: enabled,
+    calibrated, ready; ``gripping`` while an object is held, ``missed`` for a gripper
+    closed on nothing; ``position`` in percent (100 = open), ``force`` 100 % while held."""
+    from tradedctl.msg import EndEffectorState
+    T, F = EndEffectorState.STATE_TRUE, EndEffectorState.STATE_FALSE
+    m = EndEffectorState(timestamp=stamp, id=gripper_id, enabled=T, calibrated=T, ready=T, error=F, reverse=F)
+    m.moving = T if state["moving"] else F
+    m.gripping = T if state["held"] else F
+    m.missed = T if (state["closed"] and not state["held"] and not state["moving"]) else F
+    m.position = float(state["position"])
+    m.force = 100.0 if state["held"] else 0.0
+    import json
+    m.state = json.dumps({"holding": state["held"], "commanded": "closed" if state["closed"] else "open"})
+    return m
+
+
 def transform_msg(T, parent: str, child: str, stamp) -> TransformStamped:
     p, q = G.pq_from_pose(T)
     m = TransformStamped(transform=Transform(translation=Vector3(*p), rotation=Quaternion(*q)))

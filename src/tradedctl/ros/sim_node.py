@@ -34,6 +34,7 @@ DEFAULTS = {
     "camera_rate": 5.0, "camera_sync": False, "async_render": True, "gripper_arm": "right",
     "publish_segmentation": True, "physics_rate": 240.0, "max_trajectory_duration": 60.0, "allow_head": False,
     "depth_source": "raycast", "depth_rate": 30.0, "rgb_rate": 2.0, "raycast_threads": 1,
+    "gripper_state_rate": 10.0,
 }
 
 
@@ -85,7 +86,7 @@ class SimCore:
         self.T_camera_base = invert(self.cam.T_base_camera)
         self.rates = MultiRate({"clock": float(g("clock_rate")), "js": float(g("joint_state_rate")),
                                 "tf": float(g("tf_rate")), "obj": float(g("objects_state_rate")),
-                                "cam": self.camera_rate,
+                                "cam": self.camera_rate, "ee": float(g("gripper_state_rate")),
                                 "depth": float(g("depth_rate")) if self.raycast is not None else 0.0},
                                self.world.time)
         self.pacer = Pacer(float(g("real_time_factor")))
@@ -229,6 +230,8 @@ class SimCore:
             self.out.clock(t)
         if due & {"js", "tf", "obj"}:
             self.publish_state(t, "js" in due, "tf" in due, "obj" in due)
+        if "ee" in due:
+            self.out.gripper_state(self.arm, w.gripper_state(self.arm), t)
         if "depth" in due:
             depth, seg = self.raycast.render_world(w)
             self.out.depth(depth, seg if self.publish_seg else None, self.cam, t)
@@ -306,6 +309,7 @@ class RosOutputs:
         self.objects_pub, self.objects_base_pub = P("/sim/objects_state", ObjectsState, 10), \
             P("/sim/objects_state_base", ObjectsState, 10)
         self.static_tf = tf2_ros.StaticTransformBroadcaster()
+        self.ee_pubs = {}
 
     def _stamp(self, t):
         return self.rospy.Time.from_sec(t)
@@ -320,6 +324,15 @@ class RosOutputs:
     def joint_state(self, positions, velocities, t):
         from tradedctl.ros.sim import joint_state_msg
         self.js_pub.publish(joint_state_msg(positions, velocities, self._stamp(t)))
+
+    def gripper_state(self, arm, state, t):
+        """``/robot/end_effector/<arm>_gripper/state`` (EndEffectorState), as a Baxter reports it."""
+        from tradedctl.msg import EndEffectorState
+        from tradedctl.ros.sim import end_effector_state_msg
+        if arm not in self.ee_pubs:
+            self.ee_pubs[arm] = self.rospy.Publisher(f"/robot/end_effector/{arm}_gripper/state", EndEffectorState,
+                                                     queue_size=2)
+        self.ee_pubs[arm].publish(end_effector_state_msg(state, self._stamp(t)))
 
     def tf(self, transforms, t):
         from tradedctl.ros.sim import transform_msg

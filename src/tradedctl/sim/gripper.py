@@ -59,6 +59,16 @@ class Grippers:
         g = self.grasps.get(arm)
         return g[0] if g else None
 
+    def state(self, arm: str) -> dict:
+        """What a Baxter gripper reports (``EndEffectorState``'s content): ``closed`` (the
+        last command), ``moving`` (the command still settling), ``held`` (the object
+        grasped, or None) and ``position`` (percent of the travel, 100 = open)."""
+        closed, until = self.cmd[arm]
+        l, _ = self.finger_joints[arm]
+        q = self.w.joint_positions()[l]
+        return {"closed": closed, "moving": self.w.time < until, "held": self.held(arm),
+                "position": max(0.0, min(100.0, 100.0 * q / FINGER_OPEN))}
+
     def holder(self, name: str):
         """The arm holding object ``name``, or None."""
         return next((a for a, g in self.grasps.items() if g and g[0] == name), None)

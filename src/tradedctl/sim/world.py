@@ -463,6 +463,10 @@ class World:
     def held_object(self, arm: str = "right"):
         return self.grippers.held(arm)
 
+    def gripper_state(self, arm: str = "right") -> dict:
+        """``sim.gripper.Grippers.state``: closed, moving, held, position (%)."""
+        return self.grippers.state(arm)
+
     # ------------------------------------------------------------------ time
     def step(self, seconds: float = TIME_STEP):
         """Advance physics by ``seconds`` (whole steps, at least one)."""
