@@ -3,7 +3,7 @@ objects_topic: /sim/objects_state        # or /particle_tracker/objects_state, /
 joint_states_topic: /joint_states
 gripper_state_topic: /robot/end_effector/right_gripper/state   # EndEffectorState: a retrieve needs 'gripping' (none published: finger joints)
 execute_action: /robot/limb/right/follow_joint_trajectory   # FollowJointTrajectory (sim or real Baxter); '' = execute_service
-goal_time_tolerance: 0.5                 # s, sent with each goal
+goal_time_tolerance: 0.2                 # s, sent with each goal: the arm holds the end that long (the in-process robot settles 0.2 s too)
 execute_service: /sim/execute_trajectory
 gripper_service: /sim/set_gripper
 service_timeout: 30.0                    # s per service call (a trajectory: its duration + this)

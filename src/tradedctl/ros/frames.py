@@ -5,8 +5,10 @@ consumer").
 :class:`TfFrames` is a read-only mapping ``{frame_id: T_base_frame}`` whose
 values are looked up in a tf2 buffer (``/tf`` and ``/tf_static``, the latest
 transform: the head camera is static on Baxter's head, and a moved one is
-picked up at the next lookup). Only when tf has no path from ``base`` to a
-frame is a constant used, the one of :func:`constant_frames` (the camera
+picked up at the next lookup). The buffer and its listener are made at the
+first lookup, which therefore waits up to ``first_wait`` s (ROS time) for tf to
+fill it; later lookups do not wait (unless ``timeout``). Only when tf has no
+path from ``base`` to a frame is a constant used, the one of :func:`constant_frames` (the camera
 model's head pose, ``world``), and that is logged once per frame and shown by
 ``source``. The planner, the intent node and traded_control all convert
 ObjectsState through it; the object initializer takes its camera pose from
@@ -37,8 +39,9 @@ class TfFrames(Mapping):
     neither tf nor the fallback knows."""
 
     def __init__(self, base: str = "base", fallback: dict | None = None, buffer=None,
-                 timeout: float = 0.0, node: str = ""):
+                 timeout: float = 0.0, node: str = "", first_wait: float = 1.0):
         self.base = base
+        self.first_wait = float(first_wait)
         self.fallback = dict(constant_frames() if fallback is None else fallback)
         self.timeout = float(timeout)
         self.node = node or "tf"
@@ -59,14 +62,17 @@ class TfFrames(Mapping):
         import tf2_ros
         fid = frame_id.lstrip("/")
         errors = (tf2_ros.LookupException, tf2_ros.ConnectivityException, tf2_ros.ExtrapolationException)
+        # a listener made just now has heard nothing yet: the first lookup waits for tf
+        wait = self.timeout if self.timeout > 0 else (self.first_wait if self._buffer is None else 0.0)
         for t in ([stamp] if stamp is not None else []) + [rospy.Time(0)]:
             try:
-                if self.timeout > 0:
-                    tr = self.buffer.lookup_transform(self.base, fid, t, rospy.Duration(self.timeout))
+                if wait > 0:
+                    tr = self.buffer.lookup_transform(self.base, fid, t, rospy.Duration(wait))
                 else:           # no wait (and no clock needed)
                     tr = self.buffer.lookup_transform(self.base, fid, t)
             except errors as e:
                 self._why = str(e) or type(e).__name__
+                wait = self.timeout     # the first wait is spent
                 continue
             p, q = tr.transform.translation, tr.transform.rotation
             return pose_from_pq([p.x, p.y, p.z], [q.x, q.y, q.z, q.w])

@@ -22,7 +22,7 @@ from tradedctl.scene.catalogue import OBJECT_NAMES, object_name_from_mesh
 #: The planner node's parameters and defaults (the planner's own under ``planner``);
 #: any other is an error at start-up.
 NODE_PARAMS = {"planner": {}, "objects_topic": "/sim/objects_state", "joint_states_topic": "/joint_states",
-               "execute_action": "/robot/limb/right/follow_joint_trajectory", "goal_time_tolerance": 0.5,
+               "execute_action": "/robot/limb/right/follow_joint_trajectory", "goal_time_tolerance": 0.2,
                "execute_service": "/sim/execute_trajectory", "gripper_service": "/sim/set_gripper",
                "service_timeout": 30.0, "max_pose_age": 0.5, "max_pose_wait": 1.0, "max_joint_age": 0.0,
                "gripper_state_topic": "/robot/end_effector/right_gripper/state"}

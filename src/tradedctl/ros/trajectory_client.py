@@ -22,7 +22,7 @@ class ActionExecutor:
     ``path_tolerance`` / ``goal_tolerance`` (rad, one value for every joint; 0 = the server's
     defaults) go into each goal."""
 
-    def __init__(self, name: str, server_timeout: float = 5.0, goal_time_tolerance: float = 0.5,
+    def __init__(self, name: str, server_timeout: float = 5.0, goal_time_tolerance: float = 0.2,
                  path_tolerance: float = 0.0, goal_tolerance: float = 0.0, result_margin: float = 30.0):
         self.name = name
         self.server_timeout = float(server_timeout)
