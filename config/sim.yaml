@@ -4,6 +4,7 @@ objects: [cup, cube, bowl]       # the paper's teleoperation task uses three; tr
 noise: false                     # Kinect depth noise (CameraModel.add_noise)
 physics_rate: 240.0              # physics steps per sim second
 real_time_factor: 1.0            # pace sim time to this multiple of wall time; 0 = as fast as possible
+max_lag: 0.2                     # wall s a sim that fell behind catches up; the rest is forgiven (no bursts)
 clock_rate: 240.0                # /clock
 joint_state_rate: 50.0           # /joint_states
 tf_rate: 30.0                    # /tf (robot links)

@@ -24,7 +24,14 @@ def test_pacer_keeps_the_real_time_factor():
     p.restart(10.0)
     assert p.ahead(11.0) == pytest.approx(2.0)        # 1 sim s at 0.5x takes 2 wall s
     wall[0] = 2.5
-    assert p.ahead(11.0) == pytest.approx(-0.5)
+    assert p.ahead(11.0) == pytest.approx(-0.2)       # 0.5 s behind: only max_lag (0.2) is caught up
+    wall[0] = 2.6
+    assert p.ahead(11.0) == pytest.approx(-0.2)       # still only 0.2 behind
+    assert p.ahead(11.1) == pytest.approx(0.0)        # 0.1 sim s later it is on pace again: no burst
+    q = Pacer(0.5, clock=lambda: wall[0], max_lag=10.0)
+    q.restart(10.0)
+    wall[0] += 5.0
+    assert q.ahead(11.0) == pytest.approx(-3.0)       # within max_lag: all of it is caught up
     assert Pacer(0.0).ahead(1e6) == 0.0
 
 

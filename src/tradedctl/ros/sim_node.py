@@ -34,7 +34,7 @@ DEFAULTS = {
     "camera_rate": 5.0, "camera_sync": False, "async_render": True, "gripper_arm": "right",
     "publish_segmentation": True, "physics_rate": 240.0, "max_trajectory_duration": 60.0, "allow_head": False,
     "depth_source": "raycast", "depth_rate": 30.0, "rgb_rate": 2.0, "raycast_threads": 1,
-    "gripper_state_rate": 10.0,
+    "gripper_state_rate": 10.0, "max_lag": 0.2,
 }
 
 
@@ -89,7 +89,7 @@ class SimCore:
                                 "cam": self.camera_rate, "ee": float(g("gripper_state_rate")),
                                 "depth": float(g("depth_rate")) if self.raycast is not None else 0.0},
                                self.world.time)
-        self.pacer = Pacer(float(g("real_time_factor")))
+        self.pacer = Pacer(float(g("real_time_factor")), max_lag=float(g("max_lag")))
         self.pacer.restart(self.world.time)
 
     def placement(self) -> dict:

@@ -5,7 +5,10 @@
   its next slot instead of bursting.
 * :class:`Pacer`: how long to sleep to run at ``real_time_factor`` x real time
   (0 = as fast as possible); restarted after each command, whose own time
-  does not count.
+  does not count. A sim that fell behind catches up at most ``max_lag`` wall
+  seconds; the rest is forgiven, so it never runs faster than the factor for
+  long (a burst would turn the other nodes' wall-time latencies into sim
+  seconds, and feed them frames faster than real time).
 * :class:`CommandQueue`: service threads queue commands to the one thread that
   owns the world and block until they are answered; a command may leave a
   *pending* completion (a predicate polled each step, a finish callback)
@@ -39,8 +42,9 @@ class MultiRate:
 
 
 class Pacer:
-    def __init__(self, real_time_factor: float = 1.0, clock: Callable[[], float] = time.monotonic):
-        self.rtf, self.clock = float(real_time_factor), clock
+    def __init__(self, real_time_factor: float = 1.0, clock: Callable[[], float] = time.monotonic,
+                 max_lag: float = 0.2):
+        self.rtf, self.clock, self.max_lag = float(real_time_factor), clock, float(max_lag)
         self.restart(0.0)
 
     def restart(self, sim_t: float):
@@ -50,7 +54,11 @@ class Pacer:
         """Seconds of wall time the sim is ahead of its pace (sleep that long; <= 0: none)."""
         if self.rtf <= 0:
             return 0.0
-        return (sim_t - self.sim0) / self.rtf - (self.clock() - self.wall0)
+        a = (sim_t - self.sim0) / self.rtf - (self.clock() - self.wall0)
+        if a < -self.max_lag:                  # behind by more than max_lag: forgive the rest
+            self.wall0 -= self.max_lag + a
+            a = -self.max_lag
+        return a
 
 
 @dataclass
