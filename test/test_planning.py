@@ -56,6 +56,27 @@ def test_retrieve_lifts(planner, scene):
     assert z[-1] - z[0] >= 0.1
 
 
+def test_retrieve_escapes_a_neighbour_the_fingers_graze(planner):
+    """Fingers closed on the target that sit shallowly (< 2 cm) inside a neighbour's
+    estimate (a tracker a few mm off, objects that touch) lift out of it; deeper is still
+    a start state in collision (the lego / cube retrieves that failed in the benchmarks)."""
+    scene = scenes.place(["cube", "bowl"], 0)
+    g = planner.plan(Q0, scene, "cube", "top", "grasp")
+    assert g.success, g.message
+    q = g.positions[-1]
+    T = planner.kin.fk(q)
+
+    def beside(d):                       # the sphere d m from the TCP along the finger axis
+        S = np.eye(4)
+        S[:3, 3] = T[:3, 3] + d * T[:3, 1]
+        return {"cube": scene["cube"], "sphere": S}
+    r = planner.plan(q, beside(0.0575), "cube", "top", "retrieve")    # a finger 0.6 cm inside
+    assert r.success, r.message
+    assert planner.kin.fk(r.positions)[-1, 2, 3] - T[2, 3] >= 0.1
+    r = planner.plan(q, beside(0.040), "cube", "top", "retrieve")     # 2.3 cm inside
+    assert not r.success and "start state in collision" in r.message and "sphere" in r.message
+
+
 def test_grasp_candidates_all_objects():
     T = np.eye(4)
     T[:3, 3] = (0.6, -0.4, -0.15)

@@ -75,7 +75,9 @@ def plan_retrieve(p, q0, poses, target, t0):
     others = [object_obstacle(n, T) for n, T in poses.items() if n != target]
     p.model.set_obstacles([table_obstacle()] + others + robot_fixed_obstacles(cfg.arm))
     table = obstacle_index(p.model, "table")
-    err, escape = start_collision(p.model, q0)
+    # the fingers closed on the target may graze a neighbour's estimate (a tracker a few mm
+    # off, or objects that touch): shallowly inside one, they escape over the straight lift
+    err, escape = start_collision(p.model, q0, escapable=tuple(n for n in poses if n != target))
     if err:
         return failed(err, t0, p.joint_names)
     p.model.add_held(held_body(target, invert(T_tcp) @ poses[target], p.kin.tcp_link))
@@ -118,10 +120,16 @@ def plan_retrieve(p, q0, poses, target, t0):
                       f"{tuple(cfg.dropoff_position)}", t0, p.joint_names, timing=timing)
     mfn = margin_fn(p.model, cfg)
 
+    grazed = {o for _, o in escape}
+
     def skip(step_mid, b, o):
         step, mid = step_mid
         # the held object leaves the table during the lift; fingers at the start
-        return o == table and (held[b] or fingers[b]) and step <= 1
+        if o == table and (held[b] or fingers[b]) and step <= 1:
+            return True
+        # a neighbour the fingers grazed at the start: the hand and the held object slide up
+        # past it over the straight lift (the TCP line is fixed there)
+        return o in grazed and (held[b] or near_tcp[b]) and step <= L
 
     def ramp(step_mid, b, o, m):
         # a low grasp starts inside the table margin: the hand, fingers and held
