@@ -74,3 +74,22 @@ def test_top_shown_without_a_grab_when_over_the_object():
     # closing share: the hand's last 1/2 s moved towards the target at the end of the transport
     mid = s.onset + int(0.3 * (len(s.hand) - s.onset))
     assert s.objects[mid, s.obj, 15] > 0.5
+
+
+def test_a_tall_object_near_the_rest_shows_the_approach_horizontally():
+    """A top grasp of the jug 12 cm from where the palm rested: the palm stops ~0.2 m
+    above the jug's origin and never covers a third of the 3-D way, but it does
+    horizontally (setmodel.APPROACH), so the reach shows its goal at the end, not before."""
+    from tradedctl.intent.layout import Layout
+    from tradedctl.intent.setmodel import APPROACH
+    user = SimulatedUserB("normal", 1201)
+    first = user.episode(random_layout(4, n=3), random_layout(4, n=3).names[1], "top", seed=3)
+    rest = _base_arrays(stack_frames(first.frames), M)[0][:18].mean(0)
+    jug = np.array([rest[0] + 0.12, rest[1], -0.15])
+    layout = Layout.from_dict({"jug": jug, "cube": jug + [0.25, -0.2, 0], "cup": jug + [0.3, 0.2, 0]})
+    s = dataset.to_set_sequence(user.episode(layout, "jug", "top", seed=3), M)
+    j = layout.names.index("jug")
+    o = s.objects[:, j]
+    assert not (o[:, 3] <= (1 - APPROACH) * o[:, 7]).any()        # never a third of the 3-D way
+    ok = goal_evidence(s.hand, s.objects, j, 0)
+    assert ok[-1] and not ok[:int(np.searchsorted(s.index, s.onset))].any()

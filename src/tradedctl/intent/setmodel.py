@@ -138,9 +138,14 @@ def direction_evidence(hand, direction, over=None) -> np.ndarray:
 
 
 #: Approach evidence: the palm has covered at least this share of the way from where it
-#: rested to the predicted object's origin. A third, not more: the grab point of a tall
-#: object lies up to ~0.23 m above its origin, so the palm never gets near the origin
-#: (first tried: a half, which left 5 % of the validation reaches undecided).
+#: rested to the predicted object's origin, in 3-D or horizontally (either). A third, not
+#: more: the grab point of a tall object lies up to ~0.23 m above its origin, so the palm
+#: never gets near the origin (first tried: a half, which left 5 % of the validation
+#: reaches undecided). Horizontally too (session 4): a top grasp of a tall object (jug,
+#: teapot) that stood less than ~0.33 m from where the palm rested never covered a third
+#: of the 3-D way, the palm stopping 0.18-0.26 m above the origin, and left the reach
+#: undecided to the end (10 of 14 undecided Normal reaches of an A-trained model on 72
+#: extra family-B validation persons; with the horizontal share 99.7 % decided, was 98.8 %).
 APPROACH = 1.0 / 3.0
 
 
@@ -176,7 +181,7 @@ def heading_evidence(hand, objects, obj) -> np.ndarray:
 def goal_evidence(hand, objects, obj, direction, heading: bool = True) -> np.ndarray:
     """Per frame: does the hand show the goal (object index ``obj`` and ``direction``,
     per frame or one)? The direction as :func:`direction_evidence`, the palm has
-    covered :data:`APPROACH` of its way to that object and (``heading``) is heading for
+    covered :data:`APPROACH` of its way to that object (in 3-D or horizontally) and (``heading``) is heading for
     it or has stopped (:func:`heading_evidence`). ``objects``: object features
     (T, N, N_OBJECT)."""
     o = np.asarray(objects)
@@ -185,8 +190,11 @@ def goal_evidence(hand, objects, obj, direction, heading: bool = True) -> np.nda
     rows = np.arange(len(o))
     idx = np.broadcast_to(np.asarray(obj), rows.shape)
     left, whole = o[rows, idx, 3], o[rows, idx, 7]          # |palm -> object|, |rest -> object| (x MAG)
-    over = np.linalg.norm(o[rows, idx, :2], axis=-1) <= MAG * OVER
-    ok = direction_evidence(hand, direction, over) & (left <= (1 - APPROACH) * whole)
+    left_h = np.linalg.norm(o[rows, idx, :2], axis=-1)       # the same, horizontally (base z is up)
+    whole_h = np.linalg.norm(o[rows, idx, 4:6], axis=-1)
+    over = left_h <= MAG * OVER
+    approached = (left <= (1 - APPROACH) * whole) | (left_h <= (1 - APPROACH) * whole_h)
+    ok = direction_evidence(hand, direction, over) & approached
     return ok & heading_evidence(hand, o, idx) if heading else ok
 
 
