@@ -10,7 +10,7 @@ motion included), object and direction prediction accuracy at the moment
 the goal was decided; mean +- std and the MEAN column, the paper's table
 first. Episodes run in one process through ``control.episode`` (the library
 objects the nodes use); ``--ros`` runs them through ``teleop.launch``
-instead. Saves ``teleop.csv`` (per episode), ``picks.csv`` (per pick: goal, end of
+instead. Saves ``teleop.csv`` (per episode), ``picks.csv`` (per pick: goal (object, direction and the true ones), end of
 the demonstration, plan and motion times from the demonstration's start) and ``timeline_<mode>.png`` (one episode per
 mode: hand speed, predicted probabilities, goal identified, planning, robot
 motion).
@@ -62,6 +62,11 @@ def paper_rows():
 def _field(pick, key):
     """A field of a ``Pick`` or of its dict (as ``traded_control``'s result file holds it)."""
     return pick[key] if isinstance(pick, dict) else getattr(pick, key)
+
+
+def _opt(pick, key):
+    """:func:`_field`, or None where the pick does not carry ``key``."""
+    return pick.get(key) if isinstance(pick, dict) else getattr(pick, key, None)
 
 
 def plot_timeline(timeline: dict, picks, title: str, path: Path):
@@ -206,7 +211,8 @@ def main(argv=None):
             t0 = _field(p, "demo_start")
             rel = lambda k: None if _field(p, k) is None else round(_field(p, k) - t0, 3)
             pick_rows.append(dict(user=u, mode=m, seed=s, pick=_field(p, "index"), object=_field(p, "object_name"),
-                                  true_object=_field(p, "true_object"), success=_field(p, "success"),
+                                  true_object=_field(p, "true_object"), direction=_opt(p, "direction"),
+                                  true_direction=_opt(p, "true_direction"), success=_field(p, "success"),
                                   **{k: rel(k) for k in ("goal_time", "demo_end", "plan_end", "exec_start",
                                                          "exec_end")}, start=round(t0, 3)))
         if u == a.users[0] and s == a.seed:
