@@ -309,6 +309,12 @@ def main(argv=None):
         t = res[(c, main_tag)]
         print(f"RESULT {main_tag} {c} detection_rate={t['detection_rate']:.2f} error_rate={t['error_rate']:.2f} "
               f"wrong={t['wrong']} objects={t['gt']} images={t['images']}")
+    # the last RESULT line is all numbers (test_experiments parses it): the main row, all conditions pooled
+    pool = detection_rates([{k: res[(c, main_tag)][k] for k in ("gt", "classified", "correct", "wrong", "false_pos")}
+                            for c in conds]) if conds and main_tag in tags else None
+    if pool:
+        print(f"RESULT detection_rate={pool['detection_rate']:.2f} error_rate={pool['error_rate']:.2f} "
+              f"wrong={pool['wrong']} objects={pool['gt']} conditions={len(conds)}")
 
 
 if __name__ == "__main__":
