@@ -5,9 +5,10 @@ consumer").
 :class:`TfFrames` is a read-only mapping ``{frame_id: T_base_frame}`` whose
 values are looked up in a tf2 buffer (``/tf`` and ``/tf_static``, the latest
 transform: the head camera is static on Baxter's head, and a moved one is
-picked up at the next lookup). The buffer and its listener are made at the
-first lookup, which therefore waits up to ``first_wait`` s (ROS time) for tf to
-fill it; later lookups do not wait (unless ``timeout``). Only when tf has no
+picked up at the next lookup). In a node (rospy initialised) the buffer and
+its listener are made at construction, so that tf has filled them by the first
+message; elsewhere at the first lookup. A lookup never blocks a callback unless
+``timeout`` (or ``first_wait`` for the first lookup) is set. Only when tf has no
 path from ``base`` to a frame is a constant used, the one of :func:`constant_frames` (the camera
 model's head pose, ``world``), and that is logged once per frame and shown by
 ``source``. The planner, the intent node and traded_control all convert
@@ -39,7 +40,7 @@ class TfFrames(Mapping):
     neither tf nor the fallback knows."""
 
     def __init__(self, base: str = "base", fallback: dict | None = None, buffer=None,
-                 timeout: float = 0.0, node: str = "", first_wait: float = 1.0):
+                 timeout: float = 0.0, node: str = "", first_wait: float = 0.0):
         self.base = base
         self.first_wait = float(first_wait)
         self.fallback = dict(constant_frames() if fallback is None else fallback)
@@ -48,6 +49,8 @@ class TfFrames(Mapping):
         self._buffer = buffer           # made (with its listener) at the first lookup when None
         self.source: dict = {}          # frame_id -> "tf" | "constant (why)"
         self._warned = set()
+        if self._buffer is None and rospy.core.is_initialized():
+            self.buffer                 # listen from now on
 
     @property
     def buffer(self):
