@@ -8,8 +8,8 @@ transform: the head camera is static on Baxter's head, and a moved one is
 picked up at the next lookup). In a node (rospy initialised) the buffer and
 its listener are made at construction, so that tf has filled them by the first
 message; elsewhere at the first lookup. A lookup never blocks a callback unless
-``timeout`` (or ``first_wait`` for the first lookup) is set. Only when tf has no
-path from ``base`` to a frame is a constant used, the one of :func:`constant_frames` (the camera
+``timeout`` is set. Only when tf has no path from ``base`` to a frame is a
+constant used, the one of :func:`constant_frames` (the camera
 model's head pose, ``world``), and that is logged once per frame and shown by
 ``source``. The planner, the intent node and traded_control all convert
 ObjectsState through it; the object initializer takes its camera pose from
@@ -40,13 +40,12 @@ class TfFrames(Mapping):
     neither tf nor the fallback knows."""
 
     def __init__(self, base: str = "base", fallback: dict | None = None, buffer=None,
-                 timeout: float = 0.0, node: str = "", first_wait: float = 0.0):
+                 timeout: float = 0.0, node: str = ""):
         self.base = base
-        self.first_wait = float(first_wait)
         self.fallback = dict(constant_frames() if fallback is None else fallback)
         self.timeout = float(timeout)
         self.node = node or "tf"
-        self._buffer = buffer           # made (with its listener) at the first lookup when None
+        self._buffer = buffer           # else made (with its listener) now in a node, or at the first lookup
         self.source: dict = {}          # frame_id -> "tf" | "constant (why)"
         self._warned = set()
         if self._buffer is None and rospy.core.is_initialized():
@@ -65,17 +64,14 @@ class TfFrames(Mapping):
         import tf2_ros
         fid = frame_id.lstrip("/")
         errors = (tf2_ros.LookupException, tf2_ros.ConnectivityException, tf2_ros.ExtrapolationException)
-        # a listener made just now has heard nothing yet: the first lookup waits for tf
-        wait = self.timeout if self.timeout > 0 else (self.first_wait if self._buffer is None else 0.0)
         for t in ([stamp] if stamp is not None else []) + [rospy.Time(0)]:
             try:
-                if wait > 0:
-                    tr = self.buffer.lookup_transform(self.base, fid, t, rospy.Duration(wait))
+                if self.timeout > 0:
+                    tr = self.buffer.lookup_transform(self.base, fid, t, rospy.Duration(self.timeout))
                 else:           # no wait (and no clock needed)
                     tr = self.buffer.lookup_transform(self.base, fid, t)
             except errors as e:
                 self._why = str(e) or type(e).__name__
-                wait = self.timeout     # the first wait is spent
                 continue
             p, q = tr.transform.translation, tr.transform.rotation
             return pose_from_pq([p.x, p.y, p.z], [q.x, q.y, q.z, q.w])
