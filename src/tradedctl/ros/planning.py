@@ -191,13 +191,16 @@ class PlannerCore:
         the lego brick across or the teapot, keeps them there when held)."""
         if self.gripper is not None and self.clock is not None:
             asked = self.clock()
+
             def settled():
+                """The latest state if it is settled and stamped at or after the request."""
                 with self._lock:
-                    return self.gripper[2] >= asked - 1e-6 and not self.gripper[1]
-            self._wait_for(settled)
-            with self._lock:
-                gripping, moving, stamp, pos = self.gripper
-            if stamp >= asked - 1e-6 and not moving:
+                    g = self.gripper
+                return g if g[2] >= asked - 1e-6 and not g[1] else None
+            self._wait_for(lambda: settled() is not None)
+            state = settled()
+            if state is not None:
+                gripping, _, _, pos = state
                 if gripping:
                     return ""
                 return (f"retrieve refused: the {arm} gripper reports it holds nothing (not gripping, "

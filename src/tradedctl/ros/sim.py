@@ -1,6 +1,8 @@
 """ROS conversions of the sim node: trajectories, joint states, tf, ground-truth objects state."""
 from __future__ import annotations
 
+import json
+
 import numpy as np
 from geometry_msgs.msg import Transform, TransformStamped, Quaternion, Vector3
 from sensor_msgs.msg import Image, JointState
@@ -87,7 +89,6 @@ def end_effector_state_msg(state: dict, stamp, gripper_id: int = 65538):
     m.missed = T if (state["closed"] and not state["held"] and not state["moving"]) else F
     m.position = float(state["position"])
     m.force = 100.0 if state["held"] else 0.0
-    import json
     m.state = json.dumps({"holding": state["held"], "commanded": "closed" if state["closed"] else "open"})
     return m
 
