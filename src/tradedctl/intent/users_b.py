@@ -103,18 +103,36 @@ class PersonB:
     drop_rate: float
 
     @classmethod
-    def draw(cls, rng: np.random.Generator) -> "PersonB":
-        lo = rng.uniform(0.4, 0.9)
+    def _draw(cls, rng: np.random.Generator, r: dict) -> "PersonB":
+        """A person from the uniform ranges ``r`` (field -> (low, high); ``rest``: the
+        start of the rest range, ``rest_span`` its length, ``rest_max`` its end at most,
+        ``roll_noise_deg``, ``bias_sd``), drawn in one fixed order so that a seed
+        always gives the same person."""
+        u = lambda k: rng.uniform(*r[k])
+        lo = u("rest")
         return cls(
-            speed=rng.uniform(0.95, 1.3), rest_range=(lo, min(lo + rng.uniform(0.4, 0.8), 1.5)),
-            hold=rng.uniform(0.5, 1.0), undershoot=rng.uniform(0.82, 0.95), pause_p=rng.uniform(0.2, 0.6),
-            pre_offset=rng.uniform(0.03, 0.06), curvature=rng.uniform(0.005, 0.03),
-            turn_onset=rng.uniform(0.45, 0.85), turn_duration=rng.uniform(0.3, 0.8),
-            pre_turn=rng.uniform(0.0, 0.2), roll_noise=np.deg2rad(rng.uniform(3.0, 8.0)),
-            top_pitch=rng.uniform(-0.9, -0.3), right_roll=rng.uniform(1.0, 1.7),
-            yaw_follow=rng.uniform(0.2, 0.9), grab_final=rng.uniform(0.7, 1.0),
-            bias=rng.normal(0.0, 0.008, 3), drift=rng.uniform(0.0, 0.003), tremor=rng.uniform(0.0003, 0.0012),
-            tremor_hz=rng.uniform(6.0, 11.0), drop_rate=rng.uniform(0.001, 0.005))
+            speed=u("speed"), rest_range=(lo, min(lo + u("rest_span"), r["rest_max"])),
+            hold=u("hold"), undershoot=u("undershoot"), pause_p=u("pause_p"),
+            pre_offset=u("pre_offset"), curvature=u("curvature"),
+            turn_onset=u("turn_onset"), turn_duration=u("turn_duration"),
+            pre_turn=u("pre_turn"), roll_noise=np.deg2rad(u("roll_noise_deg")),
+            top_pitch=u("top_pitch"), right_roll=u("right_roll"),
+            yaw_follow=u("yaw_follow"), grab_final=u("grab_final"),
+            bias=rng.normal(0.0, r["bias_sd"], 3), drift=u("drift"), tremor=u("tremor"),
+            tremor_hz=u("tremor_hz"), drop_rate=u("drop_rate"))
+
+    @classmethod
+    def draw(cls, rng: np.random.Generator) -> "PersonB":
+        return cls._draw(rng, dict(
+            rest=(0.4, 0.9), rest_span=(0.4, 0.8), rest_max=1.5, speed=(0.95, 1.3),
+            hold=(0.5, 1.0), undershoot=(0.82, 0.95), pause_p=(0.2, 0.6),
+            pre_offset=(0.03, 0.06), curvature=(0.005, 0.03),
+            turn_onset=(0.45, 0.85), turn_duration=(0.3, 0.8),
+            pre_turn=(0.0, 0.2), roll_noise_deg=(3.0, 8.0),
+            top_pitch=(-0.9, -0.3), right_roll=(1.0, 1.7),
+            yaw_follow=(0.2, 0.9), grab_final=(0.7, 1.0),
+            bias_sd=0.008, drift=(0.0, 0.003), tremor=(0.0003, 0.0012),
+            tremor_hz=(6.0, 11.0), drop_rate=(0.001, 0.005)))
 
     @classmethod
     def draw_wide(cls, rng: np.random.Generator) -> "PersonB":
@@ -125,17 +143,16 @@ class PersonB:
         transport, more wrist noise, more curvature). No training, model or rule
         choice sees these persons: they stand for reaches from a generator we do
         not have."""
-        lo = rng.uniform(0.3, 1.0)
-        return cls(
-            speed=rng.uniform(0.8, 1.5), rest_range=(lo, min(lo + rng.uniform(0.2, 1.0), 1.8)),
-            hold=rng.uniform(0.3, 1.2), undershoot=rng.uniform(0.75, 0.98), pause_p=rng.uniform(0.0, 0.8),
-            pre_offset=rng.uniform(0.0, 0.09), curvature=rng.uniform(0.0, 0.05),
-            turn_onset=rng.uniform(0.2, 0.95), turn_duration=rng.uniform(0.2, 1.0),
-            pre_turn=rng.uniform(0.0, 0.4), roll_noise=np.deg2rad(rng.uniform(3.0, 12.0)),
-            top_pitch=rng.uniform(-1.0, -0.25), right_roll=rng.uniform(0.9, 1.8),
-            yaw_follow=rng.uniform(0.0, 1.0), grab_final=rng.uniform(0.6, 1.0),
-            bias=rng.normal(0.0, 0.01, 3), drift=rng.uniform(0.0, 0.004), tremor=rng.uniform(0.0002, 0.0015),
-            tremor_hz=rng.uniform(5.0, 12.0), drop_rate=rng.uniform(0.001, 0.006))
+        return cls._draw(rng, dict(
+            rest=(0.3, 1.0), rest_span=(0.2, 1.0), rest_max=1.8, speed=(0.8, 1.5),
+            hold=(0.3, 1.2), undershoot=(0.75, 0.98), pause_p=(0.0, 0.8),
+            pre_offset=(0.0, 0.09), curvature=(0.0, 0.05),
+            turn_onset=(0.2, 0.95), turn_duration=(0.2, 1.0),
+            pre_turn=(0.0, 0.4), roll_noise_deg=(3.0, 12.0),
+            top_pitch=(-1.0, -0.25), right_roll=(0.9, 1.8),
+            yaw_follow=(0.0, 1.0), grab_final=(0.6, 1.0),
+            bias_sd=0.01, drift=(0.0, 0.004), tremor=(0.0002, 0.0015),
+            tremor_hz=(5.0, 12.0), drop_rate=(0.001, 0.006)))
 
 
 class SimulatedUserB:
