@@ -75,6 +75,7 @@ initial_search:
   relock_max_turn: 15.0
   relock_iterations: 6       # ICP steps, the gate shrinking from relock_gate (m) to 5 mm
   relock_gate: 0.02
+  relock_min_support: 0.1   # re-lock objects whose last support was at least this (0.3 left a drifted lego at 0.25 unlocked)
 
 # extension: depth-frame validation before the filter sees a frame
 # (perception/frame_check.py); a rejected frame changes nothing
@@ -92,6 +93,8 @@ frame_check:
 track_status:
   support_threshold: 0.3    # confidence below: unsupported
   lost_after: 0.5           # s unsupported: lost, held at the last supported pose
+  empty_threshold: 0.05     # confidence below this is no support at all (fallen, moved, hidden) ...
+  lost_after_empty: 0.2     # ... and is lost after this many s
   converge_time: 1.5        # s after a (re)start before an unsupported object can be lost
   resume_threshold: 0.5     # a held object resumes after resume_frames frames above this
   resume_frames: 3

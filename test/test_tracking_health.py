@@ -135,10 +135,10 @@ def test_rejected_frame_leaves_state_unchanged(world, frames, kind):
     ren = tr.filter.renderer
     real, calls = ren.render, [0]
 
-    def flaky(m, R, t, pix):
+    def flaky(m, R, t, pix, **kw):
         calls[0] += 1
-        out = real(m, R, t, pix)
-        if calls[0] > 3:
+        out = real(m, R, t, pix, **kw)
+        if calls[0] > 1:        # the first block's hypotheses rendered, then a failure
             raise np.linalg.LinAlgError("injected")
         return out
     ren.render = flaky
@@ -187,7 +187,9 @@ def test_bad_camera_refused_and_filter_kept(world):
 
 @pytest.mark.parametrize("kind", ["particle", "gaussian"])
 def test_kidnapped_object_is_lost_and_held(world, kind):
-    """The cube moves 15 cm while tracked: lost within 1 s, held where it was last supported."""
+    """The cube moves 15 cm while tracked: lost within 1 s (no support at all
+    where it was: within ``lost_after_empty`` 0.2 s and a frame or two), held
+    where it was last supported."""
     from tradedctl.sim.world import World
     w = World(seed=4, noise=True)
     try:
@@ -196,7 +198,7 @@ def test_kidnapped_object_is_lost_and_held(world, kind):
         gt = src.ground_truth()
         tr = MultiObjectTracker(kind, camera=w.camera, seed=0)
         tr.track([TrackRequest(n, spec(n).mesh_path, gt[n]) for n in SCENE])
-        for k, t, d in src.frames(20):
+        for k, t, d in src.frames(50):      # past the start-up grace (converge_time 1.5 s)
             states = {s.name: s for s in tr.update(d, t)}
         assert all(s.confidence > 0.5 and not s.lost for s in states.values())
         held = states["cube"].T_cam_obj.copy()
@@ -207,10 +209,10 @@ def test_kidnapped_object_is_lost_and_held(world, kind):
         src2 = SimFrames(w, static=True, seed=3)
         lost_at = None
         for k, t, d in src2.frames(45):
-            states = {s.name: s for s in tr.update(d, 1.0 + t)}
+            states = {s.name: s for s in tr.update(d, 2.0 + t)}
             if states["cube"].lost and lost_at is None:
                 lost_at = t
-        assert lost_at is not None and lost_at <= 1.0
+        assert lost_at is not None and lost_at <= 0.35, lost_at
         assert np.linalg.norm(states["cube"].T_cam_obj[:3, 3] - held[:3, 3]) < 0.02   # never ran off
         for n in ("cup", "bowl"):
             assert not states[n].lost

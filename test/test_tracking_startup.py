@@ -109,6 +109,30 @@ def test_occluded_object_is_held_where_it_was_and_lost(scene, kind):
     assert lost_at is not None and lost_at <= 1.0
 
 
+def test_lost_before_ever_supported_is_held_at_the_found_pose(scene):
+    """A (re)started object flagged lost before the depth ever supported it is
+    held where the start-up search put it, not at the pose it was asked at
+    (4 cm / 20 deg off). Here the support (and resume) threshold is out of
+    reach, so the cube is lost once the start-up grace ends, and stays lost."""
+    cam, depth, gt, _ = scene
+    rng = np.random.default_rng(3)
+    init = {"cube": perturb(gt["cube"], rng, cam.T_base_camera, 0.04, 20.0)}
+    assert np.linalg.norm(init["cube"][:3, 3] - gt["cube"][:3, 3]) > 0.03
+    cfg = default_params("particle")
+    cfg["track_status"] = dict(cfg["track_status"], support_threshold=1.01, resume_threshold=1.01)
+    tr = _tracker("particle", cam, init, cfg)
+    found = None
+    for k in range(60):
+        d = cam.add_noise(depth, rng)
+        d[~((d >= cam.near) & (d <= cam.far))] = np.nan
+        s, = tr.update(d, k / 30.0)
+        if k == 0:
+            found = s.T_cam_obj.copy()
+    assert _adds("cube", found, gt) < 0.01
+    assert s.lost
+    assert np.allclose(s.T_cam_obj, found, atol=1e-6)
+
+
 def test_unsupported_start_is_held_not_carried_off(scene):
     """A start 25 cm from any object (on the bare table): the Gaussian filter
     used to slide such a pose onto some other surface; now it stays and is lost."""

@@ -249,6 +249,8 @@ def main(argv=None):
     ap.add_argument("--episodes", type=int, default=6, help="teleop-rotation: episodes per tracker")
     ap.add_argument("--no-continuous", dest="continuous", action="store_false",
                     help="teleop-rotation: track only the static frames after each (re)start, not the whole episode")
+    ap.add_argument("--no-reinit", dest="reinit", action="store_false",
+                    help="teleop-rotation: do not emulate object_initializer's ~reinit_lost (re-finding lost objects)")
     a = ap.parse_args(argv)
     import yaml
     for c in a.config:

@@ -413,7 +413,23 @@ def teleop_rotation(a):
     that the whole episode is tracked and scored, not only the 15 static
     frames after each (re)start. (The user's demonstrations do not step the
     in-process world: the scene is static then, and those frames are not
-    added, which leaves only the harder, moving part of the episode.)"""
+    added, which leaves only the harder, moving part of the episode.)
+
+    ``--reinit`` (the default; ``--no-reinit`` for without): while an object
+    is flagged lost, ``object_initializer``'s ``~reinit_lost`` (on in
+    ``teleop.launch``) is emulated as it runs there: the episode's own
+    initializer (detector + ``mesh_pose``) looks for that object on a fresh
+    noisy RGB-D frame of the world, at most once a second per object, the wait
+    doubling up to 8 s while it is not found (``ReinitPolicy``), and a found
+    pose replaces the track (``MultiObjectTracker.add``, what
+    ``run_object_tracker`` does). The search takes no sim time here (in the
+    ROS system the world moves on for the ~1 s it takes).
+
+    Counted: every tracker frame x every asymmetric object the tracker
+    reports that is in the world and not in the gripper ("all"); "claimed"
+    are those of them not flagged ``lost`` in that frame's state (a lost
+    object is held and published with ``lost`` set: a client is told not to
+    trust it)."""
     from tradedctl.control import adapters
     from tradedctl.control.episode import Pipeline, run_episode
     from tradedctl.sim.world import World
@@ -422,12 +438,42 @@ def teleop_rotation(a):
     res, rows = {}, []
     orig_init = adapters.LibraryPerception.__init__
 
+    from tradedctl.perception.initializer import ReinitPolicy
+    reinit = getattr(a, "reinit", True)
     for kind in kinds:
         errs, errs_ok = [], []
+        episode = {"i": 0}
+        refinds = {"tried": 0, "found": 0}
 
         def init(self, world, *args, **kw):
             orig_init(self, world, *args, **kw)
             upd = self.tracker.update
+            perc, policy = self, ReinitPolicy(1.0, 8.0)
+
+            def refind(out, time):
+                """~reinit_lost: find the lost objects that are due again and replace them."""
+                for s in out:
+                    if not s.lost:
+                        policy.recovered(s.name)
+                        continue
+                    if not policy.due(s.name, time):
+                        continue
+                    refinds["tried"] += 1
+                    frame = world.render()
+                    try:
+                        res = perc.init.find(frame.rgb, frame.depth, [s.name], camera=world.camera)
+                        got = {f.name: f.T_mesh for f in res.found}
+                    except ValueError:
+                        got = {}
+                    ok = False
+                    if s.name in got:
+                        try:
+                            perc.tracker.add(adapters.track_request(s.name, got[s.name]))
+                            ok = True
+                        except ValueError:
+                            pass
+                    refinds["found"] += int(ok)
+                    policy.tried(s.name, time, ok)
 
             def update(depth, time):
                 out = upd(depth, time)
@@ -440,7 +486,11 @@ def teleop_rotation(a):
                         errs.append(e)
                         if not s.lost:
                             errs_ok.append(e)
-                        rows.append(dict(tracker=kind, name=s.name, time=float(time), rot=e, lost=bool(s.lost)))
+                        rows.append(dict(tracker=kind, episode=episode["i"], name=s.name, time=float(time), rot=e,
+                                         lost=bool(s.lost), confidence=float(s.confidence),
+                                         pos=float(np.linalg.norm(s.T_cam_obj[:3, 3] - (T_cb @ truth[s.name])[:3, 3]))))
+                if reinit:
+                    refind(out, time)
                 return out
             self.tracker.update = update
 
@@ -451,8 +501,11 @@ def teleop_rotation(a):
             if getattr(a, "continuous", True):
                 _track_while_stepping(world, adapters, kind)
             for i in tqdm(range(n), desc=f"teleop episodes ({kind})"):
+                episode["i"] = i
                 run_episode(pipe, mode="early", user="normal", seed=a.seed + i, world=world)
             world.close()
+            res[f"{kind}_teleop_refind_tried"] = float(refinds["tried"])
+            res[f"{kind}_teleop_refind_found"] = float(refinds["found"])
         finally:
             adapters.LibraryPerception.__init__ = orig_init
         for key, v in (("all", errs), ("not_lost", errs_ok)):
@@ -465,11 +518,14 @@ def teleop_rotation(a):
     (out / "teleop_rotation.json").write_text(json.dumps(rows, indent=1))
     print(f"\nRotation error of the asymmetric objects over {n} teleop episodes (seeds {a.seed}..), degrees, "
           f"{'whole episodes (every 1/30 s of sim time)' if getattr(a, 'continuous', True) else 'static frames after each (re)start only'}")
+    print(f"(re-finding lost objects as ~reinit_lost does: {'on' if reinit else 'off'})")
     print(f"{'tracker':>9s} {'frames':>7s} {'median':>7s} {'p95':>7s}   (not lost: median / p95)")
     for kind in kinds:
         if f"{kind}_teleop_rot_all_n" in res:
             print(f"{kind:>9s} {int(res[f'{kind}_teleop_rot_all_n']):7d} {res[f'{kind}_teleop_rot_all_median']:7.1f} "
                   f"{res[f'{kind}_teleop_rot_all_p95']:7.1f}   "
                   f"{res.get(f'{kind}_teleop_rot_not_lost_median', float('nan')):.1f} / "
-                  f"{res.get(f'{kind}_teleop_rot_not_lost_p95', float('nan')):.1f}")
+                  f"{res.get(f'{kind}_teleop_rot_not_lost_p95', float('nan')):.1f}   "
+                  f"re-finds {int(res.get(f'{kind}_teleop_refind_found', 0))} of "
+                  f"{int(res.get(f'{kind}_teleop_refind_tried', 0))} tries")
     return res

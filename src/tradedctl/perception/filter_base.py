@@ -64,9 +64,11 @@ of them, so that each later pass masks the others at their searched poses.
 """
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 
 import numpy as np
+from scipy.ndimage import distance_transform_edt
 
 from tradedctl.perception.render import DepthRenderer, MeshModel, PixelGrid
 from tradedctl.perception.startup import (StartupParams, plane_depth, plane_fit, relative_noise, relock,
@@ -102,8 +104,11 @@ class MultiObjectFilter:
     min_support_to_move = 0.1
     #: support's denominator: the footprint pixels whose render stands out of the surface, at least this share
     min_informative_share = 0.25
-    #: (m, rad): a mean pose this near the last rendered one reuses its image (_render_mean)
-    render_reuse = (0.002, np.deg2rad(0.6))
+    #: (downsampled pixels): _reach's allowance for the silhouette sampled at pixel centres
+    reach_margin_px = 1.5
+    #: (downsampled pixels): a mean pose that moves no surface point of the model more than this
+    #: from the last rendered one reuses its image (_render_mean)
+    render_reuse_px = 0.5
     #: the surface plane under an object (support) is refitted after this many frames, or when
     #: the object moved more than ``plane_reuse_move`` m since the last fit
     plane_reuse_frames = 5
@@ -112,8 +117,12 @@ class MultiObjectFilter:
     support_sigma_factor = 0.003
     #: tol(z) is at least this x the depth noise measured on the frames (startup.relative_noise; 0: the floor only)
     support_noise_factor = 0.0
-    #: weight of a new frame's noise measure in the smoothed one
+    #: weight of a new frame's noise measure in the smoothed one (per frame)
     noise_smoothing = 0.3
+    #: the noise is measured on every this many frames (the sensor's noise changes slowly; the
+    #: measure cost ~2.6 ms of a 30 ms particle frame with 7 objects); the smoothing weight of a
+    #: measure is raised so that the smoothing keeps its time constant in frames
+    noise_every = 5
 
     def __init__(self, grid: PixelGrid, nthreads: int = 1, seed: int = 0):
         self.grid = grid
@@ -185,19 +194,23 @@ class MultiObjectFilter:
 
     # -- occlusion between objects ------------------------------------------
     def _render_mean(self, i, T) -> np.ndarray:
-        """Object i's depth (H*W,) at pose T. A pose within ``render_reuse``
-        (m, rad) of the last one rendered for that model reuses its image
-        (read-only): a static object's mean jitters by a fraction of a
-        millimetre from frame to frame, far below a downsampled pixel."""
+        """Object i's depth (H*W,) at pose T. A pose that moves no point of
+        the model by more than ``render_reuse_px`` downsampled pixels at its
+        depth (bound: the centre's shift + radius x the turn) from the last
+        one rendered for that model reuses its image (read-only): a static
+        object's particle mean jitters by ~1.3 mm and ~1.4 deg from frame to
+        frame (7 objects, head camera), below a downsampled pixel (7.6 mm at
+        1 m), and re-rendering it every frame cost ~3 ms of a particle frame."""
         m = self.models[i]
         cache = self.__dict__.setdefault("_render_cache", {})
         key = (self.names[i], id(m))
         hit = cache.get(key)
         if hit is not None:
             T1, d1 = hit
-            dl, da = self.render_reuse
-            if (np.linalg.norm(T1[:3, 3] - T[:3, 3]) <= dl and
-                    np.trace(T1[:3, :3].T @ T[:3, :3]) >= 1.0 + 2.0 * np.cos(da)):
+            c = min(max((float(np.trace(T1[:3, :3].T @ T[:3, :3])) - 1.0) * 0.5, -1.0), 1.0)
+            move = float(np.linalg.norm(T1[:3, 3] - T[:3, 3])) + m.radius * math.acos(c)
+            z = max(float(min(T1[2, 3], T[2, 3])), 0.05)
+            if move <= self.render_reuse_px * z / self.grid.f_ds:
                 return d1
         d = np.full(self.grid.size, np.inf, dtype=np.float32)
         pix = self.grid.roi(T[:3, 3], m.radius)
@@ -206,6 +219,47 @@ class MultiObjectFilter:
         d.setflags(write=False)
         cache[key] = (np.array(T, dtype=float), d)
         return d
+
+    def _reach(self, i, pixels, R, t, depth_i):
+        """Bool (N, P): which of the ``pixels`` each hypothesis ``(R (N,3,3),
+        t (N,3))`` of object i (centred frame) can cover, or None (any may):
+        those within D_n pixels of its mean render ``depth_i``'s silhouette,
+        D_n bounding how far any model point of hypothesis n lies from where
+        it is in that render (its centre's shift + radius x its turn, at the
+        nearest depth, plus ``reach_margin_px`` for the sampling at pixel
+        centres). The other rays cannot hit and are not cast: a particle
+        cloud a few mm and degrees wide covers far fewer pixels than the
+        bounding sphere that the renderer's own cull keeps."""
+        hit = self.__dict__.get("_render_cache", {}).get((self.names[i], id(self.models[i])))
+        if hit is None or hit[1] is not depth_i or len(pixels) == 0:
+            return None
+        T1 = hit[0]
+        r = self.models[i].radius
+        c = (np.einsum("nij,ij->n", R, T1[:3, :3]) - 1.0) * 0.5
+        move = np.linalg.norm(t - T1[:3, 3], axis=1) + r * np.arccos(np.clip(c, -1.0, 1.0))
+        z = min(float(T1[2, 3]), float(np.min(t[:, 2]))) - r
+        if not np.all(np.isfinite(move)) or z < 0.1:
+            return None
+        D = move * (self.grid.f_ds / z) + self.reach_margin_px
+        Dmax = float(D.max())
+        if Dmax > 10.0:
+            return None
+        sil = np.flatnonzero(np.isfinite(depth_i))
+        if len(sil) == 0:
+            return None
+        g = self.grid
+        e = int(np.ceil(Dmax)) + 1
+        sr, sc = sil // g.width, sil % g.width
+        r0, c0 = max(int(sr.min()) - e, 0), max(int(sc.min()) - e, 0)
+        r1, c1 = min(int(sr.max()) + e + 1, g.height), min(int(sc.max()) + e + 1, g.width)
+        box = np.ones((r1 - r0, c1 - c0), dtype=bool)
+        box[sr - r0, sc - c0] = False
+        dist = distance_transform_edt(box)
+        pr, pc = pixels // g.width - r0, pixels % g.width - c0
+        inside = (pr >= 0) & (pr < r1 - r0) & (pc >= 0) & (pc < c1 - c0)
+        dp = np.full(len(pixels), np.inf)
+        dp[inside] = dist[pr[inside], pc[inside]]
+        return dp[None, :] <= D[:, None]
 
     def _others_depth(self, i, pixels, mean_depth=None) -> np.ndarray:
         out = np.full(len(pixels), np.inf, dtype=np.float32)
@@ -344,11 +398,14 @@ class MultiObjectFilter:
         """The smoothed relative noise after this frame (not stored: update commits it)."""
         if self.support_noise_factor <= 0:
             return None
-        s = relative_noise(depth_flat.reshape(self.grid.height, self.grid.width))
         old = self.__dict__.get("_rel", None)
+        every = max(1, int(self.noise_every))
+        if old is not None and self.frame_count % every:
+            return old
+        s = relative_noise(depth_flat.reshape(self.grid.height, self.grid.width))
         if s is None:
             return old
-        a = float(self.noise_smoothing)
+        a = 1.0 - (1.0 - float(self.noise_smoothing)) ** (every if old is not None else 1)
         return s if old is None else (1.0 - a) * old + a * s
 
     def _background_fit(self, i, pix, depth_flat, margin):

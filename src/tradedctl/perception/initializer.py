@@ -160,3 +160,28 @@ class ObjectInitializer:
         t2 = time.perf_counter()
         found.sort(key=lambda f: -f.score)
         return InitResult(found, missing, t1 - t0, t2 - t1, time.process_time() - c0)
+
+
+class ReinitPolicy:
+    """When to try to find a lost object again (``~reinit_lost``): at most once
+    per ``period`` s per object, the period doubling after each miss up to
+    ``max_period`` (an object hidden or carried in the gripper is retried at a
+    bounded rate, never flooded), back to ``period`` once it is found or no
+    longer lost."""
+
+    def __init__(self, period: float = 1.0, max_period: float = 8.0):
+        self.period, self.max_period = float(period), float(max_period)
+        self._next: dict = {}
+        self._wait: dict = {}
+
+    def due(self, key, now: float) -> bool:
+        return now >= self._next.get(key, -np.inf)
+
+    def tried(self, key, now: float, found: bool):
+        w = self.period if found else min(self._wait.get(key, self.period / 2) * 2, self.max_period)
+        self._wait[key] = w
+        self._next[key] = now + w
+
+    def recovered(self, key):
+        self._next.pop(key, None)
+        self._wait.pop(key, None)

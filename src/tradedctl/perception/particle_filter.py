@@ -101,10 +101,13 @@ def chordal_mean(R: np.ndarray, w: np.ndarray) -> np.ndarray:
     """Weighted chordal L2 mean of rotations (N,3,3): the rotation nearest to
     sum(w R) (SVD projection); the same as the quaternion mean for a
     concentrated set, and a single 3x3 SVD."""
-    M = np.tensordot(w, R, axes=1)
+    M = (w @ R.reshape(len(R), 9)).reshape(3, 3)
     U, _, Vt = np.linalg.svd(M)
-    D = np.diag([1.0, 1.0, np.sign(np.linalg.det(U @ Vt))])
-    return U @ D @ Vt
+    Q = U @ Vt
+    if np.linalg.det(Q) < 0:
+        U[:, 2] = -U[:, 2]
+        Q = U @ Vt
+    return Q
 
 
 def systematic_resample(w: np.ndarray, rng: np.random.Generator, n: int | None = None) -> np.ndarray:
@@ -139,6 +142,9 @@ class _Block:
 
 
 class ParticleFilter(MultiObjectFilter):
+    #: cast only the rays the particle cloud can hit (MultiObjectFilter._reach); False: every ray in the ROI
+    reach_cull = True
+
     def __init__(self, grid: PixelGrid, params: ParticleFilterParams | None = None,
                  nthreads: int = 1, seed: int = 0):
         super().__init__(grid, nthreads, seed)
@@ -200,8 +206,9 @@ class ParticleFilter(MultiObjectFilter):
         if b.age < P.anneal_frames:
             beta = P.anneal_start + (1.0 - P.anneal_start) * b.age / P.anneal_frames
         if len(pix):
-            # 2. render, others in front
-            d = self.renderer.render(m, R, t, pix)
+            # 2. render (only the pixels the cloud can cover: _reach), others in front
+            reach = self._reach(i, pix, R, t, mean_depth[i]) if self.reach_cull else None
+            d = self.renderer.render(m, R, t, pix, mask=reach)
             front = np.isfinite(d) & (d < self._others_depth(i, pix, mean_depth)[None, :])
             cols = np.flatnonzero(front.any(axis=0))
             if len(cols):

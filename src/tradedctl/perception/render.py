@@ -26,6 +26,7 @@ ray parameter of a hit is the depth z itself.
 """
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -86,19 +87,22 @@ class PixelGrid:
         identity from frame to frame) is used — a per-object downsampling
         that keeps small objects at full resolution and bounds the cost of
         large ones."""
-        c = np.asarray(center_cam, dtype=float)
-        z = c[2]
-        if not np.isfinite(z) or z <= 0.05:
+        # scalar maths with the math module (numpy scalars cost ~20x more; this runs
+        # ~20 times a frame), the same values
+        x, y, z = (float(q) for q in np.asarray(center_cam, dtype=float).reshape(-1)[:3])
+        if not math.isfinite(z) or z <= 0.05:
             return np.zeros(0, dtype=np.int64)
         f = self.factor
-        u = (self.camera.fx * c[0] / z + self.camera.cx - f // 2) / f
-        v = (self.camera.fy * c[1] / z + self.camera.cy - f // 2) / f
-        dist = float(np.linalg.norm(c))
-        a = np.arcsin(min(radius / max(dist, 1e-6), 0.999))
-        off = np.arccos(np.clip(z / dist, -1.0, 1.0))
-        r = self.f_ds * (np.tan(min(off + a, 1.5)) - np.tan(off)) + 1.0
-        c0, c1 = int(np.floor(u - r)), int(np.ceil(u + r)) + 1
-        r0, r1 = int(np.floor(v - r)), int(np.ceil(v + r)) + 1
+        u = (self.camera.fx * x / z + self.camera.cx - f // 2) / f
+        v = (self.camera.fy * y / z + self.camera.cy - f // 2) / f
+        dist = math.sqrt(x * x + y * y + z * z)
+        a = math.asin(min(radius / max(dist, 1e-6), 0.999))
+        off = math.acos(min(max(z / dist, -1.0), 1.0))
+        r = self.f_ds * (math.tan(min(off + a, 1.5)) - math.tan(off)) + 1.0
+        if not (math.isfinite(u) and math.isfinite(v) and math.isfinite(r)):
+            return np.zeros(0, dtype=np.int64)
+        c0, c1 = math.floor(u - r), math.ceil(u + r) + 1
+        r0, r1 = math.floor(v - r), math.ceil(v + r) + 1
         c0, r0 = max(c0, 0), max(r0, 0)
         c1, r1 = min(c1, self.width), min(r1, self.height)
         if c1 <= c0 or r1 <= r0:
@@ -106,11 +110,11 @@ class PixelGrid:
         step = 1
         if max_pixels and max_pixels > 0:
             rc = self.f_ds * (radius if core_radius is None else core_radius) / max(z, 0.05)
-            area = 0.6 * np.pi * rc * rc
-            step = max(1, int(np.ceil(np.sqrt(area / max_pixels))))
+            area = 0.6 * math.pi * rc * rc
+            step = max(1, math.ceil(math.sqrt(area / max_pixels)))
         r0, c0 = r0 + (-r0) % step, c0 + (-c0) % step
-        rows, cols = np.meshgrid(np.arange(r0, r1, step), np.arange(c0, c1, step), indexing="ij")
-        return (rows * self.width + cols).reshape(-1)
+        return np.add.outer(np.arange(r0, r1, step, dtype=np.int64) * self.width,
+                            np.arange(c0, c1, step, dtype=np.int64)).reshape(-1)
 
 
 class MeshModel:
@@ -161,9 +165,13 @@ class DepthRenderer:
         #: rays cast so far (for benchmarks)
         self.rays_cast = 0
 
-    def render(self, model: MeshModel, R: np.ndarray, t: np.ndarray, pixels: np.ndarray) -> np.ndarray:
+    def render(self, model: MeshModel, R: np.ndarray, t: np.ndarray, pixels: np.ndarray,
+               mask: np.ndarray | None = None) -> np.ndarray:
         """Depth (N, P) float32 of hypotheses ``T_cam_center = (R (N,3,3), t (N,3))``
-        at flat pixel indices ``pixels`` (P,); ``inf`` where the mesh is not hit."""
+        at flat pixel indices ``pixels`` (P,); ``inf`` where the mesh is not hit.
+        ``mask`` (N, P) bool: only these rays may hit (the caller knows the
+        others cannot); the rest are not cast."""
+        mask_in = mask
         R = np.asarray(R, dtype=np.float32).reshape(-1, 3, 3)
         t = np.asarray(t, dtype=np.float32).reshape(-1, 3)
         n, p = len(R), len(pixels)
@@ -190,6 +198,8 @@ class DepthRenderer:
         dv = (d[None, :, 1] - cv[:, None]) * g.f_ds
         mask = du * du + dv * dv <= (r_px * r_px)[:, None]
         mask &= ok[:, None]
+        if mask_in is not None:
+            mask &= mask_in
         out = np.full((n, p), np.inf, dtype=np.float32)
         flat = np.flatnonzero(mask)
         k = len(flat)

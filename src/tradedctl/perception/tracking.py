@@ -17,9 +17,11 @@ view or range are refused.
 its expected footprint that the depth supports, ``MultiObjectFilter.support``),
 the seconds it has been unsupported (confidence below
 ``track_status/support_threshold``) and ``lost``: unsupported for more than
-``lost_after`` s (and past the ``converge_time`` grace of a (re)started
-object). A lost object is *held* at its last supported pose (its initial
-pose if it never was supported): the filter stops updating it, so it never
+``lost_after`` s, or with no support at all (below ``empty_threshold``) for
+``lost_after_empty`` s (a fallen, moved or hidden object; both past the
+``converge_time`` grace of a (re)started object). A lost object is *held*
+at its last supported pose (the start-up search's pose if it never was
+supported): the filter stops updating it, so it never
 runs off with the noise, and it is published there, flagged, until
 ``resume_frames`` frames in a row support the held pose again
 (``resume_threshold``; it is then restarted there) or it is replaced.
@@ -110,6 +112,10 @@ class StatusParams:
     """``track_status/*``: when an object counts as unsupported and lost."""
     support_threshold: float = 0.3
     lost_after: float = 0.5
+    #: confidence below this is no support at all (a fallen, moved or fully hidden object) ...
+    empty_threshold: float = 0.05
+    #: ... and is lost after this many seconds, not lost_after
+    lost_after_empty: float = 0.2
     converge_time: float = 1.5
     resume_threshold: float = 0.5
     resume_frames: int = 3
@@ -124,6 +130,7 @@ class _Health:
     T_supported: np.ndarray       # last supported pose (mesh frame, camera)
     start: float | None = None    # time of the first frame after the (re)start
     last_supported: float | None = None
+    last_some: float | None = None  # last time the confidence was at least empty_threshold
     lost: bool = False
     resume: int = 0
     confidence: float = 0.0
@@ -196,9 +203,9 @@ class MultiObjectTracker:
             self.filter = cls(grid, self.fparams, nthreads=self.nthreads, seed=self.seed)
             sp = self.cfg.get("track_status", {}) or {}
             for k in ("min_observed_share", "max_occluded_share", "occluded_margin", "min_support_to_move", "support_tolerance",
-                      "support_sigma_factor", "min_informative_share", "support_noise_factor"):
+                      "support_sigma_factor", "min_informative_share", "support_noise_factor", "noise_every"):
                 if k in sp:
-                    setattr(self.filter, k, float(sp[k]))
+                    setattr(self.filter, k, int(sp[k]) if k == "noise_every" else float(sp[k]))
             self.filter.startup = StartupParams.from_params(self.cfg.get("initial_search"))
             self.validator.reset()
             if current:
@@ -322,38 +329,50 @@ class MultiObjectTracker:
                 dt = time - self.last_time
             self.last_time = time
             self.frames += 1
-            self._judge(ds, time)
-            return self._states(dt)
+            est = self._judge(ds, time)
+            return self._states(dt, est)
 
     def _judge(self, ds, time):
-        """Confidence, unsupported time and lost/hold for every object after a frame."""
+        """Confidence, unsupported time and lost/hold for every object after a
+        frame; returns the estimates after it."""
         sp = self.status_params
         support = self.filter.support(ds)
         est = self.filter.estimates()
+        changed = False
         for i, name in enumerate(self.filter.names):
             h = self.health.setdefault(name, _Health(est[i].T_cam_obj.copy()))
             conf = support[i][0]
             h.confidence = conf
             if h.start is None:
-                h.start = h.last_supported = time
+                # the first frame of a (re)started object: its pose is now the start-up
+                # search's (never worse by its score than the one asked for), which is
+                # the pose to hold it at if it is lost before the depth ever supports it
+                h.start = h.last_supported = h.last_some = time
+                h.T_supported = est[i].T_cam_obj.copy()
+            if conf >= sp.empty_threshold or h.last_some is None:
+                h.last_some = time
             if h.lost:
                 h.resume = h.resume + 1 if conf >= sp.resume_threshold else 0
                 if h.resume >= sp.resume_frames:
                     self.filter.release(i)
-                    h.lost, h.resume, h.start, h.last_supported = False, 0, time, time
+                    changed = True
+                    h.lost, h.resume, h.start, h.last_supported, h.last_some = False, 0, time, time, time
                     h.T_supported = self.filter.estimates()[i].T_cam_obj.copy()
             elif conf >= sp.support_threshold:
                 h.last_supported = time
                 h.T_supported = est[i].T_cam_obj.copy()
-            elif time - h.last_supported > sp.lost_after and time - h.start > sp.converge_time:
+            elif time - h.start > sp.converge_time and (time - h.last_supported > sp.lost_after
+                                                         or time - h.last_some > sp.lost_after_empty):
                 h.lost, h.resume = True, 0
                 self.filter.hold(i, h.T_supported)
+                changed = True
             h.seconds_unsupported = 0.0 if conf >= sp.support_threshold else h.unsupported_for(time)
+        return self.filter.estimates() if changed else est
 
-    def _states(self, dt=None) -> list[TrackedState]:
+    def _states(self, dt=None, est=None) -> list[TrackedState]:
         ori = {r.name: r.ori for r in self.requests}
         out = []
-        for e in self.filter.estimates():
+        for e in (self.filter.estimates() if est is None else est):
             h = self.health.get(e.name)
             lin, ang = (e.linear / dt, e.angular / dt) if dt else (np.zeros(3), np.zeros(3))
             if h is not None and h.lost:
@@ -375,8 +394,9 @@ class MultiObjectTracker:
             for s in self._states():
                 h = self.health.get(s.name)
                 secs = h.unsupported_for(time) if h else 0.0
-                lost = bool(h and (h.lost or (h.start is not None and secs > sp.lost_after
-                                              and time - h.start > sp.converge_time)))
+                empty = 0.0 if h is None or h.last_some is None else max(0.0, time - h.last_some)
+                lost = bool(h and (h.lost or (h.start is not None and time - h.start > sp.converge_time
+                                              and (secs > sp.lost_after or empty > sp.lost_after_empty))))
                 out.append(TrackedState(s.name, s.T_cam_obj, s.linear, s.angular, s.ori, 0.0, lost, secs))
             return out
 
