@@ -9,7 +9,11 @@ State per object: pose of the centred object frame in the camera frame and a
    (:class:`ObjectTransition`, damped velocity);
 2. render the particles' depth over the object's region of interest
    (:mod:`render`, one ray-casting call for all particles), with the other
-   objects' current estimates in front where they are nearer;
+   objects' current estimates in front where they are nearer; only the rays
+   a particle can hit are cast (``reach_cull``: within its pose change of the
+   mean render's silhouette, :meth:`MultiObjectFilter._reach`; 30 % of the
+   (particle, pixel) pairs of a 7-object frame, no hit lost over 60 checked
+   frames);
 3. score each particle with the Kinect pixel model and its per-particle,
    per-pixel Rao-Blackwellised occlusion probabilities
    (:mod:`kinect_model`), update those in closed form;
