@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import collections
 import threading
+import time
 
 import numpy as np
 from geometry_msgs.msg import TwistStamped
@@ -145,10 +146,13 @@ class InitializerCore:
             if dup:
                 raise ValueError(f"names {dup} asked more than once: each object is in the scene once")
             wanted = check_names(names)
+            t0 = time.monotonic()
             if self.request_rgb is not None:
                 self.request_rgb()   # a fresh RGB frame of now (answered once that frame is out)
+            t1 = time.monotonic()
             rgb, depth, cam, frame_id, stamp = self._frame()
-            with self.busy:
+            with self.busy:          # a re-find of a lost object may be running
+                t2 = time.monotonic()
                 res = self.init.find(rgb, depth, wanted, camera=cam)
         except Exception as e:  # bad input of any kind: answer, never die
             resp.success = False
@@ -172,6 +176,8 @@ class InitializerCore:
         else:
             resp.success = bool(res.found)
         resp.message = (f"found {len(res.found)} object(s) in {res.seconds:.2f} s"
+                        + (f" (after {t1 - t0:.2f} s for the RGB frame, {t2 - t1:.2f} s for the detector)"
+                           if t2 - t0 >= 0.05 else "")
                         + (f"; missing {why}" if why else "")
                         + ("" if self.camera_pose_source == "tf" or self.camera_pose is None
                            else f"; camera pose: {self.camera_pose_source}"))
