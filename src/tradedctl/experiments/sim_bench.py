@@ -175,7 +175,7 @@ def raycast_bench(a):
     import os
     from tradedctl import geometry as G
     from tradedctl.sim.raycast import RaycastCamera
-    sim_s = 3.0 if a.quick else 10.0
+    sim_s = 5.0 if a.quick else 10.0     # out and back in 5 s: right_s0 at 1.0 of its 1.5 rad/s (3 s: 1.68)
     w = World(seed=a.seed, noise=True, renderer="tiny")
     w.set_scene(list(OBJECT_NAMES), seed=a.seed)
     rc = RaycastCamera(w)
@@ -234,6 +234,9 @@ def raycast_bench(a):
               f"cpu_ms_per_frame={r['cpu_ms_per_frame']:.1f} (p95 {r['cpu_ms_per_frame_p95']:.1f}) "
               f"process_cpu_share={r['cpu_share']:.2f} cpu_s_per_sim_s={r['cpu_per_sim_s']:.3f} "
               f"loadavg={r['load']:.1f}")
+    # the summary last, numbers only (the per-case lines above carry the case names)
+    print("RESULT " + " ".join(f"{k}_{m}={r[m]:.3f}" for k, r in zip(("rest", "moving"), rows)
+                               for m in ("depth_hz", "rtf", "cpu_ms_per_frame", "cpu_per_sim_s")))
     return rows
 
 
