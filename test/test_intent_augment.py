@@ -93,3 +93,36 @@ def test_a_tall_object_near_the_rest_shows_the_approach_horizontally():
     assert not (o[:, 3] <= (1 - APPROACH) * o[:, 7]).any()        # never a third of the 3-D way
     ok = goal_evidence(s.hand, s.objects, j, 0)
     assert ok[-1] and not ok[:int(np.searchsorted(s.index, s.onset))].any()
+
+
+def test_a_hand_closing_before_its_late_palm_turn_does_not_show_top():
+    """Session 5: a right reach whose hand closes in the homing stroke while the palm is still
+    down (a late palm turn) looked like a top grab (closing, near the object) and was committed
+    as ``top``. With the objects' heights the palm must be above the object's top by 1.5 cm
+    while it moves (a right grab point is at 0.55 of the height), or the reach must be over
+    (palm stopped, grab settled). A real top reach still shows ``top`` at its end."""
+    from tradedctl.intent.setmodel import (COL_DISP_LAG, COL_GRAB, COL_NORMAL, MAG, SETTLE_GRAB, STILL,
+                                           TOP_HEIGHT, lagged_grab, object_heights)
+    ep = _episode("right", "b")
+    s = dataset.to_set_sequence(ep, M)
+    hand = s.hand.copy()
+    hand[:, COL_NORMAL] = (0.0, 0.0, -1.0)                 # the palm never turned
+    o_row = int(np.searchsorted(s.index, s.onset))
+    late = np.arange(len(hand)) >= (o_row + len(hand)) // 2
+    hand[:, COL_GRAB] = np.where(late, 0.8, 0.0)            # closes halfway through the reach
+    heights = object_heights(s.names)
+    old = goal_evidence(hand, s.objects, s.obj, 0)
+    new = goal_evidence(hand, s.objects, s.obj, 0, heights=heights)
+    above = -s.objects[:, s.obj, 2] / MAG
+    moving = np.linalg.norm(hand[:, COL_DISP_LAG], axis=-1) >= MAG * STILL
+    assert (above[late] < TOP_HEIGHT[0] * heights[s.obj] + TOP_HEIGHT[1]).all()   # beside the object by then
+    assert (old & moving & late).any()                      # without the heights: top while the palm moves
+    assert not (new & moving & late).any()                  # with them: never while it moves
+    settled = np.abs(hand[:, COL_GRAB] - lagged_grab(hand)) < SETTLE_GRAB
+    assert np.array_equal(new[late], (old & ~moving & settled)[late])   # only a finished reach shows it
+    # a top reach of the same person shows top at its end with the heights (and not before onset)
+    t = dataset.to_set_sequence(_episode("top", "b"), M)
+    ok = goal_evidence(t.hand, t.objects, t.obj, 0, heights=object_heights(t.names))
+    assert ok[-1] and not ok[:int(np.searchsorted(t.index, t.onset))].any()
+    # unknown names: no height test
+    assert np.array_equal(goal_evidence(hand, s.objects, s.obj, 0, heights=np.full(3, np.nan)), old)

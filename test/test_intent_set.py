@@ -8,7 +8,7 @@ from tradedctl.intent.goal import CalibratedGoalRule, GoalRule, make_rule
 from tradedctl.intent.hand import LeapMapping
 from tradedctl.intent.layout import random_layout
 from tradedctl.intent.predictor import IntentPredictor, predict_set
-from tradedctl.intent.setmodel import IntentSet, N_HAND, N_OBJECT, goal_evidence
+from tradedctl.intent.setmodel import IntentSet, N_HAND, N_OBJECT, goal_evidence, object_heights
 from tradedctl.intent.users_b import SimulatedUserB
 from tradedctl.ros.intent import TrackedObjects
 
@@ -76,7 +76,7 @@ def test_set_streaming_equals_batch_any_number_of_objects(n):
     assert np.allclose(seq.travel, [r.travel for r in got], atol=1e-6)
     assert got[-1].object_names == layout.names
     # the batch rule and the streaming rule agree on the first goal
-    shown = goal_evidence(seq.hand, seq.objects, po.argmax(1), pd.argmax(1))
+    shown = goal_evidence(seq.hand, seq.objects, po.argmax(1), pd.argmax(1), heights=object_heights(seq.names))
     j = calibration.first_fire(p.rule, po, pd, seq.travel, shown)
     first = next((i for i, r in enumerate(got) if r.goal_identified), None)
     assert j == first

@@ -37,7 +37,7 @@ from tradedctl.intent import calibration, dataset, models
 from tradedctl.intent.goal import CalibratedGoalRule, GoalRule
 from tradedctl.intent.hand import FRAME_RATE, LeapMapping
 from tradedctl.intent.predictor import predict_set
-from tradedctl.intent.setmodel import goal_evidence
+from tradedctl.intent.setmodel import goal_evidence, object_heights
 from tradedctl.intent.users import USER_KINDS
 
 COLS = ("decided", "object", "direction", "both", "frame_object", "frame_direction", "decision_s", "decision_pct")
@@ -58,7 +58,8 @@ def score(model, meta, seqs, rule_name="calibrated"):
     conf = {"object": ([], []), "direction": ([], [])}
     for s in seqs:
         po, pd = predict_set(model, s, To, Td)
-        shown = goal_evidence(s.hand, s.objects, po.argmax(1), pd.argmax(1), heading=heading)
+        shown = goal_evidence(s.hand, s.objects, po.argmax(1), pd.argmax(1), heading=heading,
+                              heights=object_heights(s.names))
         j, ok_o, ok_d = calibration.goal_outcome(rule, po, pd, s.travel, s.obj, s.direction, shown=shown)
         dec.append(j is not None)
         ro.append(ok_o)

@@ -103,16 +103,17 @@ def goal_outcome(rule, po, pd, travel, obj, direction, hand=None, objects=None, 
 def choose_rule(items, min_frames=90, min_travel=0.05, direction_gate=True, p_objects=(0.6, 0.7, 0.8, 0.85, 0.9, 0.95),
                 p_directions=(0.6, 0.7, 0.8, 0.85, 0.9, 0.95, 0.98), stables=(18, 36, 54, 72)):
     """Thresholds of the calibrated rule from validation ``items``: (po, pd, travel,
-    obj, direction, index, n_frames, hand features, object features) per episode. The goal counts as right when it
+    obj, direction, index, n_frames, hand features, object features[, object heights]) per episode. The goal counts as right when it
     was decided before the end with the right object and direction. Returns
     (the rule's dict, its validation both-right %, decided %, mean decision fraction)."""
     from tradedctl.intent.setmodel import goal_evidence
-    shown = [goal_evidence(it[7], it[8], it[0].argmax(1), it[1].argmax(1)) for it in items]   # rule-independent
+    shown = [goal_evidence(it[7], it[8], it[0].argmax(1), it[1].argmax(1), heights=it[9] if len(it) > 9 else None)
+             for it in items]                                                     # rule-independent
     best = []
     for po_t, pd_t, st in itertools.product(p_objects, p_directions, stables):
         rule = CalibratedGoalRule(st, po_t, pd_t, min_frames, min_travel, direction_gate)
         right, decided, frac = [], [], []
-        for (po, pd, tr, obj, d, index, n_frames, hand, objects), sh in zip(items, shown):
+        for (po, pd, tr, obj, d, index, n_frames, hand, objects, *_), sh in zip(items, shown):
             j, ok_o, ok_d = goal_outcome(rule, po, pd, tr, obj, d, hand, objects, sh)
             decided.append(j is not None)
             right.append(j is not None and ok_o and ok_d)

@@ -99,7 +99,8 @@ class CalibratedGoalRule(_StableRun):
     With ``direction_gate`` the hand must also show the predicted goal
     (``direction_ok``, :func:`tradedctl.intent.setmodel.goal_evidence`: the
     palm turned sideways for ``right``; the palm not sideways and the hand
-    closing or over the object for ``top``; and a third of the way to the object covered): a model can
+    closing or over the object for ``top``, with the palm above the object's top
+    or the reach over; and a third of the way to the object covered): a model can
     be confident about a goal from the early path alone (a generator's own
     geometry), which does not carry over to other people.
 

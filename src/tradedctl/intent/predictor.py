@@ -37,7 +37,7 @@ from tradedctl.intent.features import features, order_objects
 from tradedctl.intent.goal import make_rule
 from tradedctl.intent.hand import HandFrame, LeapMapping
 from tradedctl.intent.layout import DIRECTIONS
-from tradedctl.intent.setmodel import SetFeaturizer, goal_evidence
+from tradedctl.intent.setmodel import SetFeaturizer, goal_evidence, object_heights
 
 #: The keys of config/intent.yaml that configure the predictor and its goal rule.
 CALIBRATED_KEYS = ("stable_frames", "p_object", "p_direction", "min_frames", "min_travel", "direction_gate")
@@ -110,6 +110,7 @@ class IntentPredictor:
         self.T_direction = float(self.meta.get("temperature_direction", 1.0))
         self.episode_gap = float(episode_gap)
         self.last_skip = ""
+        self._heights = None      # (names, their catalogue heights) for the goal evidence
         self._feat = SetFeaturizer(self.mapping) if model == "set" else None
         self.reset()
 
@@ -204,7 +205,10 @@ class IntentPredictor:
             po = po / po.sum() if po.sum() > 0 else keep / keep.sum()
         oi, di = int(np.argmax(po)), int(np.argmax(pd))
         if h is not None:
-            shown = bool(goal_evidence(h, o, oi, di)[0])
+            if self._heights is None or self._heights[0] != names:
+                self._heights = (names, object_heights(names))
+            shown = bool(goal_evidence(h, o, oi, di, heights=self._heights[1],
+                                       grab_before=[self._feat.grab_before()])[0])
         ok = self.rule.update((names[oi], DIRECTIONS[di]), float(po[oi]), float(pd[di]), travel, shown)
         self.last_skip = ""
         return IntentResult(t=frame.t, object_names=names, object_probabilities=po, directions=DIRECTIONS,

@@ -178,12 +178,72 @@ def heading_evidence(hand, objects, obj) -> np.ndarray:
     return still | (score[rows, idx] >= score.max(-1) - HEADING_MARGIN)
 
 
-def goal_evidence(hand, objects, obj, direction, heading: bool = True) -> np.ndarray:
+#: Top evidence from the palm's height (session 5). Some people close the hand in the homing
+#: stroke, before a late palm turn has begun: a right reach then shows a closing hand, palm
+#: down, near the object, and the rule committed to ``top`` 0.1-0.4 s before the palm turned
+#: (an A-trained model on family-B users: 16 of 1152 Normal validation reaches decided with
+#: the wrong direction, every one a right reach; 2 of 72 in-process Table III picks on
+#: development seeds 100-111 and 200-211). Where the palm is tells them apart: a top grab
+#: point is 3 cm above the object's top, a right one beside it at 0.55 of its height h
+#: (``layout.Layout.grab_point``). So while the reach goes on, ``top`` needs the palm above
+#: the object's top by half that clearance, TOP_HEIGHT = (1, 1.5 cm): h + 1.5 cm above the
+#: origin (first tried: midway between the two grab heights, 0.775 h + 1.5 cm, which let a
+#: right reach of the 4 cm sphere through with the palm 5 cm up, still descending from its
+#: pre-grasp point). Lower than that (a Biased user's offset; a palm that did not go all the
+#: way up), ``top`` waits for a hand whose reach is over: the palm stopped (:data:`STILL`) and
+#: the grab settled (changed by less than SETTLE_GRAB = 0.05 over the last SETTLE_ROWS = 30
+#: frames, 1/6 s). The height alone left 4 % of the Biased validation reaches undecided; with
+#: the finished reach, none more (validation, A-trained model on family B: wrong-direction
+#: goals 16 / 10 / 17 -> 6 / 4 / 7 of 1152 Normal / Noisy / Biased, decided unchanged).
+TOP_HEIGHT, SETTLE_GRAB, SETTLE_ROWS = (1.0, 0.015), 0.05, 30
+
+
+def object_heights(names) -> np.ndarray:
+    """(N,) catalogue heights (m) of the objects ``names``; NaN for a name the catalogue
+    does not know (no height test for it)."""
+    from tradedctl.scene import catalogue
+    return np.array([catalogue.CATALOGUE[n].extents[2] if n in catalogue.CATALOGUE else np.nan
+                     for n in names], dtype=float)
+
+
+def lagged_grab(hand) -> np.ndarray:
+    """(T,) the smoothed grab SETTLE_ROWS rows before each row of a sequence's hand features
+    (the first row's before the sequence has that many), as :meth:`SetFeaturizer.grab_before`."""
+    h = np.atleast_2d(hand)
+    return h[np.maximum(np.arange(len(h)) - SETTLE_ROWS, 0), COL_GRAB]
+
+
+def top_height_evidence(hand, objects, obj, heights, grab_before=None) -> np.ndarray:
+    """Per frame: may the palm be at a top grab of object ``obj`` (see :data:`TOP_HEIGHT`)?
+    ``heights``: (N,) object heights (:func:`object_heights`; None or NaN: no test);
+    ``grab_before``: (T,) the grab SETTLE_ROWS rows earlier (None: from ``hand``'s own rows,
+    a whole sequence)."""
+    h, o = np.atleast_2d(hand), np.asarray(objects)
+    if o.ndim == 2:
+        o = o[None]
+    rows = np.arange(len(o))
+    idx = np.broadcast_to(np.asarray(obj), rows.shape)
+    if heights is None:
+        return np.ones(len(o), bool)
+    hz = np.asarray(heights, dtype=float)[idx]
+    above = -o[rows, idx, 2] / MAG                            # the palm's height above the origin
+    high = ~(above < TOP_HEIGHT[0] * hz + TOP_HEIGHT[1])     # NaN height: no test
+    g_before = lagged_grab(h) if grab_before is None else np.asarray(grab_before, dtype=float).reshape(-1)
+    still = np.linalg.norm(h[:, COL_DISP_LAG], axis=-1) < MAG * STILL
+    settled = np.abs(h[:, COL_GRAB] - g_before) < SETTLE_GRAB
+    return high | (still & settled)
+
+
+def goal_evidence(hand, objects, obj, direction, heading: bool = True, heights=None,
+                  grab_before=None) -> np.ndarray:
     """Per frame: does the hand show the goal (object index ``obj`` and ``direction``,
-    per frame or one)? The direction as :func:`direction_evidence`, the palm has
-    covered :data:`APPROACH` of its way to that object (in 3-D or horizontally) and (``heading``) is heading for
-    it or has stopped (:func:`heading_evidence`). ``objects``: object features
-    (T, N, N_OBJECT)."""
+    per frame or one)? The direction as :func:`direction_evidence` (and, for ``top``, with
+    ``heights`` given, the palm's height or a finished reach: :func:`top_height_evidence`),
+    the palm has covered :data:`APPROACH` of its way to that object (in 3-D or horizontally)
+    and (``heading``) is heading for it or has stopped (:func:`heading_evidence`).
+    ``objects``: object features (T, N, N_OBJECT); ``heights``: (N,) the objects' heights
+    (:func:`object_heights`; None: no height test); ``grab_before``: see
+    :func:`top_height_evidence` (the streaming predictor passes it)."""
     o = np.asarray(objects)
     if o.ndim == 2:
         o = o[None]
@@ -195,6 +255,8 @@ def goal_evidence(hand, objects, obj, direction, heading: bool = True) -> np.nda
     over = left_h <= MAG * OVER
     approached = (left <= (1 - APPROACH) * whole) | (left_h <= (1 - APPROACH) * whole_h)
     ok = direction_evidence(hand, direction, over) & approached
+    if heights is not None:
+        ok &= (np.asarray(direction) == 1) | top_height_evidence(hand, o, idx, heights, grab_before)
     return ok & heading_evidence(hand, o, idx) if heading else ok
 
 
@@ -250,6 +312,13 @@ class SetFeaturizer:
         self.buf = np.concatenate([self.buf, row[None]])[-HISTORY:]
         if self.ref_n < REF_FRAMES:
             self.ref_sum, self.ref_n = self.ref_sum + row, self.ref_n + 1
+
+    def grab_before(self) -> float:
+        """The smoothed grab SETTLE_ROWS present frames before the last one pushed (the
+        row :func:`lagged_grab` gives in batch)."""
+        b = self.buf
+        i = max(len(b) - 1 - SETTLE_ROWS, 0)
+        return float(np.float32(b[max(0, i + 1 - SMOOTH):i + 1, 9].mean()))
 
     def features(self, objects):
         """Features of the last frame pushed, for these objects (only the last rows are

@@ -28,6 +28,7 @@ from tqdm import tqdm
 from tradedctl import PACKAGE_ROOT
 from tradedctl.intent import calibration, dataset, models
 from tradedctl.intent.hand import LeapMapping
+from tradedctl.intent.setmodel import object_heights
 
 CACHE = PACKAGE_ROOT / "datasets" / "intent_set"
 #: The user kinds of a training / validation split and their share of episodes.
@@ -177,7 +178,7 @@ def calibrate(model, val, every: int = 4):
     T_d = calibration.fit_temperature([l[1][::every] for l in L],
                                       [np.full(len(s.hand[::every]), s.direction) for s in val])
     items = [(calibration.softmax(lo, T_o), calibration.softmax(ld, T_d), s.travel, s.obj, s.direction, s.index,
-              s.n_frames, s.hand, s.objects) for (lo, ld), s in zip(L, val)]
+              s.n_frames, s.hand, s.objects, object_heights(s.names)) for (lo, ld), s in zip(L, val)]
     rule, right, decided, frac = calibration.choose_rule(items)
     return {"temperature_object": T_o, "temperature_direction": T_d, "rule": rule,
             "validation_both_right": right, "validation_decided": decided, "validation_decision_fraction": frac}
