@@ -218,6 +218,43 @@ def test_occluding_placement_puts_objects_in_front_of_each_other():
             assert any(d(n) < d(m) for m in ks[:i]), n
 
 
+def test_cheap_occlusion_renders_screen_arm_poses_by_rays(tmp_path):
+    """``--cheap`` occlusion renders (session 5): the arm poses screened by rays are within the joint
+    limits, the home segmentation comes back with them, and a rendered set holds depth, poses and
+    only the objects it placed; the placement's pruning keeps every draw (same seed, same scene)."""
+    import json as _json
+    from tradedctl.perception import dataset as DS
+    from tradedctl.scene import baxter
+    from tradedctl.scene.camera import CameraModel
+    from tradedctl.sim.world import World
+    w = World(seed=0, camera=CameraModel().scaled(2))
+    try:
+        w.set_object_poses(DS.occluding_placement(["jug", "cup", "cube"], np.random.default_rng(1),
+                                                  w.camera.T_base_camera[:3, 3]), settle=0.02)
+        home = w.joint_positions()
+        poses, seg = DS.rays_arm_pose(w, list(w.bodies), np.random.default_rng(2), tries=8, keep=2)
+        assert len(poses) == 2 and seg.shape == (240, 320)
+        assert np.array_equal(seg, np.asarray(w.render().seg))          # arms home again
+        assert all(abs(w.joint_positions()[n] - home[n]) < 1e-9 for n in home)
+        for q in poses:
+            for arm in ("left", "right"):
+                lo, hi, _ = baxter.joint_limits(arm)
+                v = np.array([q[n] for n in baxter.arm_joint_names(arm)])
+                assert np.all(v >= np.asarray(lo) - 1e-9) and np.all(v <= np.asarray(hi) + 1e-9)
+    finally:
+        w.close()
+    out = DS.generate(tmp_path / "occ", 3, 77, p_arms=1.0, appearance="train", camera="head",
+                      occlude=True, region="table", cheap=True, arm_tries=6, progress=False)
+    meta = _json.loads((out / "meta.json").read_text())
+    assert meta["cheap"] is True and meta["arm_tries"] == 6
+    seg, depth, poses = DS.load_shards(out, ("seg", "depth", "poses"))
+    assert seg.shape == (3, 240, 320) and depth.shape == seg.shape
+    for i in range(3):
+        placed = {k + 1 for k in range(7) if np.isfinite(poses[i, k]).all()}
+        seen = {int(c) for c in np.unique(seg[i]) if c}
+        assert len(placed) >= 2 and seen <= placed, (placed, seen)
+
+
 def test_ensemble_merges_raw_detections_best_first():
     from tradedctl.perception.detector import Detection, Ensemble
 

@@ -40,7 +40,13 @@ the objects by their shape, not their paint, issue 17). Per render and seeded:
   every object after the first is put between the camera and an object
   already placed, shifted sideways, so that it hides a part of it; in
   ``--p-arms`` of the renders the arms take the one of 6 random poses that
-  leaves the most objects 50-90 % visible.
+  leaves the most objects 50-90 % visible. ``--cheap`` (session 5, the rendered
+  occlusion *training* sets): the arm poses are screened by casting rays
+  (:func:`rays_arm_pose`, 24 candidates, no render each) and only the best two
+  are rendered, the last of them being the sample; the placement searches in
+  1 cm steps with 40 tries. About 1 s a render at load 8, against 6-17 s.
+  The placement's search skips footprints whose bounding circles are apart and
+  stops a ray that has left the region: exact, so the test sets are unchanged.
 
 Shards also hold ``depth`` (K, h, w) uint16 millimetres (0 = no return),
 ``T_base_camera`` (K, 4, 4) and ``poses`` (K, 7, 4, 4) ``T_base_obj`` per
@@ -52,6 +58,8 @@ CLI::
     python -m tradedctl.perception.dataset --out datasets/train --n 3000 --seed 1
     python -m tradedctl.perception.dataset --out datasets/det_dr --n 2400 --seed 21 \
         --appearance train --camera random
+    python -m tradedctl.perception.dataset --out datasets/s5/train_occ_rand --n 300 --seed 5101 \
+        --appearance train --camera random --region table --occlude --cheap --p-arms 0.6
 """
 from __future__ import annotations
 
@@ -134,8 +142,15 @@ def _train_hue(rng) -> float:
     return h if h < lo else h + (hi - lo)
 
 
+def _leaving(c, ray, x_rng, y_rng) -> bool:
+    """True when the centre ``c`` is outside the ranges and moving along ``ray`` takes it further out
+    (then no later point of the ray is inside)."""
+    return bool((c[0] < x_rng[0] and ray[0] <= 0) or (c[0] > x_rng[1] and ray[0] >= 0)
+                or (c[1] < y_rng[0] and ray[1] <= 0) or (c[1] > y_rng[1] and ray[1] >= 0))
+
+
 def occluding_placement(names, rng: np.random.Generator, eye, gap: float = 0.005,
-                        tries: int = 200, region: str = "placement", first=None) -> dict:
+                        tries: int = 200, region: str = "placement", first=None, step: float = 0.005) -> dict:
     """``{name: T_base_obj}`` upright on the table, built so that objects hide each other: the
     first object anywhere in the placement region; each next one in front of a random object
     already placed, on the table ray toward the camera ``eye`` (base frame), at a distance that
@@ -145,7 +160,8 @@ def occluding_placement(names, rng: np.random.Generator, eye, gap: float = 0.005
     Objects that find no such place are left out (at least one stays). Footprints as
     ``scene.scenes.place``; the ``region`` (:data:`REGIONS`; the first object's centre) is widened
     10 cm toward the camera and 5 cm to either side (``table``: footprints on the table). ``first``:
-    (x, y) about which the first object is put (within 5 cm; e.g. where a random camera looks)."""
+    (x, y) about which the first object is put (within 5 cm; e.g. where a random camera looks);
+    ``step``: of the search along the ray (the ``--cheap`` training renders: 1 cm, with 40 tries)."""
     from tradedctl.geometry import make_pose, rot_z
     from tradedctl.scene import workspace
     from tradedctl.scene.scenes import footprint, polygon_distance
@@ -181,22 +197,83 @@ def occluding_placement(names, rng: np.random.Generator, eye, gap: float = 0.005
                 ray /= max(np.linalg.norm(ray), 1e-9)
                 side = np.array([-ray[1], ray[0]])
                 lat = rng.uniform(-0.6, 0.6) * (r_n + rj)
-                # the nearest distance along the ray that keeps the footprints apart
-                for along in np.arange(0.0, r_n + rj + 0.1, 0.005):
+                # the nearest distance along the ray that keeps the footprints apart (session 5:
+                # the footprints' bounding circles skip the exact test where they are apart, and a
+                # centre that has left the region and moves on away from it ends the search; both
+                # exact, so every placement, the test sets' included, is the one drawn before)
+                for along in np.arange(0.0, r_n + rj + 0.1, step):
                     c = cj + along * ray + lat * side
+                    if _leaving(c, ray, x_rng, y_rng):
+                        break
                     poly = fp @ rot_z(yaw)[:2, :2].T + c
-                    if all(polygon_distance(poly, q) >= gap for _, _, q in polys):
+                    if all(np.linalg.norm(c - cq) - r_n - rq >= gap or polygon_distance(poly, q) >= gap
+                           for cq, rq, q in polys):
                         break
                 c = c + rng.uniform(0.0, 0.03) * ray
             poly = fp @ rot_z(yaw)[:2, :2].T + c
             if not (x_rng[0] <= c[0] <= x_rng[1] and y_rng[0] <= c[1] <= y_rng[1]) \
                     or poly[:, 0].min() < edge:   # on the table
                 continue
-            if all(polygon_distance(poly, q) >= gap for _, _, q in polys):
+            if all(np.linalg.norm(c - cq) - r_n - rq >= gap or polygon_distance(poly, q) >= gap
+                   for cq, rq, q in polys):
                 polys.append((c, r_n, poly))
                 placed[n] = make_pose(rot_z(yaw), (c[0], c[1], workspace.TABLE_TOP_Z))
                 break
     return placed
+
+
+def rays_arm_pose(world, names, rng: np.random.Generator, tries: int = 24, n_rays: int = 64,
+                  band=(0.5, 0.9), keep: int = 2):
+    """Occluding arm poses of a ``--cheap`` occlusion render, screened geometrically (session 5,
+    issue 17): ``tries`` random arm poses are scored by casting rays (pybullet ``rayTestBatch``)
+    from the camera to up to ``n_rays`` points of each object's visible surface (its pixels in a
+    render with the arms home, back-projected); an object's share of rays that hit the robot is
+    the share the arm hides. Returns (the ``keep`` best poses, best first, by the number of
+    objects left ``band`` visible, then the fewest hidden more; the home render's segmentation).
+    The rays meet Baxter's collision shapes (cylinders of 6 cm radius), slimmer than its visual
+    meshes, so they under-estimate what the arm hides: the caller renders the kept few and keeps
+    the best by the render. A candidate costs a joint reset and one ray batch (about 10 ms),
+    against a render each (0.1-1 s on the shared CPU) in the test sets' search. Written here: it
+    needs the sim's bodies, its camera and its segmentation together."""
+    import pybullet as p
+    home = world.joint_positions()
+    f = world.render()
+    seg, depth = np.asarray(f.seg), np.asarray(f.depth, float)
+    cam = world.camera
+    T_wc = world.T_world_camera()
+    origin = T_wc[:3, 3]
+    pts, owner = [], []
+    for k, m in enumerate(names):
+        v, u = np.nonzero((seg == CATALOGUE[m].class_id) & np.isfinite(depth))
+        if len(v) < 20:
+            continue
+        pick = rng.choice(len(v), min(n_rays, len(v)), replace=False)
+        v, u = v[pick], u[pick]
+        z = depth[v, u]
+        pc = np.column_stack([(u - cam.cx) * z / cam.fx, (v - cam.cy) * z / cam.fy, z])
+        pw = pc @ T_wc[:3, :3].T + T_wc[:3, 3]
+        d = pw - origin   # stop 1 cm short of the surface: the object itself is never the hit
+        pts.append(pw - 0.01 * d / np.linalg.norm(d, axis=1, keepdims=True))
+        owner += [k] * len(pw)
+    if not pts:
+        return [home], seg
+    pts, owner = np.concatenate(pts), np.asarray(owner)
+    frm = np.repeat(origin[None], len(pts), axis=0).tolist()
+    counts = np.bincount(owner, minlength=len(names)).astype(float)
+    ok = counts > 0
+    scored = []
+    for t in range(int(tries)):
+        q = random_arm_pose(rng)
+        world.set_joint_positions(q)
+        p.performCollisionDetection(**world._p)
+        hits = p.rayTestBatch(frm, pts.tolist(), **world._p)
+        hidden = np.array([h[0] == world.robot for h in hits], float)
+        vis = 1.0 - np.bincount(owner, weights=hidden, minlength=len(names)) / np.maximum(counts, 1)
+        scored.append((int(np.sum(ok & (vis >= band[0]) & (vis < band[1]))),
+                       -int(np.sum(ok & (vis < band[0]))), -t, q))
+    world.set_joint_positions(home)
+    scored.sort(key=lambda r: r[:3], reverse=True)
+    return [r[3] for r in scored[:max(1, int(keep))]], seg
 
 
 def random_appearance(rng: np.random.Generator, mode: str, names=OBJECT_NAMES) -> dict:
@@ -256,11 +333,14 @@ def random_camera_pose(rng: np.random.Generator, mode: str, region: str = "place
 
 def render_sample(world, rng: np.random.Generator, p_arms: float, seed: int, home: dict | None,
                   appearance: str = "catalogue", camera: str = "head", base_camera=None,
-                  occlude: bool = False, region: str = "placement"):
+                  occlude: bool = False, region: str = "placement", cheap: bool = False,
+                  arm_tries: int = OCCLUDE_ARM_TRIES):
     """One random scene -> (rgb, seg, names, depth, T_base_camera, poses) at the world camera's
     resolution (``base_camera``: the camera model whose pose ``camera`` changes; ``occlude``:
     objects placed to hide each other, :func:`occluding_placement`; ``region``: where the
-    objects stand, :data:`REGIONS`)."""
+    objects stand, :data:`REGIONS`; ``cheap``, with ``occlude``: the occluding arm pose of
+    ``arm_tries`` candidates is chosen by casting rays, :func:`rays_arm_pose`, not by rendering
+    each (the test sets), and the placement searches in 1 cm steps with 40 tries)."""
     names = random_objects(rng, min_n=2 if occlude else 1)
     app_rng = np.random.default_rng([seed, 17])   # appearance/camera: own stream, same scenes
     if home is not None:
@@ -280,7 +360,8 @@ def render_sample(world, rng: np.random.Generator, p_arms: float, seed: int, hom
             o, z = T_cam[:3, 3], T_cam[:3, 2]
             if z[2] < -1e-3:
                 first = o + (workspace.TABLE_TOP_Z - o[2]) / z[2] * z
-        placement = occluding_placement(order, rng, T_cam[:3, 3], region=region, first=first)
+        placement = occluding_placement(order, rng, T_cam[:3, 3], region=region, first=first,
+                                        **({"tries": 40, "step": 0.01} if cheap else {}))
         world.set_object_poses(placement, settle=0.02)
         names = list(placement)
     else:
@@ -295,7 +376,23 @@ def render_sample(world, rng: np.random.Generator, p_arms: float, seed: int, hom
                 names = names[:-1] or [names[0]]
                 seed += 7919
     arms = rng.random() < p_arms
-    if arms and occlude and home is not None:
+    f = None
+    if arms and occlude and home is not None and cheap:
+        # the appearance first (it changes no segmentation), so that the render that judges the
+        # best screened arm pose is the sample itself
+        world.set_appearance(**random_appearance(app_rng, appearance, names))
+        cands, full = rays_arm_pose(world, names, rng, arm_tries)
+        n_full = {m: np.count_nonzero(full == CATALOGUE[m].class_id) for m in names}
+        best_key = None
+        for q in cands:
+            world.set_joint_positions(q)
+            fq = world.render()
+            sh = [np.count_nonzero(fq.seg == CATALOGUE[m].class_id) / n_full[m] for m in names if n_full[m] >= 20]
+            key = (sum(0.5 <= x < 0.9 for x in sh), -sum(x < 0.5 for x in sh))
+            if best_key is None or key > best_key:
+                best_key, best_q, f = key, q, fq
+        world.set_joint_positions(best_q)
+    elif arms and occlude and home is not None:
         # the arm as an occluder: of a few random arm poses, the one that hides 10-50 % of the
         # most objects (pixel counts against the render with the arms home)
         full = world.render().seg
@@ -312,10 +409,11 @@ def render_sample(world, rng: np.random.Generator, p_arms: float, seed: int, hom
         world.set_joint_positions(best)
     elif arms:
         world.set_joint_positions(random_arm_pose(rng))
-    world.set_appearance(**random_appearance(app_rng, appearance, names))
-    if not occlude:
-        set_camera()    # after the appearance, as the training sets were drawn
-    f = world.render()
+    if f is None:
+        world.set_appearance(**random_appearance(app_rng, appearance, names))
+        if not occlude:
+            set_camera()    # after the appearance, as the training sets were drawn
+        f = world.render()
     if arms and camera == "random" and home is not None:
         # an arm right in front of a randomly placed camera hides the whole scene: render
         # again with the arms home when fewer than half of the objects are seen
@@ -328,7 +426,8 @@ def render_sample(world, rng: np.random.Generator, p_arms: float, seed: int, hom
 
 def generate(out, n: int, seed: int, p_arms: float = 0.5, scale: int = 2, noise: bool = False,
              progress: bool = True, appearance: str = "catalogue", camera: str = "head",
-             occlude: bool = False, region: str = "placement"):
+             occlude: bool = False, region: str = "placement", cheap: bool = False,
+             arm_tries: int = OCCLUDE_ARM_TRIES):
     """Render ``n`` samples into shards under ``out`` (resumable)."""
     from tradedctl.scene.camera import CameraModel
     from tradedctl.sim.world import World
@@ -352,7 +451,7 @@ def generate(out, n: int, seed: int, p_arms: float = 0.5, scale: int = 2, noise:
             rng = np.random.default_rng([seed, i])
             rgb, seg, _, depth, T_cam, obj = render_sample(world, rng, p_arms, seed * 1_000_003 + i, home,
                                                             appearance, camera, base_camera, occlude,
-                                                            region)
+                                                            region, cheap, arm_tries)
             rgbs.append(rgb)
             segs.append(seg.astype(np.uint8))
             depths.append(np.where(np.isfinite(depth), np.round(depth * 1000.0), 0).astype(np.uint16))
@@ -369,7 +468,8 @@ def generate(out, n: int, seed: int, p_arms: float = 0.5, scale: int = 2, noise:
     bar.close()
     (out / "meta.json").write_text(json.dumps(
         {"n": n, "seed": seed, "p_arms": p_arms, "scale": scale, "noise": noise,
-         "appearance": appearance, "camera": camera, "occlude": occlude, "region": region, "heldout_hue": list(HELDOUT_HUE),
+         "appearance": appearance, "camera": camera, "occlude": occlude, "region": region,
+         **({"cheap": cheap, "arm_tries": arm_tries} if occlude else {}), "heldout_hue": list(HELDOUT_HUE),
          "classes": list(OBJECT_NAMES)}, indent=2) + "\n")
     return out
 
@@ -514,9 +614,16 @@ def main(argv=None):
     ap.add_argument("--occlude", action="store_true", help="objects placed to hide each other")
     ap.add_argument("--region", default="placement", choices=list(REGIONS),
                     help="where the objects stand: the scenes' region or the whole reachable table front")
+    ap.add_argument("--cheap", action="store_true",
+                    help="with --occlude: the occluding arm pose chosen by casting rays (rays_arm_pose), "
+                         "one render, and a coarser placement search (training sets; the test sets "
+                         "render every arm candidate)")
+    ap.add_argument("--arm-tries", type=int, default=None,
+                    help=f"arm poses tried (default {OCCLUDE_ARM_TRIES} rendered, 24 with --cheap)")
     a = ap.parse_args(argv)
+    tries = a.arm_tries or (24 if a.cheap else OCCLUDE_ARM_TRIES)
     generate(a.out, a.n, a.seed, a.p_arms, a.scale, a.noise, appearance=a.appearance, camera=a.camera,
-             occlude=a.occlude, region=a.region)
+             occlude=a.occlude, region=a.region, cheap=a.cheap, arm_tries=tries)
 
 
 if __name__ == "__main__":
