@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from tradedctl.intent.hand import HandFrame
-from tradedctl.intent.layout import random_layout
+from tradedctl.intent.layout import Layout, random_layout
 from tradedctl.intent.sources import Demonstration, TeleopUserSource, UserSource, retimed
 from tradedctl.intent.users import SimulatedUser
 from tradedctl.ros.hand_replay import (HandReplay, Latest, ReplayIO, bag_demonstration, demonstration_ended,
@@ -151,3 +151,25 @@ def test_run_picks_the_mode_from_the_parameters():
     f2 = Fake()
     bag = {"bag": str(BAGS / "intent_cup_top_hand.bag"), "delay": 0.0}
     assert HandReplay(f2.io).run(lambda k, d=None: bag.get(k, d)) is True and len(f2.hands) > 100 and f2.keys == []
+
+
+@pytest.mark.parametrize("family", ["a", "b"])
+def test_teleop_user_reaches_for_where_the_target_is_now(family):
+    """A failed grasp can push an object away; the person then reaches for where it is now
+    (given positions), not where it stood at the start (given names only)."""
+    from tradedctl.intent.hand import LeapMapping, stack_frames
+    layout = random_layout(3, names=["bowl", "cube", "cup"])
+    moved = layout.as_dict()
+    target = TeleopUserSource("normal", 4, layout, 3, family).order[0]
+    moved[target] = moved[target] + np.array([-0.15, -0.25, 0.0])
+    m = LeapMapping()
+
+    def end(on_table):
+        demo = TeleopUserSource("normal", 4, layout, 3, family).next(0, on_table)
+        assert demo.target[0] == target
+        return m.to_base(stack_frames(demo.frames).palm)[-30:].mean(0), demo.target[1]
+    (stale, d), (now, _) = end(list(moved)), end(moved)
+    grab = lambda lay: lay.grab_point(target, d)[:2]
+    assert np.linalg.norm(stale[:2] - grab(layout)) < 0.05
+    assert np.linalg.norm(now[:2] - grab(Layout.from_dict(moved))) < 0.05
+    assert np.linalg.norm(now[:2] - stale[:2]) > 0.2

@@ -204,7 +204,7 @@ def run_episode(pipe: Pipeline, mode: str = "early", user: str = "normal", seed:
         t_next = 0.0
         for k in range(n_picks):
             real = world.object_poses()            # the person looks at the table
-            demo = person.next(k, [n for n in real if on_table(real[n])])
+            demo = person.next(k, {n: real[n][:3, 3] for n in real if on_table(real[n])})
             if demo is None:
                 break
             (target, direction), ep = demo.target, demo

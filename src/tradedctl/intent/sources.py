@@ -86,9 +86,16 @@ class TeleopUserSource:
 
     def next(self, k: int, on_table) -> Optional[Demonstration]:
         """Demonstration ``k`` (0-based), reaching for the first object of the order in
-        ``on_table`` (what the person sees); None when nothing is left."""
+        ``on_table`` (what the person sees); None when nothing is left. ``on_table``: the
+        names, or ``{name: base position}``, where they are now: the person then reaches
+        for where the target is, not where it stood at the start (a failed grasp can push
+        an object away; until session 5 the repeated reach went to the old place, and the
+        goal was whatever object stood nearest to it)."""
         remaining = [n for n in self.order if n in set(on_table)]
         if not remaining:
             return None
         target, direction = remaining[0], str(self.directions[k % len(self.directions)])
-        return Demonstration(f"start {target} {direction}", self.user.episode(self.layout, target, direction).frames)
+        layout = self.layout
+        if isinstance(on_table, dict):
+            layout = Layout.from_dict({n: np.asarray(p, dtype=float).reshape(3) for n, p in on_table.items()})
+        return Demonstration(f"start {target} {direction}", self.user.episode(layout, target, direction).frames)

@@ -185,7 +185,8 @@ class HandReplay:
             if not self.wait_for_turn():
                 return n
             self.io.sleep(pause)
-            demo = source.next(k, on_table_names(self.scene.get()))
+            scene = self.scene.get() or {}
+            demo = source.next(k, {n: scene[n] for n in on_table_names(scene)})   # where they are now
             if demo is None:
                 self.io.log("nothing left on the table")
                 return n
