@@ -127,3 +127,21 @@ def test_an_unsure_region_takes_only_a_name_left_free():
     out = S.label_by_shape(dets, depth, cam, up, 0.5)
     names = sorted(d.name for d in out)
     assert names == ["cube", "lego_toy", "sphere"], names
+
+
+def test_a_confident_name_outweighs_a_misread_shape_but_not_a_clear_one():
+    """The score floor (session 5): a detection of score 0.99 keeps its name against shape evidence
+    that prefers another class by 4.2 (a table misread at pitch 30, seen on the validation set),
+    and loses it where the shape rules its class out (the cap sum of two terms, 12)."""
+    m = np.zeros((4, 4), bool)
+    sc = np.zeros(7)
+    sc[OBJECT_NAMES.index("sphere")] = 0.99
+    reg = S.Region(m, np.zeros(4), sc, 0.99)
+    ll = np.full(7, -6.0)
+    ll[OBJECT_NAMES.index("sphere")], ll[OBJECT_NAMES.index("lego_toy")] = -6.6, -2.4
+    assert S.assign([reg], [ll]) == {0: OBJECT_NAMES.index("sphere") + 1}
+    ll[OBJECT_NAMES.index("sphere")] = -2.4 - 2 * S.CAP
+    assert S.assign([reg], [ll]) == {0: OBJECT_NAMES.index("lego_toy") + 1}
+    # the old floor (0.02) let the misread shape win
+    ll[OBJECT_NAMES.index("sphere")] = -6.6
+    assert S.assign([reg], [ll], floor=0.02) == {0: OBJECT_NAMES.index("lego_toy") + 1}

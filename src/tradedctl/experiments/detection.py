@@ -133,10 +133,12 @@ def visible_shares(seg, T_base_camera, poses, camera: CameraModel, pad: int = 16
     return out
 
 
-def evaluate(det: Detector, data, n: int, progress=True, shape: bool = False, noise_seed=None) -> dict:
+def evaluate(det: Detector, data, n: int, progress=True, shape: bool = False, noise_seed=None,
+             floor=None) -> dict:
     """Counts of one detector on the first ``n`` renders of ``data``. ``shape``: name the
     objects as the initializer does (``shape_labels``: detector scores and the depth's shape
-    evidence, with the render's camera pose); ``noise_seed``: add Kinect noise to the depth."""
+    evidence, with the render's camera pose); ``noise_seed``: add Kinect noise to the depth;
+    ``floor``: the shape labels' detector-score floor (default ``shape_labels.SCORE_FLOOR``)."""
     rgb, seg, depth, Tc, poses = load_shards(data, ("rgb", "seg", "depth", "T_base_camera", "poses"))
     rgb, seg, depth, Tc, poses = rgb[:n], seg[:n], depth[:n], Tc[:n], poses[:n]
     h, w = seg.shape[1:]
@@ -147,7 +149,8 @@ def evaluate(det: Detector, data, n: int, progress=True, shape: bool = False, no
         d = depth[i] if rng is None else cam0.add_noise(depth[i], rng)
         if shape:
             up = np.asarray(Tc[i])[:3, :3].T @ np.array([0.0, 0.0, 1.0])
-            dets = label_by_shape(det.raw(rgb[i], d), d, cam0, up, det.score_threshold)
+            dets = label_by_shape(det.raw(rgb[i], d), d, cam0, up, det.score_threshold,
+                                  **({} if floor is None else {"floor": floor}))
         else:
             dets = det.detect(rgb[i], d)
         c = match_detections(dets, seg[i])
@@ -191,6 +194,8 @@ def main(argv=None):
     ap.add_argument("--weights", default=str(NEW), help="the detector under test")
     ap.add_argument("--baseline", default=str(BASELINE), help="'' for none")
     ap.add_argument("--score", type=float, default=0.5)
+    ap.add_argument("--floor", type=float, default=None,
+                    help="the shape labels' detector-score floor (default shape_labels.SCORE_FLOOR)")
     ap.add_argument("--quick", action="store_true")
     ap.add_argument("--noise-seed", type=int, default=None, help="add Kinect depth noise (this seed)")
     ap.add_argument("--no-shape", action="store_true", help="leave out the '+shape' rows")
@@ -231,7 +236,7 @@ def main(argv=None):
                 det = Ensemble([Detector.load(w) for w in wpath], score_threshold=a.score)
             else:
                 det = Detector.load(wpath or None, score_threshold=a.score)
-            res[(c, tag)] = evaluate(det, data, n, shape=shape, noise_seed=a.noise_seed)
+            res[(c, tag)] = evaluate(det, data, n, shape=shape, noise_seed=a.noise_seed, floor=a.floor)
     print(f"detection: {n} test renders per condition (own seeds), score >= {a.score}, depth noise "
           f"{'Kinect, seed %d' % a.noise_seed if a.noise_seed is not None else 'none'}; "
           f"new = {a.weights}, baseline = {a.baseline or '-'}")

@@ -88,6 +88,14 @@ EXTENT_TOL = 0.015
 EXTENT_SIGMA = 0.01
 CAP = 6.0
 ROUND_CAP = 6.0
+#: the detector scores' floor in :func:`assign` (log(max(score, floor))): how far a confident
+#: detector outweighs the shape evidence, log(1 / floor) = 6.2 at 0.002. Session 5 (issue 17):
+#: lowered from 0.02 (3.9), chosen on the validation sets only (``datasets/s5/floor_sweep.py``:
+#: the occlusion set of seed 4301, a pitch-30 set of seed 5301, det_dr's first 100): at pitch 30
+#: the shape evidence (a table height misread in front of the object) had overridden detections
+#: of score 0.97-1.00; pooled wrong labels 3.4 -> 2.5 % (2.3 -> 1.9 % with the session-4
+#: weights), nothing found less.
+SCORE_FLOOR = 0.002
 #: the roundness log-likelihood reaches -0.5 * ROUND_SPREAD**2 at the other shape's expected
 #: residual (a decision half-way between them); at most ROUND_POINTS points are fitted
 ROUND_SPREAD = 4.0
@@ -317,7 +325,7 @@ def shape_loglik(ev: ShapeEvidence) -> np.ndarray:
     return ll
 
 
-def assign(regs: Sequence[Region], logliks: Sequence[np.ndarray], floor: float = 0.02,
+def assign(regs: Sequence[Region], logliks: Sequence[np.ndarray], floor: float = SCORE_FLOOR,
            min_total: float = -np.inf, taken=()) -> Dict[int, int]:
     """{region index: class id 1..7}, each class at most once (Hungarian), maximising
     log(max(score, floor)) + shape log-likelihood; a region whose total is below ``min_total``
@@ -334,7 +342,7 @@ def assign(regs: Sequence[Region], logliks: Sequence[np.ndarray], floor: float =
 
 
 def label_by_shape(raw_dets: Sequence, depth, camera, up_cam, score_threshold: float = 0.5,
-                   floor: float = 0.02, min_total: float = -np.inf) -> list:
+                   floor: float = SCORE_FLOOR, min_total: float = -np.inf) -> list:
     """The detector's raw output relabelled by shape (module doc): one detection per region
     that keeps a class, as ``Detection`` records (``score``: the region's best detector score),
     best first. Without a known up axis (``up_cam`` None) the detector's own best-per-class
