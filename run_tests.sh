@@ -34,9 +34,12 @@ if [ "$n_res" -lt "$n_rt" ]; then
 fi
 [ $mk_rc -ne 0 ] && { echo "catkin_make run_tests failed (exit $mk_rc, see .ws/run_tests.log)"; tail -20 "$ROOT/.ws/run_tests.log"; rt_rc=1; }
 
-python - "$RESULTS/pytest.xml" "$ROOT/.ws/build/test_results" <<'PY'
+# every <test> of every .test file must leave results of at least one test case: a test node
+# that dies before it registers leaves rostest saying SUCCESS with TESTS: 0
+n_tags=$(cat "$ROOT"/test/*.test | grep -c "<test ")
+python - "$RESULTS/pytest.xml" "$ROOT/.ws/build/test_results" "$n_tags" <<'PY'
 import sys, glob, xml.etree.ElementTree as ET
-def count(files):
+def count(files, say=True):
     t = f = 0
     for fn in files:
         try:
@@ -46,7 +49,7 @@ def count(files):
         for s in ([r] if r.tag == "testsuite" else r.iter("testsuite")):
             t += int(s.get("tests", 0)); f += int(s.get("failures", 0)) + int(s.get("errors", 0))
         for case in r.iter("testcase"):     # say why, so that a CI log alone explains a failure
-            for bad in list(case.iter("failure")) + list(case.iter("error")):
+            for bad in (list(case.iter("failure")) + list(case.iter("error")) if say else []):
                 text = (bad.get("message") or "") + "\n" + (bad.text or "")
                 print(f"FAILED {case.get('classname')}.{case.get('name')}:\n  " + text.strip()[-1500:].replace("\n", "\n  "))
     return t, f
@@ -57,7 +60,13 @@ lt, lf = count(glob.glob(sys.argv[2] + "/**/rostest-*.xml", recursive=True))
 rt, rf = rt + lf, rf + lf
 print(f"pytest: {pt - pf} passed, {pf} failed; rostest: {rt - rf} passed, {rf} failed")
 print(f"{pt + rt - pf - rf} passed, {pf + rf} failed")
+units = [fn for fn in glob.glob(sys.argv[2] + "/**/rosunit-*.xml", recursive=True) if count([fn], say=False)[0] > 0]
+if len(units) < int(sys.argv[3]):
+    print(f"rostest: only {len(units)} test nodes left results for {sys.argv[3]} <test> entries: "
+          f"a test node died before it ran (see .ws/run_tests.log)")
+    sys.exit(3)
 PY
+[ $? -ne 0 ] && rt_rc=1
 echo "suite took $(( $(date +%s) - start )) s"
 [ $py_rc -eq 0 ] && [ $rt_rc -eq 0 ] && exit 0
 echo "TEST SUITE FAILED (pytest exit $py_rc, rostest exit $rt_rc)"
