@@ -139,6 +139,15 @@ class _Health:
     def unsupported_for(self, time):
         return 0.0 if self.last_supported is None else max(0.0, time - self.last_supported)
 
+    def overdue(self, time, sp: "StatusParams") -> bool:
+        """The lost rule at ``time`` (module doc): past the ``converge_time`` grace of the
+        (re)start, unsupported for more than ``lost_after`` s or with no support at all for
+        more than ``lost_after_empty`` s."""
+        if self.start is None or time - self.start <= sp.converge_time:
+            return False
+        empty = 0.0 if self.last_some is None else max(0.0, time - self.last_some)
+        return self.unsupported_for(time) > sp.lost_after or empty > sp.lost_after_empty
+
 
 def default_params(kind: str) -> dict:
     """The yaml defaults of ``config/<kind>_tracker.yaml`` (the namespace
@@ -361,8 +370,7 @@ class MultiObjectTracker:
             elif conf >= sp.support_threshold:
                 h.last_supported = time
                 h.T_supported = est[i].T_cam_obj.copy()
-            elif time - h.start > sp.converge_time and (time - h.last_supported > sp.lost_after
-                                                         or time - h.last_some > sp.lost_after_empty):
+            elif h.overdue(time, sp):
                 h.lost, h.resume = True, 0
                 self.filter.hold(i, h.T_supported)
                 changed = True
@@ -394,9 +402,7 @@ class MultiObjectTracker:
             for s in self._states():
                 h = self.health.get(s.name)
                 secs = h.unsupported_for(time) if h else 0.0
-                empty = 0.0 if h is None or h.last_some is None else max(0.0, time - h.last_some)
-                lost = bool(h and (h.lost or (h.start is not None and time - h.start > sp.converge_time
-                                              and (secs > sp.lost_after or empty > sp.lost_after_empty))))
+                lost = bool(h and (h.lost or h.overdue(time, sp)))
                 out.append(TrackedState(s.name, s.T_cam_obj, s.linear, s.angular, s.ori, 0.0, lost, secs))
             return out
 
