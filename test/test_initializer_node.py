@@ -3,7 +3,7 @@ auto start and the re-finding of lost objects, on a fake find and fake tracker
 services (no master)."""
 from types import SimpleNamespace
 
-from tradedctl.ros.initializer import ReinitPolicy
+from tradedctl.perception.initializer import ReinitPolicy
 from tradedctl.ros.initializer_node import InitializerNodeCore, TrackerCalls, parse_names
 from tradedctl.srv import FindObjectsResponse
 from tradedctl.msg import ObjectState

@@ -250,7 +250,7 @@ def test_initializer_refuses_garbage_frames(world):
 
 def test_reinit_policy_bounded_rate():
     pytest.importorskip("rospy")
-    from tradedctl.ros.initializer import ReinitPolicy
+    from tradedctl.perception.initializer import ReinitPolicy
     p = ReinitPolicy(1.0, 4.0)
     k = ("particle_tracker", "cup")
     assert p.due(k, 0.0)

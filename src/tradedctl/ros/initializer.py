@@ -21,7 +21,7 @@ import numpy as np
 from geometry_msgs.msg import TwistStamped
 
 from tradedctl.perception.frame_check import FrameCheckParams, check_depth, pose_in_view
-from tradedctl.perception.initializer import ObjectInitializer, ReinitPolicy, check_names  # noqa: F401 (ReinitPolicy: re-exported)
+from tradedctl.perception.initializer import ObjectInitializer, check_names
 from tradedctl.ros.convert import (camera_from_info, pose_stamped,
                                    rgb_image_to_array)
 from tradedctl.scene.camera import CameraModel

@@ -19,7 +19,8 @@ import threading
 from dataclasses import dataclass
 from typing import Callable, Optional, Sequence
 
-from tradedctl.ros.initializer import InitializerCore, ReinitPolicy
+from tradedctl.perception.initializer import ReinitPolicy
+from tradedctl.ros.initializer import InitializerCore
 
 
 @dataclass
