@@ -126,3 +126,46 @@ def test_a_hand_closing_before_its_late_palm_turn_does_not_show_top():
     assert ok[-1] and not ok[:int(np.searchsorted(t.index, t.onset))].any()
     # unknown names: no height test
     assert np.array_equal(goal_evidence(hand, s.objects, s.obj, 0, heights=np.full(3, np.nan)), old)
+
+
+def _roll_normal(deg):
+    """The smoothed palm normal (base frame) of a palm rolled ``deg`` from palm-down (setmodel.palm_roll)."""
+    r = np.radians(deg)
+    return (0.0, -np.sin(r), -np.cos(r))
+
+
+def test_a_finished_right_grasp_with_a_small_palm_roll_shows_right():
+    """Session 6: a right grasp that ends with the palm rolled only 35-45 deg (under SIDE) was
+    never shown. Once the reach is over (palm stopped, grab closed and settled) and the palm is
+    not where a top grab is (below the object's top + 1.5 cm), ``right`` shows from
+    RIGHT_FINISHED; never while the palm moves, nor with the palm high, nor for a name the
+    catalogue does not know, nor below RIGHT_FINISHED."""
+    from tradedctl.intent.setmodel import (COL_DISP_LAG, COL_GRAB, COL_NORMAL, MAG, RIGHT_FINISHED, STILL,
+                                           object_heights, palm_roll)
+    s = dataset.to_set_sequence(_episode("right", "b"), M)
+    hand = s.hand.copy()
+    hand[:, COL_NORMAL] = _roll_normal(40.0)
+    assert np.degrees(SIDE) > 40.0 > np.degrees(RIGHT_FINISHED)
+    assert np.allclose(np.degrees(palm_roll(hand)), 40.0)
+    heights = object_heights(s.names)
+    old = goal_evidence(hand, s.objects, s.obj, 1)                       # no heights: no relaxation
+    new = goal_evidence(hand, s.objects, s.obj, 1, heights=heights)
+    moving = np.linalg.norm(hand[:, COL_DISP_LAG], axis=-1) >= MAG * STILL
+    assert not old.any()
+    assert new[-1] and not (new & moving).any() and not new[:int(np.searchsorted(s.index, s.onset))].any()
+    assert (hand[new, COL_GRAB] >= 0.35).all()
+    open_hand = hand.copy()
+    open_hand[:, COL_GRAB] = 0.0                                         # not closed: no relaxation
+    assert not goal_evidence(open_hand, s.objects, s.obj, 1, heights=heights).any()
+    low_roll = hand.copy()
+    low_roll[:, COL_NORMAL] = _roll_normal(30.0)
+    assert not goal_evidence(low_roll, s.objects, s.obj, 1, heights=heights).any()
+    assert not goal_evidence(hand, s.objects, s.obj, 1, heights=np.full(3, np.nan)).any()
+    high = s.objects.copy()
+    high[:, s.obj, 2] = -10 * (heights[s.obj] + 0.03)                   # the palm 3 cm above the top
+    assert not goal_evidence(hand, high, s.obj, 1, heights=heights).any()
+    # a plain right grasp (the palm turned past SIDE): the heights take no right evidence away
+    plain = dataset.to_set_sequence(_episode("right", "b"), M)
+    before = goal_evidence(plain.hand, plain.objects, plain.obj, 1)
+    after = goal_evidence(plain.hand, plain.objects, plain.obj, 1, heights=object_heights(plain.names))
+    assert before[-1] and not (before & ~after).any()

@@ -70,13 +70,15 @@ def test_set_streaming_equals_batch_any_number_of_objects(n):
     got = [r for r in (p.update(f, layout.as_dict()) for f in ep.frames) if r is not None]
     assert len(got) == sum(f.is_present for f in ep.frames)
     seq = dataset.to_set_sequence(ep, p.mapping)
-    po, pd = predict_set(p.model, seq, p.T_object, p.T_direction)
+    po, pd, net_obj = predict_set(p.model, seq, p.T_object, p.T_direction, p.geometry, net_obj=True)
+    assert (net_obj is None) == (not p.geometry)
     assert np.allclose(po, [r.object_probabilities for r in got], atol=1e-4)
     assert np.allclose(pd, [r.direction_probabilities for r in got], atol=1e-4)
     assert np.allclose(seq.travel, [r.travel for r in got], atol=1e-6)
     assert got[-1].object_names == layout.names
     # the batch rule and the streaming rule agree on the first goal
-    shown = goal_evidence(seq.hand, seq.objects, po.argmax(1), pd.argmax(1), heights=object_heights(seq.names))
+    shown = goal_evidence(seq.hand, seq.objects, po.argmax(1), pd.argmax(1), heights=object_heights(seq.names),
+                          net_obj=net_obj)
     j = calibration.first_fire(p.rule, po, pd, seq.travel, shown)
     first = next((i for i, r in enumerate(got) if r.goal_identified), None)
     assert j == first
@@ -158,3 +160,57 @@ def test_tracked_objects_drop_out_and_new_scenes_replace():
     keep.update({"cup": [0, 0, 0]}, 0.0)
     keep.update({"jug": [0, 1, 0]}, 5.0)
     assert sorted(keep.current(9.0)) == ["cup", "jug"]
+
+
+def test_goal_geometry_is_per_object_and_fits_a_known_mixing():
+    """The goal geometry (setmodel.goal_geometry) depends on each object's own features only, so
+    object_logits is equivariant to the objects' order; progress is the share of the way
+    covered to the nearer aim point; fit_geometry recovers the mixing it was drawn from."""
+    from tradedctl.intent.calibration import fit_geometry
+    from tradedctl.intent.setmodel import AIMS, GEOMETRY_TERMS, MAG, goal_geometry, object_logits
+    rng = np.random.default_rng(0)
+    o = rng.normal(size=(50, 4, N_OBJECT)).astype(np.float32)
+    g = goal_geometry(o)
+    assert g.shape == (50, 4, len(GEOMETRY_TERMS))
+    perm = [2, 0, 3, 1]
+    assert np.allclose(goal_geometry(o[:, perm]), g[:, perm])
+    geo = {"terms": list(GEOMETRY_TERMS), "net_scale": 0.5, "weights": [3.0, 1.0, -0.5]}
+    lo = rng.normal(size=(50, 4))
+    assert np.allclose(object_logits(lo[:, perm], o[:, perm], 2.0, geo), object_logits(lo, o, 2.0, geo)[:, perm])
+    assert np.allclose(object_logits(lo, o, 2.0, None), lo / 2.0)
+    # the palm at an object's upper aim point: its progress share is d / (d + 5 cm)
+    one = np.zeros((1, 1, N_OBJECT))
+    q = np.array([0.3, 0.1, 0.0])
+    one[0, 0, 4:7] = MAG * q                                  # reference -> object
+    one[0, 0, 0:3] = -MAG * AIMS[0]                           # palm -> object: the palm at the aim
+    d = np.linalg.norm(q + AIMS[0])
+    assert np.isclose(goal_geometry(one)[0, 0, 0], d / (d + 0.05))
+    # labels drawn from a known mixing: the fit comes back near it
+    Z, G, Y = [], [], []
+    for _ in range(40):
+        lo_i, g_i = rng.normal(size=(60, 3)), rng.normal(size=(60, 3, 3))
+        z = 0.7 * lo_i + g_i @ np.array([2.0, -1.0, 0.5])
+        p = np.exp(z - z.max(1, keepdims=True))
+        p /= p.sum(1, keepdims=True)
+        Y.append(np.array([rng.choice(3, p=pi) for pi in p]))
+        Z.append(lo_i); G.append(g_i)
+    a, w = fit_geometry(Z, G, Y)
+    assert abs(a - 0.7) < 0.15 and np.allclose(w, [2.0, -1.0, 0.5], atol=0.3)
+    # the catalogue's grab points: the cube's top one 3 cm above its 4 cm, an unknown name the AIMS
+    from tradedctl.intent.setmodel import grab_offsets
+    g = grab_offsets(["cube", "no_such_thing"])
+    assert np.allclose(g[0, 0], [0, 0, 0.07]) and g[0, 1, 1] < -0.035 and np.allclose(g[1], AIMS)
+
+
+def test_with_a_goal_geometry_the_network_must_name_the_goal_object_too():
+    """goal_evidence(net_obj=...): a frame whose mixed arg-max object is not the network's own
+    first object does not show the goal."""
+    from tradedctl.intent.setmodel import goal_evidence as ge
+    layout = random_layout(3, n=3)
+    seq = dataset.to_set_sequence(SimulatedUserB("normal", 2203).episode(layout, layout.names[0], "right", seed=5),
+                                  LeapMapping())
+    heights = object_heights(seq.names)
+    base = ge(seq.hand, seq.objects, 0, 1, heights=heights)
+    assert base[-1]
+    assert np.array_equal(ge(seq.hand, seq.objects, 0, 1, heights=heights, net_obj=np.zeros(len(base), int)), base)
+    assert not ge(seq.hand, seq.objects, 0, 1, heights=heights, net_obj=np.ones(len(base), int)).any()

@@ -57,9 +57,9 @@ def score(model, meta, seqs, rule_name="calibrated"):
     dec, ro, rd, fo, fd, t_dec, f_dec = [], [], [], [], [], [], []
     conf = {"object": ([], []), "direction": ([], [])}
     for s in seqs:
-        po, pd = predict_set(model, s, To, Td)
+        po, pd, net_obj = predict_set(model, s, To, Td, meta.get("geometry"), net_obj=True)
         shown = goal_evidence(s.hand, s.objects, po.argmax(1), pd.argmax(1), heading=heading,
-                              heights=object_heights(s.names))
+                              heights=object_heights(s.names), net_obj=net_obj)
         j, ok_o, ok_d = calibration.goal_outcome(rule, po, pd, s.travel, s.obj, s.direction, shown=shown)
         dec.append(j is not None)
         ro.append(ok_o)
@@ -180,7 +180,7 @@ def main(argv=None):
         print(f"{label:<40} ECE object {e_o:.2f} %, direction {e_d:.2f} %")
     for trained, (m, meta) in loaded.items():
         print(f"model trained on {trained}: T_object {meta.get('temperature_object', 1):.3f}, T_direction "
-              f"{meta.get('temperature_direction', 1):.3f}, rule {meta.get('rule')}")
+              f"{meta.get('temperature_direction', 1):.3f}, rule {meta.get('rule')}, geometry {meta.get('geometry')}")
     png = out / "reliability.png"
     plot_reliability(curves, png)
     with open(out / "intent_families.csv", "w") as f:

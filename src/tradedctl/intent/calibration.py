@@ -6,6 +6,9 @@ goal rule's thresholds, both on a validation split (never the test family).
   (a 1-D search over log T; written here because it is ten lines).
 * :func:`ece` / :func:`reliability`: expected calibration error over
   confidence bins (15 equal-width bins) and the reliability diagram's points.
+* :func:`fit_geometry`: the mixing of the network's object logits with the goal
+  geometry (:func:`tradedctl.intent.setmodel.goal_geometry`): a scale and one weight
+  per term minimising the NLL of the object (a conditional logit, L-BFGS in torch).
 * :func:`choose_rule`: the :class:`~tradedctl.intent.goal.CalibratedGoalRule`
   thresholds (p_object, p_direction, stable_frames) that make the validation
   goals right most often, the earliest among those within 0.5 % of the best.
@@ -44,6 +47,27 @@ def fit_temperature(logits_list, labels) -> float:
     lo, hi = grid[max(j - 1, 0)], grid[min(j + 1, len(grid) - 1)]
     fine = np.exp(np.linspace(np.log(lo), np.log(hi), 41))
     return float(fine[int(np.argmin([nll(logits_list, labels, T) for T in fine]))])
+
+
+def fit_geometry(logits_list, geometry_list, labels, net_scale0: float = 1.0):
+    """(net_scale, weights) minimising the NLL of ``labels`` under softmax(net_scale * logits +
+    geometry . weights); ``logits_list``: arrays (n_i, N_i), ``geometry_list``: (n_i, N_i, k)."""
+    import torch
+    data = [(torch.as_tensor(np.asarray(z, np.float64)), torch.as_tensor(np.asarray(g, np.float64)),
+             torch.as_tensor(np.asarray(y, np.int64))) for z, g, y in zip(logits_list, geometry_list, labels)]
+    k = data[0][1].shape[-1]
+    a = torch.tensor(float(net_scale0), dtype=torch.float64, requires_grad=True)
+    w = torch.zeros(k, dtype=torch.float64, requires_grad=True)
+    n = max(sum(len(y) for _, _, y in data), 1)
+    opt = torch.optim.LBFGS([a, w], max_iter=200, line_search_fn="strong_wolfe")
+
+    def closure():
+        opt.zero_grad()
+        loss = sum(torch.nn.functional.cross_entropy(a * z + g @ w, y, reduction="sum") for z, g, y in data) / n
+        loss.backward()
+        return loss
+    opt.step(closure)
+    return float(a.detach()), [float(x) for x in w.detach()]
 
 
 def reliability(conf, correct, bins: int = 15):
@@ -103,12 +127,13 @@ def goal_outcome(rule, po, pd, travel, obj, direction, hand=None, objects=None, 
 def choose_rule(items, min_frames=90, min_travel=0.05, direction_gate=True, p_objects=(0.6, 0.7, 0.8, 0.85, 0.9, 0.95),
                 p_directions=(0.6, 0.7, 0.8, 0.85, 0.9, 0.95, 0.98), stables=(18, 36, 54, 72)):
     """Thresholds of the calibrated rule from validation ``items``: (po, pd, travel,
-    obj, direction, index, n_frames, hand features, object features[, object heights]) per episode. The goal counts as right when it
+    obj, direction, index, n_frames, hand features, object features[, object heights[, the
+    network's own arg-max object per frame, with a goal geometry]]) per episode. The goal counts as right when it
     was decided before the end with the right object and direction. Returns
     (the rule's dict, its validation both-right %, decided %, mean decision fraction)."""
     from tradedctl.intent.setmodel import goal_evidence
-    shown = [goal_evidence(it[7], it[8], it[0].argmax(1), it[1].argmax(1), heights=it[9] if len(it) > 9 else None)
-             for it in items]                                                     # rule-independent
+    shown = [goal_evidence(it[7], it[8], it[0].argmax(1), it[1].argmax(1), heights=it[9] if len(it) > 9 else None,
+                           net_obj=it[10] if len(it) > 10 else None) for it in items]   # rule-independent
     best = []
     for po_t, pd_t, st in itertools.product(p_objects, p_directions, stables):
         rule = CalibratedGoalRule(st, po_t, pd_t, min_frames, min_travel, direction_gate)

@@ -37,7 +37,8 @@ from tradedctl.intent.features import features, order_objects
 from tradedctl.intent.goal import make_rule
 from tradedctl.intent.hand import HandFrame, LeapMapping
 from tradedctl.intent.layout import DIRECTIONS
-from tradedctl.intent.setmodel import SetFeaturizer, goal_evidence, object_heights
+from tradedctl.intent.calibration import softmax
+from tradedctl.intent.setmodel import SetFeaturizer, goal_evidence, grab_offsets, object_heights, object_logits
 
 #: The keys of config/intent.yaml that configure the predictor and its goal rule.
 CALIBRATED_KEYS = ("stable_frames", "p_object", "p_direction", "min_frames", "min_travel", "direction_gate")
@@ -67,13 +68,18 @@ class IntentResult:
     travel: float = None     # m, the palm's distance from where it rested (set model)
 
 
-def predict_set(model, seq, T_object: float = 1.0, T_direction: float = 1.0):
+def predict_set(model, seq, T_object: float = 1.0, T_direction: float = 1.0, geometry=None, net_obj: bool = False):
     """Per-frame calibrated (object probs (n, N), direction probs (n, 2)) of a
-    :class:`~tradedctl.intent.dataset.SetSequence`, as the streaming predictor gives them."""
+    :class:`~tradedctl.intent.dataset.SetSequence`, as the streaming predictor gives them
+    (``geometry``: the model's goal-geometry mixing, :func:`~tradedctl.intent.setmodel.object_logits`);
+    with ``net_obj`` also the network's own arg-max object per frame (None without a
+    geometry: the goal evidence's ``net_obj``)."""
     with torch.no_grad():
         lo, ld = model(torch.as_tensor(seq.hand), torch.as_tensor(seq.objects))
-        return (torch.softmax(lo.double() / T_object, -1).numpy(),
-                torch.softmax(ld.double() / T_direction, -1).numpy())
+        lo = lo.double().numpy()
+        zo = object_logits(lo, seq.objects, T_object, geometry, grab_offsets(seq.names) if geometry else None)
+        out = (softmax(zo), torch.softmax(ld.double() / T_direction, -1).numpy())
+        return out + ((lo.argmax(-1) if geometry else None),) if net_obj else out
 
 
 def predict_sequence(model, X: np.ndarray):
@@ -95,7 +101,9 @@ class IntentPredictor:
     config/intent.yaml; thresholds from the model's metadata unless given in
     ``rule_params``) or ``paper`` (``consecutive_frames`` after
     ``ignored_frames``; the library's default). Published probabilities are the
-    calibrated ones (the model's temperatures; 1 when it has none), restricted
+    calibrated ones (the model's temperatures, 1 when it has none; for a ``set``
+    model whose metadata has a ``geometry`` mixing, its object logits mixed with
+    the goal geometry, :func:`~tradedctl.intent.setmodel.object_logits`), restricted
     to the candidates when :meth:`update` is given them."""
 
     def __init__(self, model: str = "set", consecutive_frames: int = 80, ignored_frames: int = 300,
@@ -108,9 +116,10 @@ class IntentPredictor:
         self.rule = make_rule(goal_rule, consecutive_frames, ignored_frames, **params)
         self.T_object = float(self.meta.get("temperature_object", 1.0))
         self.T_direction = float(self.meta.get("temperature_direction", 1.0))
+        self.geometry = self.meta.get("geometry") if model == "set" else None
         self.episode_gap = float(episode_gap)
         self.last_skip = ""
-        self._heights = None      # (names, their catalogue heights) for the goal evidence
+        self._heights = None      # (names, their catalogue heights, grab points): goal evidence, geometry
         self._feat = SetFeaturizer(self.mapping) if model == "set" else None
         self.reset()
 
@@ -185,7 +194,7 @@ class IntentPredictor:
                 self.reset()
         self._t, self._names = frame.t, names
         obj = np.array([pos[n] for n in names])
-        travel = shown = h = None
+        travel = shown = h = net_obj = None
         with torch.no_grad():
             if self.kind == "set":
                 h, o = self._feat.step(frame, obj)
@@ -198,17 +207,23 @@ class IntentPredictor:
                     lo, ld = lo[0], ld[0]
                 else:
                     lo, ld = self.model(xt)
-            po = torch.softmax(lo.double() / self.T_object, -1)[0].numpy()
+            if self.kind == "set":
+                if self._heights is None or self._heights[0] != names:
+                    self._heights = (names, object_heights(names), grab_offsets(names))
+                z = lo.double().numpy()[0]
+                po = softmax(object_logits(z, o, self.T_object, self.geometry, self._heights[2]))
+                if self.geometry:             # the network's own first object among the candidates
+                    net_obj = [int(np.argmax(np.where(keep, z, -np.inf)))]
+            else:
+                po = torch.softmax(lo.double() / self.T_object, -1)[0].numpy()
             pd = torch.softmax(ld.double() / self.T_direction, -1)[0].numpy()
         if not keep.all():               # the goal is among the candidates only
             po = np.where(keep, po, 0.0)
             po = po / po.sum() if po.sum() > 0 else keep / keep.sum()
         oi, di = int(np.argmax(po)), int(np.argmax(pd))
         if h is not None:
-            if self._heights is None or self._heights[0] != names:
-                self._heights = (names, object_heights(names))
             shown = bool(goal_evidence(h, o, oi, di, heights=self._heights[1],
-                                       grab_before=[self._feat.grab_before()])[0])
+                                       grab_before=[self._feat.grab_before()], net_obj=net_obj)[0])
         ok = self.rule.update((names[oi], DIRECTIONS[di]), float(po[oi]), float(pd[di]), travel, shown)
         self.last_skip = ""
         return IntentResult(t=frame.t, object_names=names, object_probabilities=po, directions=DIRECTIONS,

@@ -213,37 +213,65 @@ def lagged_grab(hand) -> np.ndarray:
     return h[np.maximum(np.arange(len(h)) - SETTLE_ROWS, 0), COL_GRAB]
 
 
-def top_height_evidence(hand, objects, obj, heights, grab_before=None) -> np.ndarray:
-    """Per frame: may the palm be at a top grab of object ``obj`` (see :data:`TOP_HEIGHT`)?
-    ``heights``: (N,) object heights (:func:`object_heights`; None or NaN: no test);
-    ``grab_before``: (T,) the grab SETTLE_ROWS rows earlier (None: from ``hand``'s own rows,
-    a whole sequence)."""
-    h, o = np.atleast_2d(hand), np.asarray(objects)
-    if o.ndim == 2:
-        o = o[None]
+def _height_and_finish(hand, o, idx, heights, grab_before):
+    """Per frame: (the palm is high enough for a top grab of object ``idx``, the reach is
+    finished: the palm stopped and the grab settled); see :data:`TOP_HEIGHT`. A NaN
+    height counts as high (no height test)."""
+    h = np.atleast_2d(hand)
     rows = np.arange(len(o))
-    idx = np.broadcast_to(np.asarray(obj), rows.shape)
-    if heights is None:
-        return np.ones(len(o), bool)
     hz = np.asarray(heights, dtype=float)[idx]
     above = -o[rows, idx, 2] / MAG                            # the palm's height above the origin
     high = ~(above < TOP_HEIGHT[0] * hz + TOP_HEIGHT[1])     # NaN height: no test
     g_before = lagged_grab(h) if grab_before is None else np.asarray(grab_before, dtype=float).reshape(-1)
     still = np.linalg.norm(h[:, COL_DISP_LAG], axis=-1) < MAG * STILL
     settled = np.abs(h[:, COL_GRAB] - g_before) < SETTLE_GRAB
-    return high | (still & settled)
+    return high, still & settled
+
+
+def top_height_evidence(hand, objects, obj, heights, grab_before=None) -> np.ndarray:
+    """Per frame: may the palm be at a top grab of object ``obj`` (see :data:`TOP_HEIGHT`)?
+    ``heights``: (N,) object heights (:func:`object_heights`; None or NaN: no test);
+    ``grab_before``: (T,) the grab SETTLE_ROWS rows earlier (None: from ``hand``'s own rows,
+    a whole sequence)."""
+    o = np.asarray(objects)
+    if o.ndim == 2:
+        o = o[None]
+    if heights is None:
+        return np.ones(len(o), bool)
+    high, finished = _height_and_finish(hand, o, np.broadcast_to(np.asarray(obj), (len(o),)), heights, grab_before)
+    return high | finished
+
+
+#: Right evidence at a finished reach (session 6). Some people end a right grasp with the palm
+#: rolled only 35-45 deg, under :data:`SIDE`: an A-trained model left 18 of 1920 family-B Noisy
+#: validation reaches undecided, most of them right grasps held still at 36-44 deg to the end.
+#: So once the reach is over (the palm stopped and the grab settled, as for :data:`TOP_HEIGHT`),
+#: with the hand closed (grab >= CLOSING) and the palm NOT where a top grab is (below the
+#: object's top + 1.5 cm; a name the catalogue does not know gets no relaxation), ``right`` is
+#: shown from RIGHT_FINISHED = 35 deg of roll. Chosen on validation persons only (A-trained model
+#: on family B, B-trained on family A): undecided 18 -> 12 of 1920 Noisy, 4 -> 1, 5 -> 1, 11 -> 6
+#: of 1152 Normal / Noisy / Biased, with no more wrong goals (both right unchanged). Lowering SIDE
+#: itself (session 5, 40 or 35 deg for every frame) decided earlier and more wrongly; without the
+#: palm-height test a true top reach of a tall cup went right; without the closed hand, 2 more
+#: wrong objects.
+RIGHT_FINISHED = np.radians(35.0)
 
 
 def goal_evidence(hand, objects, obj, direction, heading: bool = True, heights=None,
-                  grab_before=None) -> np.ndarray:
+                  grab_before=None, net_obj=None) -> np.ndarray:
     """Per frame: does the hand show the goal (object index ``obj`` and ``direction``,
-    per frame or one)? The direction as :func:`direction_evidence` (and, for ``top``, with
-    ``heights`` given, the palm's height or a finished reach: :func:`top_height_evidence`),
+    per frame or one)? The direction as :func:`direction_evidence` (and, with ``heights``
+    given: for ``top``, the palm's height or a finished reach, :func:`top_height_evidence`;
+    for ``right``, also a finished reach, closed, below the top grab, with the palm rolled
+    :data:`RIGHT_FINISHED`),
     the palm has covered :data:`APPROACH` of its way to that object (in 3-D or horizontally)
     and (``heading``) is heading for it or has stopped (:func:`heading_evidence`).
     ``objects``: object features (T, N, N_OBJECT); ``heights``: (N,) the objects' heights
     (:func:`object_heights`; None: no height test); ``grab_before``: see
-    :func:`top_height_evidence` (the streaming predictor passes it)."""
+    :func:`top_height_evidence` (the streaming predictor passes it); ``net_obj``: per frame,
+    the object the network alone ranks first, where the goal geometry is mixed into the
+    object probabilities (:func:`object_logits`): the goal's object must be it too (None: no
+    test)."""
     o = np.asarray(objects)
     if o.ndim == 2:
         o = o[None]
@@ -254,10 +282,81 @@ def goal_evidence(hand, objects, obj, direction, heading: bool = True, heights=N
     whole_h = np.linalg.norm(o[rows, idx, 4:6], axis=-1)
     over = left_h <= MAG * OVER
     approached = (left <= (1 - APPROACH) * whole) | (left_h <= (1 - APPROACH) * whole_h)
-    ok = direction_evidence(hand, direction, over) & approached
+    ok = direction_evidence(hand, direction, over)
     if heights is not None:
-        ok &= (np.asarray(direction) == 1) | top_height_evidence(hand, o, idx, heights, grab_before)
+        high, finished = _height_and_finish(hand, o, idx, heights, grab_before)
+        right = np.asarray(direction) == 1
+        h = np.atleast_2d(hand)
+        late_right = right & finished & ~high & (h[:, COL_GRAB] >= CLOSING) & (palm_roll(h) >= RIGHT_FINISHED)
+        ok = (ok & (right | high | finished)) | late_right
+    ok &= approached
+    if net_obj is not None:
+        ok &= np.asarray(net_obj) == idx
     return ok & heading_evidence(hand, o, idx) if heading else ok
+
+
+#: Goal geometry (session 6): a per-object term, the same for every family of users, added to
+#: the network's object logits. After Dragan & Srinivasa's MaxEnt goal posterior (RSS 2012):
+#: P(G | path S->U) is proportional to exp(-C(S->U) - V_G(U)) / exp(-V_G(S)), V_G the
+#: straight-line distance to G; the path length C is common to every goal and cancels across
+#: them, leaving the progress d(S, G) - d(U, G). Here it is the share of the way covered,
+#: (d(S, G) - d(U, G)) / (d(S, G) + 5 cm), toward the nearer of the object's two grab points
+#: (the catalogue's: 3 cm above its top, or beside it at 0.55 of its height,
+#: :func:`grab_offsets`), with the palm's heading toward the object since the reference and
+#: over the last 1/2 s (the cosines of the per-object features). The network learns from its
+#: training family how a reach unfolds (which sub-movement heads where, when the palm turns),
+#: which does not carry over to other people; where the hand has got to and where it is
+#: heading does. The mixing is ``net_scale * logits + weights . terms``, fitted (NLL of the
+#: object over the moving part) on the training family's validation persons only
+#: (:func:`tradedctl.intent.calibration.fit_geometry`). With it, a goal also needs the
+#: network's own first object to be the goal's (``goal_evidence(net_obj=...)``): mixed alone,
+#: the rule (chosen on the training family, where the mixing made every goal right) committed
+#: earlier and more wrongly on the other family's validation persons (A-trained model, 72
+#: family-B Normal persons: both right 98.4 -> 97.6 %; with the agreement 98.1 %). Tried:
+#: the fixed aim points of the features (:data:`AIMS`) instead of the catalogue's grab points
+#: (per-frame 89.2 % instead of 90.6 %, both right 96.5 %: a tall object's grab points are
+#: far from them), the unnormalised progress (87.6 %), the headings alone (87.7 %).
+GEOMETRY_TERMS = ("progress", "heading_rest", "heading_half")
+
+
+def grab_offsets(names) -> np.ndarray:
+    """(N, 2, 3) the nominal grab points of the objects ``names`` relative to their origins,
+    top and right (``layout.Layout.grab_point``: 3 cm above the top; beside it, 3.5 cm
+    beyond half the footprint, at 0.55 of the height); :data:`AIMS` for a name the catalogue
+    does not know."""
+    from tradedctl.scene import catalogue
+    out = np.repeat(AIMS[None], len(names), axis=0).astype(float)
+    for i, n in enumerate(names):
+        if n in catalogue.CATALOGUE:
+            ex, ey, ez = catalogue.CATALOGUE[n].extents
+            out[i] = [[0.0, 0.0, ez + 0.03], [0.0, -(max(ex, ey) / 2 + 0.035), 0.55 * ez]]
+    return out
+
+
+def goal_geometry(objects, offsets=None) -> np.ndarray:
+    """(..., N, 3) the :data:`GEOMETRY_TERMS` of object features (..., N, N_OBJECT): computed
+    from the features alone, so streaming and batch give the same numbers. ``offsets``:
+    (N, 2, 3) the objects' grab points (:func:`grab_offsets`; None: :data:`AIMS`)."""
+    o = np.asarray(objects, dtype=np.float64)
+    r, q = o[..., 0:3] / MAG, o[..., 4:7] / MAG                 # palm -> object, reference -> object (m)
+    aims = np.broadcast_to(AIMS, (o.shape[-2], 2, 3)) if offsets is None else np.asarray(offsets, float)
+    share = []
+    for k in range(2):
+        start = np.linalg.norm(q + aims[:, k], axis=-1)
+        share.append((start - np.linalg.norm(r + aims[:, k], axis=-1)) / (start + 0.05))
+    return np.stack([np.maximum(*share), o[..., 8:10].max(-1), o[..., 12:14].max(-1)], -1)
+
+
+def object_logits(lo, objects, T_object: float = 1.0, geometry=None, offsets=None) -> np.ndarray:
+    """Calibrated object logits (..., N) from the network's ``lo`` (..., N): ``lo / T_object``,
+    or with ``geometry`` (the model's metadata: ``net_scale``, ``weights`` of
+    :data:`GEOMETRY_TERMS`) ``net_scale * lo + weights . goal_geometry(objects, offsets)``."""
+    lo = np.asarray(lo, dtype=np.float64)
+    if not geometry:
+        return lo / T_object
+    if tuple(geometry.get("terms", GEOMETRY_TERMS)) != GEOMETRY_TERMS:
+        raise ValueError(f"geometry terms {geometry.get('terms')} are not {GEOMETRY_TERMS}")
+    return float(geometry["net_scale"]) * lo + goal_geometry(objects, offsets) @ np.asarray(geometry["weights"], float)
 
 
 def _base_arrays(arr: HandArrays, mapping: LeapMapping):

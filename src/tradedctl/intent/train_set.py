@@ -170,18 +170,33 @@ def train(seqs, val, epochs=14, seed=0, lr=2e-3, batch=512, stride=4, hidden=64,
                                                                              for h in hist]))}
 
 
-def calibrate(model, val, every: int = 4):
+def calibrate(model, val, every: int = 4, geometry: bool = True):
     """Temperatures of both heads (fitted on every ``every``-th frame: neighbouring
-    frames carry the same information) and the calibrated rule's thresholds, on ``val``."""
+    frames carry the same information), with ``geometry`` the mixing of the object logits
+    with the goal geometry (:func:`calibration.fit_geometry`, on every ``every``-th frame of
+    the moving part), and the calibrated rule's thresholds, on ``val``."""
+    from tradedctl.intent import setmodel
     L = [logits(model, s) for s in val]
     T_o = calibration.fit_temperature([l[0][::every] for l in L], [np.full(len(s.hand[::every]), s.obj) for s in val])
     T_d = calibration.fit_temperature([l[1][::every] for l in L],
                                       [np.full(len(s.hand[::every]), s.direction) for s in val])
-    items = [(calibration.softmax(lo, T_o), calibration.softmax(ld, T_d), s.travel, s.obj, s.direction, s.index,
-              s.n_frames, s.hand, s.objects, object_heights(s.names)) for (lo, ld), s in zip(L, val)]
+    geo = None
+    if geometry:
+        moving = [np.nonzero(s.index >= s.onset)[0][::every] for s in val]
+        a, w = calibration.fit_geometry([l[0][r] for l, r in zip(L, moving)],
+                                        [setmodel.goal_geometry(s.objects[r], setmodel.grab_offsets(s.names))
+                                         for s, r in zip(val, moving)],
+                                        [np.full(len(r), s.obj) for s, r in zip(val, moving)], 1.0 / T_o)
+        geo = {"terms": list(setmodel.GEOMETRY_TERMS), "net_scale": a, "weights": w}
+    items = [(calibration.softmax(setmodel.object_logits(lo, s.objects, T_o, geo, setmodel.grab_offsets(s.names))),
+              calibration.softmax(ld, T_d), s.travel, s.obj, s.direction, s.index, s.n_frames, s.hand, s.objects,
+              object_heights(s.names), lo.argmax(1) if geo else None) for (lo, ld), s in zip(L, val)]
     rule, right, decided, frac = calibration.choose_rule(items)
-    return {"temperature_object": T_o, "temperature_direction": T_d, "rule": rule,
-            "validation_both_right": right, "validation_decided": decided, "validation_decision_fraction": frac}
+    out = {"temperature_object": T_o, "temperature_direction": T_d, "rule": rule,
+           "validation_both_right": right, "validation_decided": decided, "validation_decision_fraction": frac}
+    if geo:
+        out["geometry"] = geo
+    return out
 
 
 def main(argv=None):
@@ -210,6 +225,8 @@ def main(argv=None):
     ap.add_argument("--finish", action="store_true", help="calibrate and save the best state of the checkpoint "
                                                           "in --out (an interrupted run)")
     ap.add_argument("--out", default=None, help="weights directory (default: the package's models/)")
+    ap.add_argument("--no-geometry", action="store_true", help="calibrate without the goal geometry "
+                                                               "(setmodel.GEOMETRY_TERMS)")
     a = ap.parse_args(argv)
     torch.set_num_threads(1)
     t0 = time.time()
@@ -224,7 +241,8 @@ def main(argv=None):
     out.mkdir(parents=True, exist_ok=True)
     if a.recalibrate:
         m, meta = models.load("set", out)
-        cal = calibrate(m, cal_val)
+        cal = calibrate(m, cal_val, geometry=not a.no_geometry)
+        meta.pop("geometry", None)
         meta.update(cal)
         models.save(m, meta, out)
         print(f"recalibrated {out}: " + json.dumps(cal, default=float))
@@ -241,7 +259,7 @@ def main(argv=None):
     else:
         m, info = train(tr, val, a.epochs, a.seed, stride=a.stride // a.thin, hidden=a.hidden, ckpt=out / "intent_set.ckpt",
                         patience=a.patience, object_hand=a.object_hand)
-    cal = calibrate(m, cal_val)
+    cal = calibrate(m, cal_val, geometry=not a.no_geometry)
     print(f"calibration: {cal}", flush=True)
     meta = {"seed": a.seed, "families": a.families, "kinds": [k for k, _ in KIND_MIX], "episodes": len(tr),
             "validation_episodes": len(val), "splits": dataset.SPLITS, "n_objects": [2, 3, 4, 5],
