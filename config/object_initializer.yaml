@@ -6,6 +6,8 @@ weights: ""            # empty: <package>/models/maskrcnn_rgbd.pt (RGB-D); maskr
 score_threshold: 0.5   # Mask R-CNN detections below are ignored
 shape_labels: true     # name objects by detector scores and their shape in the depth (perception/shape_labels.py)
 max_pair_dt: 0.5       # s; the latest rgb and depth must be this close
+subscribe_on_demand: true   # subscribe to the camera topics only while a find needs a frame (else all along)
+frame_wait: 5.0        # wall s a find waits for the topics once subscribed, and for the RGB frame
 use_up: true           # seed CPD rotations with the table's up axis (camera fixed on Baxter's head)
 upright: true          # objects stand on the table: keep their z axis up when it fits as well
 base_frame: base      # tf frame the camera pose (up prior) is looked up in; no tf: the constant head pose

@@ -96,3 +96,88 @@ def test_auto_start_runs_once_across_a_respawn():
     assert node.auto_start_once(g, ["particle_tracker"], params.__setitem__) and params["auto_started"] is True
     respawned, _, tracked2, _ = _node(FakeFind())
     assert respawned.auto_start_once(g, ["particle_tracker"], params.__setitem__) == [] and tracked2 == []
+
+
+# -- on-demand camera subscriptions (CameraTopics) -----------------------------------
+def _camera_world():
+    """A fake camera behind fake subscriptions: each sleep of the waiting core is one
+    camera tick delivering depth + camera_info (and the RGB frame once asked for)."""
+    import numpy as np
+    import rospy
+    from sensor_msgs.msg import CameraInfo
+    from tradedctl.ros.convert import array_to_depth_image, array_to_rgb_image
+    from tradedctl.ros.initializer import InitializerCore
+    from tradedctl.ros.initializer_node import CameraTopics
+
+    w = SimpleNamespace(t=10.0, events=[], subs={}, rgb_asked=None, connected=True)
+
+    class Init:       # the detector + registration, reduced to what the core passes it
+        def find(self, rgb, depth, wanted, camera=None):
+            w.events.append(("detect", int(rgb[0, 0, 0])))
+            return SimpleNamespace(found=[], missing={}, seconds=0.0)
+
+    core = InitializerCore(Init())
+
+    class Sub:
+        def __init__(self, topic, which, cb):
+            self.which, self.cb = which, cb
+            w.subs[which] = self
+            w.events.append(("subscribe", which))
+
+        def unregister(self):
+            w.subs.pop(self.which, None)
+            w.events.append(("unregister", self.which))
+
+        def get_num_connections(self):
+            return int(w.connected)
+
+    def tick(dt):
+        w.t += 1.0 / 30
+        stamp = rospy.Time.from_sec(w.t)
+        if "depth" in w.subs:
+            w.subs["depth"].cb(array_to_depth_image(np.ones((12, 16), np.float32), "head_camera", stamp))
+        if "info" in w.subs:
+            info = CameraInfo(width=16, height=12, K=[10.0, 0, 8.0, 0, 10.0, 6.0, 0, 0, 1])
+            info.header.stamp, info.header.frame_id = stamp, "head_camera"
+            w.subs["info"].cb(info)
+        if w.rgb_asked is not None and "rgb" in w.subs:
+            w.subs["rgb"].cb(array_to_rgb_image(np.full((12, 16, 3), w.rgb_asked, np.uint8), "head_camera",
+                                                rospy.Time.from_sec(w.t)))
+            w.rgb_asked = None
+
+    def request_rgb():
+        w.events.append(("request", sorted(w.subs)))
+        w.rgb_asked = 7            # the frame of now, told apart by its colour
+    core.request_rgb = request_rgb
+    core.source = CameraTopics(core, Sub, {"rgb": "/rgb", "depth": "/depth", "info": "/info"}, timeout=1.0,
+                               sleep=tick, now=lambda: w.t)
+    return core, w
+
+
+def test_a_find_subscribes_asks_for_rgb_once_connected_and_unsubscribes():
+    core, w = _camera_world()
+    resp, _ = core.find(["cup"])
+    kinds = [e[0] for e in w.events]
+    assert kinds[:3] == ["subscribe"] * 3, w.events
+    assert w.events[3] == ("request", ["depth", "info", "rgb"])     # every topic up before the RGB request
+    assert kinds[4:7] == ["unregister"] * 3 and not w.subs and not core.source.is_open()
+    assert w.events[7:] == [("detect", 7)]      # on the RGB frame asked for, after unsubscribing
+    assert resp.success and "found 0 object(s)" in resp.message
+    # a second find subscribes again and never pairs the frames kept from the first
+    w.events.clear()
+    core.request_rgb = lambda: w.events.append(("request", sorted(w.subs)))   # this camera sends no RGB now
+    resp, _ = core.find(["cup"])
+    assert not any(e[0] == "detect" for e in w.events)
+    assert resp.success is False and "no rgb image received yet" in resp.message
+    assert core.source.opened == 2 and not w.subs
+
+
+def test_auto_start_holds_the_camera_open_and_waits_for_depth_only():
+    core, w = _camera_world()
+    node = InitializerNodeCore(core, TrackerCalls(lambda t, o, s: (True, ""), lambda t, o: (True, "")),
+                               lambda: w.t, lambda dt: None, threaded=False)
+    node.sleep = lambda dt: core.source.sleep(dt)
+    node.auto_start(["cup"], ["particle_tracker"], tries=2)
+    assert core.source.opened == 1                                 # one subscription for the wait and the find
+    assert [e for e in w.events if e[0] == "detect"] == [("detect", 7)]
+    assert not w.subs and not core.source.is_open()

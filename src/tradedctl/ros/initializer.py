@@ -70,6 +70,10 @@ class InitializerCore:
         self.depths = collections.deque(maxlen=90)
         #: optional callable asking the camera for a fresh RGB frame (the sim's /camera/rgb/request)
         self.request_rgb = None
+        #: optional camera subscriptions held only while a find needs a frame
+        #: (``ros.initializer_node.CameraTopics``: ``open()``, ``close()``, ``connected()``,
+        #: ``wait(predicate)``); None: the node is subscribed all along
+        self.source = None
 
     # topic callbacks: keep the messages, decode on request
     def on_rgb(self, msg):
@@ -88,6 +92,28 @@ class InitializerCore:
     def have_frame(self) -> bool:
         with self.lock:
             return self.rgb is not None and self.depth is not None and self.info is not None
+
+    def have_camera(self) -> bool:
+        """Depth and camera_info received (RGB may come only on request)."""
+        with self.lock:
+            return self.depth is not None and self.info is not None
+
+    def forget_frames(self):
+        """Drop the kept messages (the subscriptions were closed: they are old now)."""
+        with self.lock:
+            self.rgb = self.depth = self.info = None
+            self.depths.clear()
+
+    def _fresh_frame(self):
+        """With on-demand subscriptions (``source``): once they are connected and depth
+        flows, ask for the RGB frame of now, then wait for it; else just ask for it."""
+        src = self.source
+        if src is not None:
+            src.wait(lambda: src.connected() and self.have_camera())
+        if self.request_rgb is not None:
+            self.request_rgb()   # a fresh RGB frame of now (answered once that frame is out)
+        if src is not None:
+            src.wait(self.have_frame)
 
     def _frame(self):
         """(rgb array, depth array, CameraModel, frame_id, stamp); ValueError says why not."""
@@ -147,10 +173,15 @@ class InitializerCore:
                 raise ValueError(f"names {dup} asked more than once: each object is in the scene once")
             wanted = check_names(names)
             t0 = time.monotonic()
-            if self.request_rgb is not None:
-                self.request_rgb()   # a fresh RGB frame of now (answered once that frame is out)
-            t1 = time.monotonic()
-            rgb, depth, cam, frame_id, stamp = self._frame()
+            if self.source is not None:
+                self.source.open()
+            try:
+                self._fresh_frame()
+                t1 = time.monotonic()
+                rgb, depth, cam, frame_id, stamp = self._frame()
+            finally:
+                if self.source is not None:
+                    self.source.close()
             with self.busy:          # a re-find of a lost object may be running
                 t2 = time.monotonic()
                 res = self.init.find(rgb, depth, wanted, camera=cam)

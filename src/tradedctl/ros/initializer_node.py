@@ -107,6 +107,68 @@ def rgb_requester(service: str):
     return request_rgb
 
 
+class CameraTopics:
+    """The initializer's camera topics (RGB, depth, camera_info), subscribed only while a
+    find (or the auto start's wait for the camera) holds them open.
+
+    Why: the node needs one RGB-D pair per find, a few times an episode, but subscribed
+    all along it received every 640x480 depth frame (30 Hz, 1.2 MB each: ~0.1-0.2 CPU s
+    per sim s), and its RGB subscription kept the sim rendering RGB at ``rgb_rate`` (the
+    sim renders periodic RGB only while someone listens). Opening clears the kept frames,
+    so a find never pairs a frame from before its subscription.
+
+    ``subscribe(topic, which, callback)`` -> a handle with ``unregister()`` and
+    ``get_num_connections()`` (``which``: 'rgb' | 'depth' | 'info'); injected so pytest
+    runs it with no master. ``wait(pred)`` polls ``pred`` up to ``timeout`` wall s."""
+
+    def __init__(self, core, subscribe: Callable, topics: dict, timeout: float = 5.0,
+                 sleep: Callable[[float], None] = None, now: Callable[[], float] = None):
+        import time
+        self.core, self.subscribe, self.topics, self.timeout = core, subscribe, dict(topics), float(timeout)
+        self.sleep, self.now = sleep or time.sleep, now or time.monotonic
+        self.lock = threading.Lock()
+        self.users, self.subs = 0, []
+        self.opened = 0              # subscriptions made (for tests and diagnostics)
+
+    def open(self):
+        with self.lock:
+            self.users += 1
+            if self.users == 1:
+                self.core.forget_frames()
+                cb = {"rgb": self.core.on_rgb, "depth": self.core.on_depth, "info": self.core.on_info}
+                self.subs = [self.subscribe(t, k, cb[k]) for k, t in self.topics.items()]
+                self.opened += 1
+
+    def close(self):
+        with self.lock:
+            self.users = max(0, self.users - 1)
+            if self.users == 0:
+                subs, self.subs = self.subs, []
+                for s in subs:
+                    try:
+                        s.unregister()
+                    except Exception:   # noqa: BLE001 - a topic closed at shutdown
+                        pass
+
+    def is_open(self) -> bool:
+        with self.lock:
+            return self.users > 0
+
+    def connected(self) -> bool:
+        """Every topic has a publisher connected."""
+        with self.lock:
+            subs = list(self.subs)
+        return bool(subs) and all(s.get_num_connections() > 0 for s in subs)
+
+    def wait(self, pred: Callable[[], bool]) -> bool:
+        end = self.now() + self.timeout
+        while not pred():
+            if self.now() >= end:
+                return False
+            self.sleep(0.01)
+        return True
+
+
 class InitializerNodeCore:
     def __init__(self, core, calls: TrackerCalls, now: Callable[[], float], sleep: Callable[[float], None],
                  shutdown: Callable[[], bool] = lambda: False, log: Callable[[str], None] = lambda s: None,
@@ -132,17 +194,27 @@ class InitializerNodeCore:
 
     # -- auto start ------------------------------------------------------------------
     def auto_start(self, names, trackers: Sequence[str], wait: float = 20.0, tries: int = 10) -> list:
-        """Find, then start every tracker; returns the (tracker, ok, message) of each call."""
+        """Find, then start every tracker; returns the (tracker, ok, message) of each call.
+        It first waits for the camera: a frame, or with on-demand subscriptions (the core's
+        ``source``, held open meanwhile) depth and camera_info (RGB may come on request only)."""
         names = parse_names(names)
-        while not self.shutdown() and not self.core.have_frame():
-            self.sleep(0.2)
-        resp = None
-        for _ in range(max(1, int(tries))):
-            resp, _ = self.core.find(names)
-            if resp.success:
-                break
-            self.warn(f"auto_start: {resp.message}; retrying")
-            self.sleep(1.0)
+        src = getattr(self.core, "source", None)
+        if src is not None:
+            src.open()
+        try:
+            ready = self.core.have_camera if src is not None else self.core.have_frame
+            while not self.shutdown() and not ready():
+                self.sleep(0.2)
+            resp = None
+            for _ in range(max(1, int(tries))):
+                resp, _ = self.core.find(names)
+                if resp.success:
+                    break
+                self.warn(f"auto_start: {resp.message}; retrying")
+                self.sleep(1.0)
+        finally:
+            if src is not None:
+                src.close()
         if resp is None or not resp.found_objects:
             self.warn("auto_start found nothing, no tracker started")
             return []
