@@ -183,3 +183,31 @@ def test_gripper_says_what_it_holds(core):
     assert ok and "nothing grasped" in msg
     ok, msg = _serve(core, core.gripper, False)
     assert ok and msg.endswith("open")
+
+
+def test_with_raycast_depth_rgb_is_rendered_only_for_listeners_or_on_request():
+    """Issue 16: RGB at ``rgb_rate`` while someone listens, and always after a request;
+    with nobody on the RGB topics the periodic frame is skipped (depth goes on)."""
+    from tradedctl.ros.sim_node import SimCore
+
+    class Quiet(Outputs):
+        listeners = 0
+
+        def rgb_listeners(self):
+            return self.listeners
+    params = {"async_render": False, "depth_source": "raycast", "rgb_rate": 4.0, "depth_rate": 10.0,
+              "real_time_factor": 0.0, "noise": False, "objects": ["cube"]}
+    out = Quiet()
+    c = SimCore(lambda k, d: params.get(k, d), out)
+    try:
+        for _ in range(120):               # half a sim second, nobody listening
+            c.step()
+        assert out.n.get("frame", 0) == 0 and out.n.get("depth", 0) in (4, 5, 6)
+        ok, msg = _serve(c, c.rgb_request)
+        assert ok and "rgb frame" in msg and out.n["frame"] == 1
+        out.listeners = 1                  # a subscriber: the periodic frames come again
+        for _ in range(120):
+            c.step()
+        assert out.n["frame"] in (2, 3, 4)
+    finally:
+        c.close()

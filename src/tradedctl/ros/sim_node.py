@@ -235,7 +235,7 @@ class SimCore:
         if "depth" in due:
             depth, seg = self.raycast.render_world(w)
             self.out.depth(depth, seg if self.publish_seg else None, self.cam, t)
-        if "cam" in due:
+        if "cam" in due and self.rgb_wanted():
             self.camera(t)
         elif self.renderer is not None:
             f = self.renderer.poll()
@@ -244,6 +244,13 @@ class SimCore:
             if self.cam_due and self.renderer.request(w.state()):
                 self.cam_due = False   # a frame that fell due while the renderer was busy
         return self.pacer.ahead(w.time)
+
+    def rgb_wanted(self) -> bool:
+        """Does the periodic frame fall due? Always when depth comes from the render; with
+        ray-cast depth (the frame is RGB only) only while someone listens to the RGB topics
+        (``out.rgb_listeners()``, 0 = nobody; outputs without a count always get it): a
+        detection asks for its frame through /camera/rgb/request, which renders regardless."""
+        return self.raycast is None or self.out.rgb_listeners() != 0
 
     def publish_state(self, t, js, tf, objs):
         w = self.world
@@ -285,10 +292,60 @@ class SimCore:
             self.renderer.close()
 
 
+class Outbox:
+    """Publishes small messages from a thread of its own, through synchronous publishers
+    (``queue_size=None``), in the order they were handed over.
+
+    Why: a rospy publisher with a queue gives each subscriber connection a thread, and
+    every ``publish`` wakes each of them and yields (``time.sleep(0)`` in rospy's
+    ``QueuedConnection.write_data``). /clock at 240 Hz to ~10 subscribers made that
+    ~2 400 thread hand-offs a sim second, about a fifth of the sim's CPU. Here one thread
+    is woken per batch and writes to every connection itself. The sim's loop never waits
+    for a socket: when the thread falls behind by more than ``maxlen`` messages (a peer
+    that stopped reading), the oldest are dropped, as a publisher queue drops them."""
+
+    def __init__(self, maxlen: int = 2000):
+        import collections
+        import threading
+        self._q = collections.deque(maxlen=maxlen)
+        self._cv = threading.Condition()
+        self._thread = threading.Thread(target=self._run, daemon=True, name="sim outbox")
+        self._thread.start()
+
+    def put(self, publisher, msg):
+        with self._cv:
+            self._q.append((publisher, msg))
+            self._cv.notify()
+
+    def _run(self):
+        import rospy
+        while not rospy.is_shutdown():
+            with self._cv:
+                while not self._q:
+                    self._cv.wait(0.5)
+                    if rospy.is_shutdown():
+                        return
+                batch = list(self._q)
+                self._q.clear()
+            for pub, msg in batch:
+                try:
+                    pub.publish(msg)
+                except Exception as e:  # a closed topic at shutdown; never let one message stop the rest
+                    if not rospy.is_shutdown():
+                        rospy.logwarn_throttle(10.0, "sim: publishing on %s failed: %s", pub.name, e)
+
+
 class RosOutputs:
-    """The sim's outputs on ROS topics (made at construction: call after init_node)."""
+    """The sim's outputs on ROS topics (made at construction: call after init_node).
+
+    The small high-rate topics (/clock, /joint_states, /tf, the object and gripper states)
+    go through an :class:`Outbox`; images keep rospy's queued publishers (a queue of 2 per
+    subscriber: a slow image reader never holds up the others). Messages nobody subscribes
+    to (the segmentation, the objects in base) are not built."""
 
     def __init__(self, diag=None):
+        import warnings
+
         import rospy
         import tf2_ros
         from rosgraph_msgs.msg import Clock
@@ -297,17 +354,23 @@ class RosOutputs:
         from tradedctl.msg import ObjectsState
         from tradedctl.ros.health import Counted
         P = lambda topic, cls, n: rospy.Publisher(topic, cls, queue_size=n)
+
+        def S(topic, cls):    # synchronous: written by the outbox thread
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore", SyntaxWarning)   # rospy's "explicit queue_size" advice
+                return rospy.Publisher(topic, cls, queue_size=None)
         C = (lambda p, name: Counted(p, diag, name)) if diag is not None else (lambda p, name: p)
         self.rospy, self.Clock, self.TFMessage = rospy, Clock, TFMessage
-        self.clock_pub, self.js_pub, self.tf_pub = P("/clock", Clock, 10), P("/joint_states", JointState, 10), \
-            P("/tf", TFMessage, 10)
+        self._S, self.outbox = S, Outbox()
+        self.clock_pub, self.js_pub, self.tf_pub = S("/clock", Clock), S("/joint_states", JointState), \
+            S("/tf", TFMessage)
         self.depth_pub = C(P("/camera/depth/image", Image, 2), "depth out")
         self.depth_info_pub = P("/camera/depth/camera_info", CameraInfo, 2)
         self.rgb_pub = C(P("/camera/rgb/image_raw", Image, 2), "rgb out")
         self.rgb_info_pub = P("/camera/rgb/camera_info", CameraInfo, 2)
         self.seg_pub = P("/sim/segmentation", Image, 2)
-        self.objects_pub, self.objects_base_pub = P("/sim/objects_state", ObjectsState, 10), \
-            P("/sim/objects_state_base", ObjectsState, 10)
+        self.objects_pub, self.objects_base_pub = S("/sim/objects_state", ObjectsState), \
+            S("/sim/objects_state_base", ObjectsState)
         self.static_tf = tf2_ros.StaticTransformBroadcaster()
         self.ee_pubs = {}
 
@@ -318,32 +381,36 @@ class RosOutputs:
         from tradedctl.ros.sim import transform_msg
         self.static_tf.sendTransform([transform_msg(T, p, c, self._stamp(t)) for T, p, c in transforms])
 
+    def rgb_listeners(self) -> int:
+        """Subscribers of the RGB image and its camera_info."""
+        return self.rgb_pub.get_num_connections() + self.rgb_info_pub.get_num_connections()
+
     def clock(self, t):
-        self.clock_pub.publish(self.Clock(clock=self._stamp(t)))
+        self.outbox.put(self.clock_pub, self.Clock(clock=self._stamp(t)))
 
     def joint_state(self, positions, velocities, t):
         from tradedctl.ros.sim import joint_state_msg
-        self.js_pub.publish(joint_state_msg(positions, velocities, self._stamp(t)))
+        self.outbox.put(self.js_pub, joint_state_msg(positions, velocities, self._stamp(t)))
 
     def gripper_state(self, arm, state, t):
         """``/robot/end_effector/<arm>_gripper/state`` (EndEffectorState), as a Baxter reports it."""
         from tradedctl.msg import EndEffectorState
         from tradedctl.ros.sim import end_effector_state_msg
         if arm not in self.ee_pubs:
-            self.ee_pubs[arm] = self.rospy.Publisher(f"/robot/end_effector/{arm}_gripper/state", EndEffectorState,
-                                                     queue_size=2)
-        self.ee_pubs[arm].publish(end_effector_state_msg(state, self._stamp(t)))
+            self.ee_pubs[arm] = self._S(f"/robot/end_effector/{arm}_gripper/state", EndEffectorState)
+        self.outbox.put(self.ee_pubs[arm], end_effector_state_msg(state, self._stamp(t)))
 
     def tf(self, transforms, t):
         from tradedctl.ros.sim import transform_msg
         s = self._stamp(t)
-        self.tf_pub.publish(self.TFMessage([transform_msg(T, p, c, s) for T, p, c in transforms]))
+        self.outbox.put(self.tf_pub, self.TFMessage([transform_msg(T, p, c, s) for T, p, c in transforms]))
 
     def objects(self, poses, velocities, T_camera_base, frame_id, t):
         from tradedctl.ros.sim import objects_state_msg
         s = self._stamp(t)
-        self.objects_pub.publish(objects_state_msg(poses, velocities, T_camera_base, frame_id, s))
-        self.objects_base_pub.publish(objects_state_msg(poses, velocities, np.eye(4), "base", s))
+        self.outbox.put(self.objects_pub, objects_state_msg(poses, velocities, T_camera_base, frame_id, s))
+        if self.objects_base_pub.get_num_connections():
+            self.outbox.put(self.objects_base_pub, objects_state_msg(poses, velocities, np.eye(4), "base", s))
 
     def depth(self, depth, seg, cam, t):
         from tradedctl.ros.convert import array_to_depth_image, camera_info_msg
@@ -351,7 +418,7 @@ class RosOutputs:
         s = self._stamp(t)
         self.depth_pub.publish(array_to_depth_image(depth, cam.frame_id, s))
         self.depth_info_pub.publish(camera_info_msg(cam, s))
-        if seg is not None:
+        if seg is not None and self.seg_pub.get_num_connections():
             self.seg_pub.publish(segmentation_msg(seg, cam.frame_id, s))
 
     def frame(self, f, cam, with_depth: bool, with_seg: bool):
@@ -364,7 +431,7 @@ class RosOutputs:
             self.depth_info_pub.publish(info)
         self.rgb_pub.publish(array_to_rgb_image(f.rgb, cam.frame_id, s))
         self.rgb_info_pub.publish(info)
-        if with_seg:
+        if with_seg and self.seg_pub.get_num_connections():
             self.seg_pub.publish(segmentation_msg(f.seg, cam.frame_id, s))
 
 
