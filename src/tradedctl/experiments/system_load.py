@@ -75,9 +75,12 @@ def _node_name(cmd: str) -> str | None:
     return None
 
 
-def sample_cpu(root_pid: int) -> dict:
+def sample_cpu(root_pid: int, known: dict | None = None) -> dict:
     """{row name: cpu seconds} of roslaunch ``root_pid``'s process tree: one row per node
-    (its main process) and one per node's other processes (``<node> (children)``)."""
+    (its main process) and one per node's other processes (``<node> (children)``).
+    ``known``: {pid: row name} kept across samples, so that a node that is exiting (a
+    zombie has no command line any more) keeps its row instead of becoming ``pid N``."""
+    known = {} if known is None else known
     procs = _proc_table()
     kids = {}
     for pid, (ppid, _, _) in procs.items():
@@ -95,7 +98,9 @@ def sample_cpu(root_pid: int) -> dict:
         return s
 
     for pid in kids.get(root_pid, []):
-        name = _node_name(procs[pid][2]) or f"pid {pid}"
+        name = known.get(pid) or _node_name(procs[pid][2]) or f"pid {pid}"
+        if not name.startswith("pid "):
+            known[pid] = name
         rows[name] = rows.get(name, 0.0) + procs[pid][1]
         sub = subtree(pid)
         if sub > 0:
@@ -139,11 +144,12 @@ def main(argv=None):
     graph = GraphMonitor()
     tracker = f"{a.tracker}_tracker"
     samples = []          # (wall, sim, loadavg, {row: cpu s}, depth in, tracked)
+    known = {}            # pid -> row name
     info_done = a.hosts != "split"
     while launch.poll() is None and time.monotonic() - t_start < a.timeout:
         time.sleep(1.0)
         d = graph.diagnostics(tracker)
-        cpu = sample_cpu(launch.pid)
+        cpu = sample_cpu(launch.pid, known)
         samples.append((time.monotonic(), graph.sim_time(), os.getloadavg()[0], cpu,
                         int(d.get("depth frames in", 0)), int(d.get("frames tracked", 0))))
         if not info_done and samples[-1][5] > 0:
