@@ -112,7 +112,13 @@ def test_the_loop_publishes_at_its_rates(core):
     got = {k: out.n.get(k, 0) - n0.get(k, 0) for k in ("clock", "joint_state", "tf", "objects", "frame")}
     assert got["clock"] in (239, 240, 241) and got["joint_state"] in (49, 50, 51)
     assert got["tf"] in (29, 30, 31) and got["objects"] in (29, 30, 31) and got["frame"] in (1, 2, 3)
-    assert out.n["static"] == 1 and [c for _, _, c in out.last["static"][0]] == ["base", core.cam.frame_id]
+    static = [c for _, _, c in out.last["static"][0]]
+    assert out.n["static"] == 1 and static[:2] == ["base", core.cam.frame_id]
+    # fixed joints' links once on /tf_static, the moving ones on /tf (as robot_state_publisher)
+    moving = {c for _, _, c in out.last["tf"][0]}
+    assert {"head_camera_link", "right_hand_link", "torso", "right_gripper"} <= set(static[2:])
+    assert {"head", "right_upper_shoulder", "right_wrist", "r_gripper_l_finger"} <= moving
+    assert not moving & set(static) and len(moving) + len(static[2:]) == 56
     assert out.n.get("gripper_state", 0) - n0.get("gripper_state", 0) in (9, 10, 11)
 
 

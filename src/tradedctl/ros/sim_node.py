@@ -82,7 +82,11 @@ class SimCore:
             self.renderer = AsyncRenderer(seed=self.seed, noise=self.noise, camera=self.cam)
         self.commands = CommandQueue()
         self.fjt = None              # the FollowJointTrajectory action server, if attached
-        self.parents = {j.child: j.parent for j in baxter.joints().values()}
+        joints = baxter.joints().values()
+        #: /tf carries the links that move (a joint that is not fixed); the fixed joints' links
+        #: (37 of 56) go once to /tf_static, as robot_state_publisher does for a real Baxter
+        self.parents = {j.child: j.parent for j in joints if j.type != "fixed"}
+        self.fixed_parents = {j.child: j.parent for j in joints if j.type == "fixed"}
         self.T_camera_base = invert(self.cam.T_base_camera)
         self.rates = MultiRate({"clock": float(g("clock_rate")), "js": float(g("joint_state_rate")),
                                 "tf": float(g("tf_rate")), "obj": float(g("objects_state_rate")),
@@ -211,8 +215,10 @@ class SimCore:
 
     # ---------------------------------------------------------------- the loop (the owner's thread)
     def start(self):
+        L = self.world.link_poses()
+        fixed = [(invert(L[p]) @ L[c], p, c) for c, p in self.fixed_parents.items() if c in L and p in L]
         self.out.static([(self.world.T_world_base, "world", "base"), (self.cam.T_base_camera, "base",
-                                                                      self.cam.frame_id)], self.world.time)
+                                                                      self.cam.frame_id)] + fixed, self.world.time)
 
     def step(self) -> float:
         """Run queued commands, one physics step, finish pending commands, publish
