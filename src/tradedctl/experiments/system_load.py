@@ -77,7 +77,9 @@ def _node_name(cmd: str) -> str | None:
 
 def sample_cpu(root_pid: int, known: dict | None = None) -> dict:
     """{row name: cpu seconds} of roslaunch ``root_pid``'s process tree: one row per node
-    (its main process) and one per node's other processes (``<node> (children)``).
+    (its main process) and one per child process of a node with its subtree, named by the
+    module it runs (``sim (tradedctl.sim.renderer)``: the sim's RGB render process;
+    ``<node> (children)`` for one started otherwise).
     ``known``: {pid: row name} kept across samples, so that a node that is exiting (a
     zombie has no command line any more) keeps its row instead of becoming ``pid N``."""
     known = {} if known is None else known
@@ -90,7 +92,7 @@ def sample_cpu(root_pid: int, known: dict | None = None) -> dict:
         rows["roslaunch"] = procs[root_pid][1]
 
     def subtree(pid):
-        s, stack = 0.0, list(kids.get(pid, []))
+        s, stack = 0.0, [pid]
         while stack:
             p = stack.pop()
             s += procs[p][1]
@@ -102,9 +104,12 @@ def sample_cpu(root_pid: int, known: dict | None = None) -> dict:
         if not name.startswith("pid "):
             known[pid] = name
         rows[name] = rows.get(name, 0.0) + procs[pid][1]
-        sub = subtree(pid)
-        if sub > 0:
-            rows[f"{name} (children)"] = rows.get(f"{name} (children)", 0.0) + sub
+        for child in kids.get(pid, []):
+            what = known.get(child)
+            if what is None:
+                m = re.search(r"-m (\S+)", procs[child][2])
+                what = known[child] = f"{name} ({m.group(1) if m else 'children'})"
+            rows[what] = rows.get(what, 0.0) + subtree(child)
     return rows
 
 

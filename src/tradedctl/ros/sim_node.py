@@ -33,7 +33,7 @@ DEFAULTS = {
     "clock_rate": 240.0, "joint_state_rate": 50.0, "tf_rate": 30.0, "objects_state_rate": 30.0,
     "camera_rate": 5.0, "camera_sync": False, "async_render": True, "gripper_arm": "right",
     "publish_segmentation": True, "physics_rate": 240.0, "max_trajectory_duration": 60.0, "allow_head": False,
-    "depth_source": "raycast", "depth_rate": 30.0, "rgb_rate": 2.0, "raycast_threads": 1,
+    "depth_source": "raycast", "depth_rate": 30.0, "rgb_rate": 2.0, "raycast_threads": 1, "raycast_processes": 2,
     "gripper_state_rate": 10.0, "max_lag": 0.2,
 }
 
@@ -71,10 +71,19 @@ class SimCore:
             self.objects = []
         self.home = dict(self.world.joint_positions(), **start_joint_positions())   # what the reset restores
         self.cam = self.world.camera
-        self.raycast = None
-        if self.depth_source == "raycast":
-            from tradedctl.sim.raycast import RaycastCamera
-            self.raycast = RaycastCamera(self.world, nthreads=int(g("raycast_threads")))
+        self.raycasting = self.depth_source == "raycast"
+        self.raycast = self.raycaster = None     # the caster in this loop / in its own process
+        self.raycast_threads = int(g("raycast_threads"))
+        if self.raycasting and int(g("raycast_processes")) > 0:
+            from tradedctl.sim.async_raycast import AsyncRaycaster
+            try:
+                self.raycaster = AsyncRaycaster(seed=self.seed, noise=self.noise, camera=self.cam,
+                                                nthreads=self.raycast_threads, processes=int(g("raycast_processes")),
+                                                rng=self.world.rng)
+            except RuntimeError as e:
+                log(f"{e}; ray casting in the loop instead")
+        if self.raycasting and self.raycaster is None:
+            self._inline_raycast()
         self.renderer = None
         self.cam_due = False
         if self.async_render:
@@ -91,7 +100,7 @@ class SimCore:
         self.rates = MultiRate({"clock": float(g("clock_rate")), "js": float(g("joint_state_rate")),
                                 "tf": float(g("tf_rate")), "obj": float(g("objects_state_rate")),
                                 "cam": self.camera_rate, "ee": float(g("gripper_state_rate")),
-                                "depth": float(g("depth_rate")) if self.raycast is not None else 0.0},
+                                "depth": float(g("depth_rate")) if self.raycasting else 0.0},
                                self.world.time)
         self.pacer = Pacer(float(g("real_time_factor")), max_lag=float(g("max_lag")))
         self.pacer.restart(self.world.time)
@@ -238,9 +247,16 @@ class SimCore:
             self.publish_state(t, "js" in due, "tf" in due, "obj" in due)
         if "ee" in due:
             self.out.gripper_state(self.arm, w.gripper_state(self.arm), t)
+        if self.raycaster is not None:
+            self._depth_done(block=False)
         if "depth" in due:
-            depth, seg = self.raycast.render_world(w)
-            self.out.depth(depth, seg if self.publish_seg else None, self.cam, t)
+            if self.raycaster is not None:
+                self._depth_done(block=True)          # the last frame first: frames are never dropped
+            if self.raycaster is not None:
+                self.raycaster.request(w.link_poses(), w.object_poses(), t)
+            else:
+                depth, seg = self.raycast.render_world(w)
+                self.out.depth(depth, seg if self.publish_seg else None, self.cam, t)
         if "cam" in due and self.rgb_wanted():
             self.camera(t)
         elif self.renderer is not None:
@@ -256,7 +272,25 @@ class SimCore:
         ray-cast depth (the frame is RGB only) only while someone listens to the RGB topics
         (``out.rgb_listeners()``, 0 = nobody; outputs without a count always get it): a
         detection asks for its frame through /camera/rgb/request, which renders regardless."""
-        return self.raycast is None or self.out.rgb_listeners() != 0
+        return not self.raycasting or self.out.rgb_listeners() != 0
+
+    def _inline_raycast(self):
+        from tradedctl.sim.raycast import RaycastCamera
+        self.raycast = RaycastCamera(self.world, nthreads=self.raycast_threads)
+
+    def _depth_done(self, block: bool):
+        """Publish the frame the ray-cast process finished (waiting for it with ``block``), with
+        the stamp of the state it shows. A failed process is replaced by casting in the loop."""
+        r = self.raycaster.wait(30.0) if block else self.raycaster.poll()
+        if r is not None:
+            t, depth, seg = r
+            self.out.depth(depth, seg if self.publish_seg else None, self.cam, t)
+        elif self.raycaster.error is not None or (block and self.raycaster.busy is not None):
+            self.log(f"ray-cast process failed ({self.raycaster.error or 'no frame in 30 s'}); "
+                     f"ray casting in the loop from now on (its noise starts over)")
+            self.raycaster.close()
+            self.raycaster = None
+            self._inline_raycast()
 
     def publish_state(self, t, js, tf, objs):
         w = self.world
@@ -271,7 +305,7 @@ class SimCore:
     def publish_frame(self, f):
         """A rendered frame: RGB (and depth + segmentation when they are not ray-cast);
         answers the RGB requests it covers."""
-        self.out.frame(f, self.cam, with_depth=self.raycast is None, with_seg=self.publish_seg and self.raycast is None)
+        self.out.frame(f, self.cam, with_depth=not self.raycasting, with_seg=self.publish_seg and not self.raycasting)
         for entry in [e for e in self.rgb_waiters if e[0] <= f.time + 1e-9]:
             self.rgb_waiters.remove(entry)
             entry[1](True, f"rgb frame of sim time {f.time:.3f} published")
@@ -296,6 +330,8 @@ class SimCore:
     def close(self):
         if self.renderer is not None:
             self.renderer.close()
+        if self.raycaster is not None:
+            self.raycaster.close()
 
 
 class Outbox:

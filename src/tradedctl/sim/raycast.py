@@ -297,6 +297,27 @@ def _kdop_vertices(V, R) -> np.ndarray:
     return np.array([[x, y, z] for x in (lo3[0], hi3[0]) for y in (lo3[1], hi3[1]) for z in (lo3[2], hi3[2])])
 
 
+def finish_clean(depth, seg, cam: CameraModel):
+    """``(depth, seg, valid pixels, their depths, their noise sigma)`` of a clean cast
+    (flat arrays; ``depth`` becomes NaN outside ``[near, far]``, in place)."""
+    depth[~((depth >= cam.near) & (depth <= cam.far))] = np.nan
+    ok = np.flatnonzero(np.isfinite(depth))
+    z0 = depth[ok]
+    return depth, seg, ok, z0, cam.noise_sigma(z0).astype(np.float32)
+
+
+def add_noise(depth, seg, ok, z0, sigma, rng, cam: CameraModel):
+    """(H, W) copies of the clean flat (``depth``, ``seg``) with the camera's Kinect noise
+    (``CameraModel.noise_sigma``: ``sigma`` of the valid pixels ``ok`` at depths ``z0``)
+    when ``rng`` is given; the clean arrays themselves stay clean."""
+    depth, seg = depth.copy(), seg.copy()
+    if rng is not None:
+        z = z0 + rng.standard_normal(len(z0), dtype=np.float32) * sigma
+        z[~((z >= cam.near) & (z <= cam.far))] = np.nan
+        depth[ok] = z
+    return depth.reshape(cam.height, cam.width), seg.reshape(cam.height, cam.width)
+
+
 class _Part:
     """One rigid triangle set with its own BVH, in its own frame."""
 
@@ -354,9 +375,14 @@ class RaycastCamera:
 
     ``render(link_poses, object_poses)`` (both ``{name: T_base_*}``) returns
     ``(depth (H, W) float32 m with NaN = no return or outside [near, far],
-    seg (H, W) int32 catalogue class id)``. ``nthreads``: Embree threads (0 = all)."""
+    seg (H, W) int32 catalogue class id)``. ``nthreads``: Embree threads (0 = all).
+    ``rows``: ``(first, last, step)``: cast only the image rows ``first, first + step, ...``
+    below ``last`` (the other pixels stay empty), so that several processes share a frame
+    (``sim.async_raycast``: process k of n casts rows k, k + n, ...); per pixel the cast
+    is the whole image's."""
 
-    def __init__(self, world, camera: CameraModel | None = None, nthreads: int = 1, clip_near: float | None = None):
+    def __init__(self, world, camera: CameraModel | None = None, nthreads: int = 1, clip_near: float | None = None,
+                 rows: tuple | None = None):
         import pybullet as p
         from tradedctl.sim.world import RENDER_NEAR
         #: nothing nearer than this is seen (pybullet's near clipping plane)
@@ -370,7 +396,12 @@ class RaycastCamera:
         u, v = np.meshgrid(np.arange(cam.width), np.arange(cam.height))
         self.dirs = np.stack([(u - cam.cx) / cam.fx, (v - cam.cy) / cam.fy, np.ones(u.shape)],
                              axis=-1).astype(np.float32).reshape(-1, 3)   # (H W, 3) camera frame, row-major
-        self._all_pixels = np.arange(cam.height * cam.width)
+        r = (0, cam.height, 1) if rows is None else tuple(int(x) for x in rows) + (1,) * (3 - len(rows))
+        self.rows = (max(0, r[0]), min(cam.height, r[1]), max(1, r[2]))
+        band = np.arange(*self.rows)
+        #: the flat indices of the pixels this caster casts (row-major)
+        self.pixels = (band[:, None] * cam.width + np.arange(cam.width)[None, :]).ravel()
+        self._all_pixels = self.pixels
         # static bodies of the world (floor, table, legs): from pybullet itself
         self.world_parts = []
         skip = {world.robot} | set(world.bodies.values())
@@ -403,6 +434,7 @@ class RaycastCamera:
         #: the last clean image, for a frame in which nothing moved: (part ids, depth, seg,
         #: valid pixels, their depths, their noise sigma)
         self._composed = None
+        self._last_names = None        # the parts of the last cast (nothing moved: it holds)
         #: rays cast by the last render (for benchmarks)
         self.last_rays = 0
 
@@ -437,10 +469,12 @@ class RaycastCamera:
         v = cam.fy * P[:, 1] / P[:, 2] + cam.cy
         grow = 1.5
         c0, c1 = max(int(np.floor(u.min() - grow)), 0), min(int(np.ceil(u.max() + grow)), W - 1)
-        r0, r1 = max(int(np.floor(v.min() - grow)), 0), min(int(np.ceil(v.max() + grow)), H - 1)
+        first, last, step = self.rows
+        r0, r1 = max(int(np.floor(v.min() - grow)), first), min(int(np.ceil(v.max() + grow)), last - 1)
+        r0 = first + -(-(r0 - first) // step) * step               # the band's first row >= r0
         if c1 < c0 or r1 < r0:
             return None
-        rows = np.arange(r0, r1 + 1)
+        rows = np.arange(r0, r1 + 1, step)
         lo = np.full(len(rows), float(c0))
         hi = np.full(len(rows), float(c1))
         try:
@@ -532,6 +566,15 @@ class RaycastCamera:
         return n
 
     def render(self, link_poses: dict, object_poses: dict, rng: np.random.Generator | None = None):
+        clean = self.cast(link_poses, object_poses)
+        if clean is not None:
+            self._composed = (self._last_names,) + finish_clean(*clean, self.camera)
+        # (None: nothing moved since the last frame: the same clean image, fresh noise)
+        return add_noise(*self._composed[1:], rng, self.camera)
+
+    def cast(self, link_poses: dict, object_poses: dict):
+        """The clean flat ``(depth, seg)`` (inf / 0 where nothing is hit; only ``rows`` cast)
+        of these poses, or None when nothing moved since the last cast (that result holds)."""
         cam = self.camera
         Tcb = self.T_camera_base
         n_rays = 0
@@ -557,11 +600,9 @@ class RaycastCamera:
                   for c, T in ((part.cache, T) for part, T in todo)]
         reusable = [st and part.cache[3] for st, (part, _) in zip(stills, todo)]
         names = [id(part) for part, _ in todo]
-        if static_same and all(reusable) and self._composed is not None and self._composed[0] == names:
-            # nothing moved since the last frame: the same clean image, fresh noise
-            _, depth, seg, ok, z0, sigma = self._composed
+        if static_same and all(reusable) and self._last_names is not None and self._last_names == names:
             self.last_rays = 0
-            return self._noisy(depth, seg, ok, z0, sigma, rng)
+            return None
         depth, seg = self._static[0].copy(), self._static[1].copy()
         moved = []
         for k, ((part, T), still, reuse) in enumerate(zip(todo, stills, reusable)):
@@ -577,23 +618,8 @@ class RaycastCamera:
         for _, _, part, T, win, skip in sorted(moved, key=lambda m: m[:2]):
             n_rays += self._cast(part, T, depth, seg, win=win, skip=skip)
         self.last_rays = n_rays
-        depth[~((depth >= cam.near) & (depth <= cam.far))] = np.nan
-        ok = np.flatnonzero(np.isfinite(depth))
-        z0 = depth[ok]
-        self._composed = (names, depth, seg, ok, z0, cam.noise_sigma(z0).astype(np.float32))
-        return self._noisy(*self._composed[1:], rng)
-
-    def _noisy(self, depth, seg, ok, z0, sigma, rng):
-        """Copies of the clean (``depth``, ``seg``) with the camera's Kinect noise
-        (``CameraModel.noise_sigma``: ``sigma`` of the valid pixels ``ok`` at depths ``z0``)
-        when ``rng`` is given; the composed images themselves stay clean."""
-        cam = self.camera
-        depth, seg = depth.copy(), seg.copy()
-        if rng is not None:
-            z = z0 + rng.standard_normal(len(z0), dtype=np.float32) * sigma
-            z[~((z >= cam.near) & (z <= cam.far))] = np.nan
-            depth[ok] = z
-        return depth.reshape(cam.height, cam.width), seg.reshape(cam.height, cam.width)
+        self._last_names = names
+        return depth, seg
 
     def render_world(self, world, noise: bool | None = None):
         """Depth and segmentation of ``world``'s current state (its noise setting and rng by default)."""

@@ -1,0 +1,189 @@
+"""Ray-cast depth in a second process, so that physics, /clock and the topics go on
+while a frame is cast (the sim node's default with ``depth_source: raycast``).
+
+Why: the whole ``teleop.launch`` on two cores ran at a real-time factor of ~0.86, and
+the sim's own loop was the bottleneck. With the right arm moving in view a 640x480
+frame costs ~30 ms of CPU (~100 k rays; open3d's ``cast_rays`` holds the GIL, so a
+thread would not run beside physics), 30 frames a sim second: on one thread with
+physics and publishing that is more than a core, and the sim fell to RTF ~0.5 while
+the arm moved, with the other core partly idle. Here the caster runs in a child
+process (``python -m tradedctl.sim.async_raycast``, a fresh interpreter as
+``sim.renderer``'s render process, talking over a ``multiprocessing.connection``
+socket), so the frame and physics use both cores.
+
+What it computes is unchanged: the child builds its own ``World`` with the node's
+seed (the same static bodies, camera and noise generator: ``World.rng`` is drawn by
+nothing but the depth noise in the sim node), and ``RaycastCamera.render`` gets the
+parent's link and object poses of the frame's sim time. Frames are cast one at a
+time, in order, and never dropped, so the noise of every frame is the one the
+in-process caster draws (tested, ``test_sim_node``). The frame keeps the stamp of the
+state it shows; it is published once cast, a cast's time later.
+"""
+from __future__ import annotations
+
+import os
+import pickle
+import secrets
+import subprocess
+import sys
+import tempfile
+from multiprocessing.connection import Client, Listener
+
+import numpy as np
+
+
+def _serve(conn, kwargs):
+    from tradedctl.sim.raycast import RaycastCamera
+    from tradedctl.sim.world import World
+    nthreads, rows = int(kwargs.pop("nthreads", 1)), kwargs.pop("rows", None)
+    w = World(renderer="tiny", **kwargs)
+    rc = RaycastCamera(w, nthreads=nthreads, rows=rows)
+    conn.send("ready")
+    while True:
+        try:
+            msg = conn.recv()
+        except (EOFError, OSError):    # the parent went away
+            break
+        if msg is None:
+            break
+        try:
+            clean = rc.cast(*msg)
+            # only this band's pixels travel back; None: nothing moved, the last band holds
+            conn.send(None if clean is None else (clean[0][rc.pixels], clean[1][rc.pixels], rc.last_rays))
+        except Exception as e:  # never die on one bad request
+            conn.send(repr(e))
+    w.close()
+
+
+class _Worker:
+    """One caster process (rows ``first, first + step, ...`` of the image)."""
+
+    def __init__(self, kwargs: dict, timeout: float):
+        self._dir = tempfile.TemporaryDirectory(prefix="tradedctl_raycast_")
+        address = os.path.join(self._dir.name, "sock")
+        key = secrets.token_bytes(16)
+        listener = Listener(address, family="AF_UNIX", authkey=key)
+        env = dict(os.environ, OMP_NUM_THREADS="1")
+        args = pickle.dumps(kwargs).hex()
+        self.proc = subprocess.Popen([sys.executable, "-m", "tradedctl.sim.async_raycast", address, key.hex(), args],
+                                     env=env, stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL)
+        try:
+            listener._listener._socket.settimeout(timeout)
+            self.conn = listener.accept()
+        except OSError as e:
+            self.proc.kill()
+            raise RuntimeError(f"ray-cast process did not connect: {e}") from None
+        finally:
+            listener.close()
+        if not self.conn.poll(timeout) or self.conn.recv() != "ready":
+            self.proc.kill()
+            raise RuntimeError("ray-cast process did not start")
+        self.reply = None          # this frame's answer, once in
+        self.last = None           # the band of the last cast: (depth values, seg values)
+
+    def close(self):
+        try:
+            self.conn.send(None)
+        except Exception:
+            pass
+        try:
+            self.proc.wait(5)
+        except subprocess.TimeoutExpired:
+            self.proc.kill()
+
+
+class AsyncRaycaster:
+    """``RaycastCamera`` frames cast by ``processes`` child processes, each on every
+    ``processes``-th image row; see the module docstring. The bands are joined and the
+    Kinect noise added here, from ``rng`` (the node's ``World.rng``), so that the noise of
+    every frame is the in-process caster's. One frame is in flight at a time:
+    :meth:`request` it, :meth:`poll` (or :meth:`wait`) for it."""
+
+    def __init__(self, seed: int = 0, noise: bool = False, camera=None, nthreads: int = 1, processes: int = 2,
+                 rng=None, timeout: float = 120.0):
+        from tradedctl.scene.camera import CameraModel
+        from tradedctl.sim.raycast import RaycastCamera  # noqa: F401 - fail here, not in the child
+        self.camera = camera or CameraModel()
+        self.noise, self.rng = bool(noise), rng
+        n = max(1, int(processes))
+        H = self.camera.height
+        self.workers = []
+        try:
+            for k in range(n):
+                self.workers.append(_Worker(dict(seed=seed, noise=False, camera=self.camera, nthreads=nthreads,
+                                                 rows=(k, H, n)), timeout))
+        except RuntimeError:
+            self.close()
+            raise
+        W = self.camera.width
+        self.pixels = [(np.arange(k, H, n)[:, None] * W + np.arange(W)[None, :]).ravel() for k in range(n)]
+        self.busy = None          # the sim time of the frame in flight
+        self.error = None
+        self.last_rays = 0
+        self._composed = None     # the last clean frame: finish_clean's arrays
+
+    def request(self, link_poses: dict, object_poses: dict, t: float) -> bool:
+        """Start casting the frame of sim time ``t``; False (nothing sent) while one is in flight."""
+        if self.busy is not None:
+            return False
+        for wk in self.workers:
+            wk.reply = None
+            wk.conn.send((link_poses, object_poses))
+        self.busy = float(t)
+        return True
+
+    def poll(self, timeout: float = 0.0):
+        """``(t, depth (H, W), seg (H, W))`` of the frame in flight once every band is cast,
+        else None (also after a failure: ``error`` says what; the frame is then lost)."""
+        import time
+        from tradedctl.sim.raycast import add_noise, finish_clean
+        if self.busy is None:
+            return None
+        end = time.monotonic() + timeout
+        for wk in self.workers:
+            if wk.reply is None:
+                if not wk.conn.poll(max(0.0, end - time.monotonic())):
+                    return None
+                wk.reply = ("ok", wk.conn.recv())
+        t, self.busy = self.busy, None
+        bad = [r for _, r in (wk.reply for wk in self.workers) if isinstance(r, str)]
+        if bad:
+            self.error = bad[0]
+            return None
+        cam = self.camera
+        moved = [wk.reply[1] is not None for wk in self.workers]
+        self.last_rays = sum(wk.reply[1][2] for wk in self.workers if wk.reply[1] is not None)
+        for wk in self.workers:
+            if wk.reply[1] is not None:
+                wk.last = wk.reply[1][:2]
+        if any(moved) or self._composed is None:
+            depth = np.empty(cam.height * cam.width, dtype=np.float32)
+            seg = np.empty(cam.height * cam.width, dtype=np.int32)
+            for pix, wk in zip(self.pixels, self.workers):
+                depth[pix], seg[pix] = wk.last
+            self._composed = finish_clean(depth, seg, cam)
+        depth, seg = add_noise(*self._composed, self.rng if self.noise else None, cam)
+        return t, depth, seg
+
+    def wait(self, timeout: float = 30.0):
+        """Block until the frame in flight is cast (see :meth:`poll`)."""
+        return self.poll(timeout)
+
+    def close(self):
+        for wk in self.workers:
+            wk.close()
+        self.workers = []
+
+    def __del__(self):
+        try:
+            self.close()
+        except Exception:
+            pass
+
+
+if __name__ == "__main__":
+    import signal
+    signal.signal(signal.SIGINT, signal.SIG_IGN)   # Ctrl-C goes to the parent; we stop on EOF
+    _address, _key, _args = sys.argv[1:4]
+    _conn = Client(_address, family="AF_UNIX", authkey=bytes.fromhex(_key))
+    _serve(_conn, pickle.loads(bytes.fromhex(_args)))
