@@ -202,7 +202,7 @@ def test_with_raycast_depth_rgb_is_rendered_only_for_listeners_or_on_request():
         def rgb_listeners(self):
             return self.listeners
     params = {"async_render": False, "depth_source": "raycast", "rgb_rate": 4.0, "depth_rate": 10.0,
-              "real_time_factor": 0.0, "noise": False, "objects": ["cube"]}
+              "real_time_factor": 0.0, "noise": False, "objects": ["cube"], "raycast_processes": 0}
     out = Quiet()
     c = SimCore(lambda k, d: params.get(k, d), out)
     try:
@@ -220,9 +220,9 @@ def test_with_raycast_depth_rgb_is_rendered_only_for_listeners_or_on_request():
 
 
 def test_the_ray_cast_process_gives_the_frames_of_the_in_loop_caster():
-    """Issue 16: depth cast by two processes (``raycast_processes``, the default) is the
-    in-loop caster's frame for frame: the same pixels, the same Kinect noise, the same stamps,
-    the arm moving through the view included."""
+    """Issue 16: depth cast by caster processes (``raycast_processes``: 1, the default, and 2,
+    each casting every other row) is the in-loop caster's frame for frame: the same pixels, the
+    same Kinect noise, the same stamps, the arm moving through the view included."""
     import numpy as np
     from tradedctl.ros.sim_node import SimCore
     from tradedctl.scene import baxter
@@ -235,13 +235,13 @@ def test_the_ray_cast_process_gives_the_frames_of_the_in_loop_caster():
         def depth(self, depth, seg, cam, t):
             self.frames.append((round(t, 6), depth.copy(), None if seg is None else seg.copy()))
     cores = []
-    for processes in (0, 2):
+    for processes in (0, 1, 2):
         params = {"async_render": False, "depth_source": "raycast", "rgb_rate": 0.0, "depth_rate": 30.0,
                   "real_time_factor": 0.0, "noise": True, "objects": ["cube", "cup"], "seed": 4,
                   "raycast_processes": processes}
         cores.append(SimCore(lambda k, d, p=params: p.get(k, d), Frames()))
     try:
-        assert cores[0].raycaster is None and cores[1].raycaster is not None
+        assert cores[0].raycaster is None and [len(c.raycaster.workers) for c in cores[1:]] == [1, 2]
         from tradedctl.geometry import make_pose
         w0, arm = cores[0].world, baxter.arm_joint_names("right")
         q0 = np.array([w0.joint_positions()[n] for n in arm])
@@ -249,18 +249,21 @@ def test_the_ray_cast_process_gives_the_frames_of_the_in_loop_caster():
         q1 = w0.inverse_kinematics("right", make_pose(np.diag([1.0, -1.0, -1.0]), above))
         q1 = np.array([q1[n] for n in arm])
         w0.set_joint_positions(dict(zip(arm, q0)))
-        for k in range(96):                      # 0.1 sim s at rest, then the arm swinging into view
+        for k in range(64):                      # 2 frames at rest, then the arm swinging into view
             for c in cores:
-                if k >= 24 and k % 8 == 0:
-                    c.world.set_joint_positions(dict(zip(arm, q0 + (q1 - q0) * min(1.0, (k - 16) / 64))))
+                if k >= 16 and k % 8 == 0:
+                    c.world.set_joint_positions(dict(zip(arm, q0 + (q1 - q0) * min(1.0, (k - 8) / 48))))
                 c.step()
-        cores[1]._depth_done(block=True)        # the frame still in flight
-        a, b = cores[0].out.frames, cores[1].out.frames
-        assert len(a) == len(b) >= 5
-        for (ta, da, sa), (tb, db, sb) in zip(a, b):
-            assert ta == tb
-            assert np.array_equal(np.isnan(da), np.isnan(db)) and np.array_equal(da[~np.isnan(da)], db[~np.isnan(db)])
-            assert np.array_equal(sa, sb)
+        a = cores[0].out.frames
+        for c in cores[1:]:
+            c._depth_done(block=True)            # the frame still in flight
+            b = c.out.frames
+            assert len(a) == len(b) >= 5
+            for (ta, da, sa), (tb, db, sb) in zip(a, b):
+                assert ta == tb
+                assert np.array_equal(np.isnan(da), np.isnan(db)) and np.array_equal(da[~np.isnan(da)],
+                                                                                     db[~np.isnan(db)])
+                assert np.array_equal(sa, sb)
         assert not np.array_equal(np.isnan(a[0][1]), np.isnan(a[-1][1]))   # the arm did come into view
     finally:
         for c in cores:

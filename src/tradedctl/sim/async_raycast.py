@@ -1,23 +1,28 @@
-"""Ray-cast depth in a second process, so that physics, /clock and the topics go on
-while a frame is cast (the sim node's default with ``depth_source: raycast``).
+"""Ray-cast depth in child processes, so that physics, /clock and the topics go on
+while a frame is cast (the sim node's ``raycast_processes``, default 1).
 
-Why: the whole ``teleop.launch`` on two cores ran at a real-time factor of ~0.86, and
-the sim's own loop was the bottleneck. With the right arm moving in view a 640x480
-frame costs ~30 ms of CPU (~100 k rays; open3d's ``cast_rays`` holds the GIL, so a
-thread would not run beside physics), 30 frames a sim second: on one thread with
-physics and publishing that is more than a core, and the sim fell to RTF ~0.5 while
-the arm moved, with the other core partly idle. Here the caster runs in a child
-process (``python -m tradedctl.sim.async_raycast``, a fresh interpreter as
-``sim.renderer``'s render process, talking over a ``multiprocessing.connection``
-socket), so the frame and physics use both cores.
+Why: the whole ``teleop.launch`` on two cores ran at a real-time factor of ~0.83-0.88,
+and the sim's own loop was the bottleneck while the arm moved: in the episode a
+640x480 frame then costs 30-50 ms of CPU (up to ~170 k rays, the forearm near the
+camera; open3d's ``cast_rays`` holds the GIL, so a thread would not run beside
+physics), 30 frames a sim second, on one thread with physics and publishing: more
+than a core, and the sim fell to RTF ~0.5 in those phases with the other core partly
+idle. Here the cast runs in ``processes`` child processes (``python -m
+tradedctl.sim.async_raycast``, fresh interpreters as ``sim.renderer``'s render process,
+over ``multiprocessing.connection`` sockets), each on every ``processes``-th image row.
 
-What it computes is unchanged: the child builds its own ``World`` with the node's
-seed (the same static bodies, camera and noise generator: ``World.rng`` is drawn by
-nothing but the depth noise in the sim node), and ``RaycastCamera.render`` gets the
-parent's link and object poses of the frame's sim time. Frames are cast one at a
-time, in order, and never dropped, so the noise of every frame is the one the
-in-process caster draws (tested, ``test_sim_node``). The frame keeps the stamp of the
-state it shows; it is published once cast, a cast's time later.
+What it computes is unchanged: each child builds its own ``World`` (the node's static
+bodies and camera) and casts ``RaycastCamera.cast`` on the parent's link and object
+poses of the frame's sim time; the parent joins the bands and draws the Kinect noise
+from the node's own ``World.rng`` (nothing else draws from it in the sim node).
+Frames are cast one at a time, in order, and never dropped, so every frame equals the
+in-loop caster's, noise included (tested, ``test_sim_node``). A frame keeps the stamp
+of the state it shows and is published once cast, a cast's time later.
+
+Measured (``system_load --seed 0``, load 9-10 from other jobs): one process RTF 0.842,
+1.74 CPU s per sim s; in the loop 0.828, 1.77; two processes 0.786, 2.03 (each band
+redoes a part's window and call overheads, and the bands travel): two pay only with
+cores to spare.
 """
 from __future__ import annotations
 
