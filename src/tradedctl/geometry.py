@@ -24,7 +24,7 @@ __all__ = [
     "make_pose", "pose_from_pq", "pq_from_pose", "invert", "transform_points",
     "quat_is_unit", "normalize_quat", "rotation_angle", "translation_distance",
     "rpy_matrix", "look_at", "rot_x", "rot_y", "rot_z", "quat_from_matrix",
-    "matrix_from_quat", "poses_from_pqs", "quats_from_matrices",
+    "matrix_from_quat",
 ]
 
 
@@ -79,49 +79,6 @@ def quat_from_matrix(R) -> np.ndarray:
 def pose_from_pq(position, quat) -> np.ndarray:
     """4x4 pose from a position (3,) and a quaternion (x, y, z, w)."""
     return make_pose(matrix_from_quat(quat), position)
-
-
-def poses_from_pqs(positions, quats) -> np.ndarray:
-    """(N, 4, 4) poses from N positions (N, 3) and quaternions (N, 4) (x, y, z, w): the
-    formula of :func:`matrix_from_quat` on arrays (the sim converts ~60 link poses a
-    frame; one by one that was ~1.5 ms). ValueError for a zero or non-finite quaternion."""
-    P = np.asarray(positions, dtype=float).reshape(-1, 3)
-    Q = np.asarray(quats, dtype=float).reshape(-1, 4)
-    n = np.sqrt(np.sum(Q * Q, axis=1))
-    if not (np.all(np.isfinite(n)) and np.all(n >= 1e-12)):
-        raise ValueError(f"not quaternions: {Q[~(np.isfinite(n) & (n >= 1e-12))]}")
-    x, y, z, w = (Q / n[:, None]).T
-    T = np.zeros((len(Q), 4, 4))
-    T[:, 0, 0], T[:, 0, 1], T[:, 0, 2] = 1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)
-    T[:, 1, 0], T[:, 1, 1], T[:, 1, 2] = 2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)
-    T[:, 2, 0], T[:, 2, 1], T[:, 2, 2] = 2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)
-    T[:, :3, 3] = P
-    T[:, 3, 3] = 1.0
-    return T
-
-
-def quats_from_matrices(R) -> np.ndarray:
-    """(N, 4) quaternions (x, y, z, w), w >= 0, of N rotations (N, 3, 3) (or the rotation
-    parts of (N, 4, 4) poses): :func:`quat_from_matrix` (Shepperd's method, each on its own
-    largest component) on arrays."""
-    m = np.asarray(R, dtype=float)[:, :3, :3]
-    tr = m[:, 0, 0] + m[:, 1, 1] + m[:, 2, 2]
-    k = np.argmax(np.stack([m[:, 0, 0], m[:, 1, 1], m[:, 2, 2], tr], axis=1), axis=1)
-    q = np.empty((len(m), 4))
-    r = k == 3
-    q[r] = np.stack([m[r, 2, 1] - m[r, 1, 2], m[r, 0, 2] - m[r, 2, 0], m[r, 1, 0] - m[r, 0, 1], 1.0 + tr[r]], axis=1)
-    for i in range(3):
-        r = k == i
-        if not r.any():
-            continue
-        j, l = (i + 1) % 3, (i + 2) % 3
-        q[r, i] = 1.0 + 2.0 * m[r, i, i] - tr[r]
-        q[r, j] = m[r, j, i] + m[r, i, j]
-        q[r, l] = m[r, l, i] + m[r, i, l]
-        q[r, 3] = m[r, l, j] - m[r, j, l]
-    q /= np.linalg.norm(q, axis=1)[:, None]
-    q[q[:, 3] < 0] *= -1.0
-    return q
 
 
 def pq_from_pose(T):
