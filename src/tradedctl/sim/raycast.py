@@ -506,10 +506,14 @@ class RaycastCamera:
         """Ray parameter of the nearest *front-facing* hit (inf = none). OpenGL, as pybullet
         draws, culls back faces: a ray that starts inside a mesh (cut by the near plane)
         sees through its inside, so a back-face hit is cast again from just beyond it."""
-        r = scene.cast_rays(o3d.core.Tensor(rays), nthreads=self.nthreads)
-        t = r["t_hit"].numpy().copy()
+        r = scene.cast_rays(o3d.core.Tensor.from_numpy(rays), nthreads=self.nthreads)
+        t = r["t_hit"].numpy()
         nrm = r["primitive_normals"].numpy()
-        back = np.isfinite(t) & (np.einsum("ij,ij->i", nrm, rays[:, 3:]) > 0)
+        back = np.einsum("ij,ij->i", nrm, rays[:, 3:]) > 0
+        back &= np.isfinite(t)
+        if not back.any():
+            return t
+        t = t.copy()
         done = np.zeros_like(t)
         for _ in range(max_layers):
             idx = np.flatnonzero(back)
@@ -519,7 +523,7 @@ class RaycastCamera:
             done[idx] += step
             sub = rays[idx].copy()
             sub[:, :3] += step[:, None] * sub[:, 3:]
-            r = scene.cast_rays(o3d.core.Tensor(sub), nthreads=self.nthreads)
+            r = scene.cast_rays(o3d.core.Tensor.from_numpy(sub), nthreads=self.nthreads)
             ts, ns = r["t_hit"].numpy(), r["primitive_normals"].numpy()
             t[idx] = ts
             back[:] = False
