@@ -33,7 +33,7 @@ DEFAULTS = {
     "clock_rate": 240.0, "joint_state_rate": 50.0, "tf_rate": 30.0, "objects_state_rate": 30.0,
     "camera_rate": 5.0, "camera_sync": False, "async_render": True, "gripper_arm": "right",
     "publish_segmentation": True, "physics_rate": 240.0, "max_trajectory_duration": 60.0, "allow_head": False,
-    "depth_source": "raycast", "depth_rate": 30.0, "rgb_rate": 2.0, "raycast_threads": 1,
+    "depth_source": "raycast", "depth_rate": 30.0, "rgb_rate": 2.0, "raycast_threads": 1, "raycast_processes": 1,
     "gripper_state_rate": 10.0, "max_lag": 0.2,
 }
 
@@ -71,10 +71,19 @@ class SimCore:
             self.objects = []
         self.home = dict(self.world.joint_positions(), **start_joint_positions())   # what the reset restores
         self.cam = self.world.camera
-        self.raycast = None
-        if self.depth_source == "raycast":
-            from tradedctl.sim.raycast import RaycastCamera
-            self.raycast = RaycastCamera(self.world, nthreads=int(g("raycast_threads")))
+        self.raycasting = self.depth_source == "raycast"
+        self.raycast = self.raycaster = None     # the caster in this loop / in its own process
+        self.raycast_threads = int(g("raycast_threads"))
+        if self.raycasting and int(g("raycast_processes")) > 0:
+            from tradedctl.sim.async_raycast import AsyncRaycaster
+            try:
+                self.raycaster = AsyncRaycaster(seed=self.seed, noise=self.noise, camera=self.cam,
+                                                nthreads=self.raycast_threads, processes=int(g("raycast_processes")),
+                                                rng=self.world.rng)
+            except RuntimeError as e:
+                log(f"{e}; ray casting in the loop instead")
+        if self.raycasting and self.raycaster is None:
+            self._inline_raycast()
         self.renderer = None
         self.cam_due = False
         if self.async_render:
@@ -82,12 +91,16 @@ class SimCore:
             self.renderer = AsyncRenderer(seed=self.seed, noise=self.noise, camera=self.cam)
         self.commands = CommandQueue()
         self.fjt = None              # the FollowJointTrajectory action server, if attached
-        self.parents = {j.child: j.parent for j in baxter.joints().values()}
+        joints = baxter.joints().values()
+        #: /tf carries the links that move (a joint that is not fixed); the fixed joints' links
+        #: (37 of 56) go once to /tf_static, as robot_state_publisher does for a real Baxter
+        self.parents = {j.child: j.parent for j in joints if j.type != "fixed"}
+        self.fixed_parents = {j.child: j.parent for j in joints if j.type == "fixed"}
         self.T_camera_base = invert(self.cam.T_base_camera)
         self.rates = MultiRate({"clock": float(g("clock_rate")), "js": float(g("joint_state_rate")),
                                 "tf": float(g("tf_rate")), "obj": float(g("objects_state_rate")),
                                 "cam": self.camera_rate, "ee": float(g("gripper_state_rate")),
-                                "depth": float(g("depth_rate")) if self.raycast is not None else 0.0},
+                                "depth": float(g("depth_rate")) if self.raycasting else 0.0},
                                self.world.time)
         self.pacer = Pacer(float(g("real_time_factor")), max_lag=float(g("max_lag")))
         self.pacer.restart(self.world.time)
@@ -211,8 +224,10 @@ class SimCore:
 
     # ---------------------------------------------------------------- the loop (the owner's thread)
     def start(self):
+        L = self.world.link_poses()
+        fixed = [(invert(L[p]) @ L[c], p, c) for c, p in self.fixed_parents.items() if c in L and p in L]
         self.out.static([(self.world.T_world_base, "world", "base"), (self.cam.T_base_camera, "base",
-                                                                      self.cam.frame_id)], self.world.time)
+                                                                      self.cam.frame_id)] + fixed, self.world.time)
 
     def step(self) -> float:
         """Run queued commands, one physics step, finish pending commands, publish
@@ -232,10 +247,17 @@ class SimCore:
             self.publish_state(t, "js" in due, "tf" in due, "obj" in due)
         if "ee" in due:
             self.out.gripper_state(self.arm, w.gripper_state(self.arm), t)
+        if self.raycaster is not None:
+            self._depth_done(block=False)
         if "depth" in due:
-            depth, seg = self.raycast.render_world(w)
-            self.out.depth(depth, seg if self.publish_seg else None, self.cam, t)
-        if "cam" in due:
+            if self.raycaster is not None:
+                self._depth_done(block=True)          # the last frame first: frames are never dropped
+            if self.raycaster is not None:
+                self.raycaster.request(w.link_poses(), w.object_poses(), t)
+            else:
+                depth, seg = self.raycast.render_world(w)
+                self.out.depth(depth, seg if self.publish_seg else None, self.cam, t)
+        if "cam" in due and self.rgb_wanted():
             self.camera(t)
         elif self.renderer is not None:
             f = self.renderer.poll()
@@ -244,6 +266,31 @@ class SimCore:
             if self.cam_due and self.renderer.request(w.state()):
                 self.cam_due = False   # a frame that fell due while the renderer was busy
         return self.pacer.ahead(w.time)
+
+    def rgb_wanted(self) -> bool:
+        """Does the periodic frame fall due? Always when depth comes from the render; with
+        ray-cast depth (the frame is RGB only) only while someone listens to the RGB topics
+        (``out.rgb_listeners()``, 0 = nobody; outputs without a count always get it): a
+        detection asks for its frame through /camera/rgb/request, which renders regardless."""
+        return not self.raycasting or self.out.rgb_listeners() != 0
+
+    def _inline_raycast(self):
+        from tradedctl.sim.raycast import RaycastCamera
+        self.raycast = RaycastCamera(self.world, nthreads=self.raycast_threads)
+
+    def _depth_done(self, block: bool):
+        """Publish the frame the ray-cast process finished (waiting for it with ``block``), with
+        the stamp of the state it shows. A failed process is replaced by casting in the loop."""
+        r = self.raycaster.wait(30.0) if block else self.raycaster.poll()
+        if r is not None:
+            t, depth, seg = r
+            self.out.depth(depth, seg if self.publish_seg else None, self.cam, t)
+        elif self.raycaster.error is not None or (block and self.raycaster.busy is not None):
+            self.log(f"ray-cast process failed ({self.raycaster.error or 'no frame in 30 s'}); "
+                     f"ray casting in the loop from now on (its noise starts over)")
+            self.raycaster.close()
+            self.raycaster = None
+            self._inline_raycast()
 
     def publish_state(self, t, js, tf, objs):
         w = self.world
@@ -258,7 +305,7 @@ class SimCore:
     def publish_frame(self, f):
         """A rendered frame: RGB (and depth + segmentation when they are not ray-cast);
         answers the RGB requests it covers."""
-        self.out.frame(f, self.cam, with_depth=self.raycast is None, with_seg=self.publish_seg and self.raycast is None)
+        self.out.frame(f, self.cam, with_depth=not self.raycasting, with_seg=self.publish_seg and not self.raycasting)
         for entry in [e for e in self.rgb_waiters if e[0] <= f.time + 1e-9]:
             self.rgb_waiters.remove(entry)
             entry[1](True, f"rgb frame of sim time {f.time:.3f} published")
@@ -283,12 +330,64 @@ class SimCore:
     def close(self):
         if self.renderer is not None:
             self.renderer.close()
+        if self.raycaster is not None:
+            self.raycaster.close()
+
+
+class Outbox:
+    """Publishes small messages from a thread of its own, through synchronous publishers
+    (``queue_size=None``), in the order they were handed over.
+
+    Why: a rospy publisher with a queue gives each subscriber connection a thread, and
+    every ``publish`` wakes each of them and yields (``time.sleep(0)`` in rospy's
+    ``QueuedConnection.write_data``). /clock at 240 Hz to ~10 subscribers made that
+    ~2 400 thread hand-offs a sim second, about a fifth of the sim's CPU. Here one thread
+    is woken per batch and writes to every connection itself. The sim's loop never waits
+    for a socket: when the thread falls behind by more than ``maxlen`` messages (a peer
+    that stopped reading), the oldest are dropped, as a publisher queue drops them."""
+
+    def __init__(self, maxlen: int = 2000):
+        import collections
+        import threading
+        self._q = collections.deque(maxlen=maxlen)
+        self._cv = threading.Condition()
+        self._thread = threading.Thread(target=self._run, daemon=True, name="sim outbox")
+        self._thread.start()
+
+    def put(self, publisher, msg):
+        with self._cv:
+            self._q.append((publisher, msg))
+            self._cv.notify()
+
+    def _run(self):
+        import rospy
+        while not rospy.is_shutdown():
+            with self._cv:
+                while not self._q:
+                    self._cv.wait(0.5)
+                    if rospy.is_shutdown():
+                        return
+                batch = list(self._q)
+                self._q.clear()
+            for pub, msg in batch:
+                try:
+                    pub.publish(msg)
+                except Exception as e:  # a closed topic at shutdown; never let one message stop the rest
+                    if not rospy.is_shutdown():
+                        rospy.logwarn_throttle(10.0, "sim: publishing on %s failed: %s", pub.name, e)
 
 
 class RosOutputs:
-    """The sim's outputs on ROS topics (made at construction: call after init_node)."""
+    """The sim's outputs on ROS topics (made at construction: call after init_node).
+
+    The small high-rate topics (/clock, /joint_states, /tf, the object and gripper states)
+    go through an :class:`Outbox`; images keep rospy's queued publishers (a queue of 2 per
+    subscriber: a slow image reader never holds up the others). Messages nobody subscribes
+    to (the segmentation, the objects in base) are not built."""
 
     def __init__(self, diag=None):
+        import warnings
+
         import rospy
         import tf2_ros
         from rosgraph_msgs.msg import Clock
@@ -297,17 +396,23 @@ class RosOutputs:
         from tradedctl.msg import ObjectsState
         from tradedctl.ros.health import Counted
         P = lambda topic, cls, n: rospy.Publisher(topic, cls, queue_size=n)
+
+        def S(topic, cls):    # synchronous: written by the outbox thread
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore", SyntaxWarning)   # rospy's "explicit queue_size" advice
+                return rospy.Publisher(topic, cls, queue_size=None)
         C = (lambda p, name: Counted(p, diag, name)) if diag is not None else (lambda p, name: p)
         self.rospy, self.Clock, self.TFMessage = rospy, Clock, TFMessage
-        self.clock_pub, self.js_pub, self.tf_pub = P("/clock", Clock, 10), P("/joint_states", JointState, 10), \
-            P("/tf", TFMessage, 10)
+        self._S, self.outbox = S, Outbox()
+        self.clock_pub, self.js_pub, self.tf_pub = S("/clock", Clock), S("/joint_states", JointState), \
+            S("/tf", TFMessage)
         self.depth_pub = C(P("/camera/depth/image", Image, 2), "depth out")
         self.depth_info_pub = P("/camera/depth/camera_info", CameraInfo, 2)
         self.rgb_pub = C(P("/camera/rgb/image_raw", Image, 2), "rgb out")
         self.rgb_info_pub = P("/camera/rgb/camera_info", CameraInfo, 2)
         self.seg_pub = P("/sim/segmentation", Image, 2)
-        self.objects_pub, self.objects_base_pub = P("/sim/objects_state", ObjectsState, 10), \
-            P("/sim/objects_state_base", ObjectsState, 10)
+        self.objects_pub, self.objects_base_pub = S("/sim/objects_state", ObjectsState), \
+            S("/sim/objects_state_base", ObjectsState)
         self.static_tf = tf2_ros.StaticTransformBroadcaster()
         self.ee_pubs = {}
 
@@ -318,32 +423,36 @@ class RosOutputs:
         from tradedctl.ros.sim import transform_msg
         self.static_tf.sendTransform([transform_msg(T, p, c, self._stamp(t)) for T, p, c in transforms])
 
+    def rgb_listeners(self) -> int:
+        """Subscribers of the RGB image and its camera_info."""
+        return self.rgb_pub.get_num_connections() + self.rgb_info_pub.get_num_connections()
+
     def clock(self, t):
-        self.clock_pub.publish(self.Clock(clock=self._stamp(t)))
+        self.outbox.put(self.clock_pub, self.Clock(clock=self._stamp(t)))
 
     def joint_state(self, positions, velocities, t):
         from tradedctl.ros.sim import joint_state_msg
-        self.js_pub.publish(joint_state_msg(positions, velocities, self._stamp(t)))
+        self.outbox.put(self.js_pub, joint_state_msg(positions, velocities, self._stamp(t)))
 
     def gripper_state(self, arm, state, t):
         """``/robot/end_effector/<arm>_gripper/state`` (EndEffectorState), as a Baxter reports it."""
         from tradedctl.msg import EndEffectorState
         from tradedctl.ros.sim import end_effector_state_msg
         if arm not in self.ee_pubs:
-            self.ee_pubs[arm] = self.rospy.Publisher(f"/robot/end_effector/{arm}_gripper/state", EndEffectorState,
-                                                     queue_size=2)
-        self.ee_pubs[arm].publish(end_effector_state_msg(state, self._stamp(t)))
+            self.ee_pubs[arm] = self._S(f"/robot/end_effector/{arm}_gripper/state", EndEffectorState)
+        self.outbox.put(self.ee_pubs[arm], end_effector_state_msg(state, self._stamp(t)))
 
     def tf(self, transforms, t):
         from tradedctl.ros.sim import transform_msg
         s = self._stamp(t)
-        self.tf_pub.publish(self.TFMessage([transform_msg(T, p, c, s) for T, p, c in transforms]))
+        self.outbox.put(self.tf_pub, self.TFMessage([transform_msg(T, p, c, s) for T, p, c in transforms]))
 
     def objects(self, poses, velocities, T_camera_base, frame_id, t):
         from tradedctl.ros.sim import objects_state_msg
         s = self._stamp(t)
-        self.objects_pub.publish(objects_state_msg(poses, velocities, T_camera_base, frame_id, s))
-        self.objects_base_pub.publish(objects_state_msg(poses, velocities, np.eye(4), "base", s))
+        self.outbox.put(self.objects_pub, objects_state_msg(poses, velocities, T_camera_base, frame_id, s))
+        if self.objects_base_pub.get_num_connections():
+            self.outbox.put(self.objects_base_pub, objects_state_msg(poses, velocities, np.eye(4), "base", s))
 
     def depth(self, depth, seg, cam, t):
         from tradedctl.ros.convert import array_to_depth_image, camera_info_msg
@@ -351,7 +460,7 @@ class RosOutputs:
         s = self._stamp(t)
         self.depth_pub.publish(array_to_depth_image(depth, cam.frame_id, s))
         self.depth_info_pub.publish(camera_info_msg(cam, s))
-        if seg is not None:
+        if seg is not None and self.seg_pub.get_num_connections():
             self.seg_pub.publish(segmentation_msg(seg, cam.frame_id, s))
 
     def frame(self, f, cam, with_depth: bool, with_seg: bool):
@@ -364,7 +473,7 @@ class RosOutputs:
             self.depth_info_pub.publish(info)
         self.rgb_pub.publish(array_to_rgb_image(f.rgb, cam.frame_id, s))
         self.rgb_info_pub.publish(info)
-        if with_seg:
+        if with_seg and self.seg_pub.get_num_connections():
             self.seg_pub.publish(segmentation_msg(f.seg, cam.frame_id, s))
 
 
