@@ -95,7 +95,8 @@ track_status:
   lost_after: 0.5           # s unsupported: lost, held at the last supported pose
   empty_threshold: 0.05     # confidence below this is no support at all (fallen, moved, hidden) ...
   lost_after_empty: 0.2     # ... and is lost after this many s
-  converge_time: 1.5        # s after a (re)start before an unsupported object can be lost
+  converge_time: 1.5        # s after a (re)start before an unsupported object can be lost (one already
+                            # supported since, by the no-support rule within it)
   resume_threshold: 0.5     # a held object resumes after resume_frames frames above this
   resume_frames: 3
   min_observed_share: 0.2   # a block is updated only when this share of its footprint has depth,

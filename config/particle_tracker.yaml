@@ -36,6 +36,14 @@ particle_filter:
   # extension: a start the start-up search located (initial_search) restarts with this
   # spread (linear m, angular rad), sample_count particles and no annealing
   located_spread: [0.003, 0.02]
+  # extension (DBOT: a fixed count): an object whose support stayed at least settle_support
+  # and whose mean moved less than settle_move m (centre shift + radius x turn) a frame for
+  # settle_frames frames in a row keeps settled_count particles; the first frame either fails,
+  # it is resampled back to sample_count (0: off). Cuts the 7-object frame by about a quarter.
+  settled_count: 50
+  settle_support: 0.6
+  settle_frames: 10
+  settle_move: 0.01
   observation:
     occlusion:
       initial_occlusion_prob: 0.1
@@ -102,7 +110,8 @@ track_status:
   lost_after: 0.5           # s unsupported: lost, held at the last supported pose
   empty_threshold: 0.05     # confidence below this is no support at all (fallen, moved, hidden) ...
   lost_after_empty: 0.2     # ... and is lost after this many s
-  converge_time: 1.5        # s after a (re)start before an unsupported object can be lost
+  converge_time: 1.5        # s after a (re)start before an unsupported object can be lost (one already
+                            # supported since, by the no-support rule within it)
   resume_threshold: 0.5     # a held object resumes after resume_frames frames above this
   resume_frames: 3
   min_observed_share: 0.2   # a block is updated only when this share of its footprint has depth,

@@ -214,3 +214,37 @@ def test_facade_velocity_per_second_and_replace(world):
     assert tr.names == ["cup", "bowl", "cube"]
     tr.stop()
     assert tr.names == [] and tr.update(d, 1.0) == []
+
+
+@pytest.mark.parametrize("kind", ["particle", "gaussian"])
+def test_lego_on_the_table_keeps_its_tilt(kind):
+    """Session 6's lego: the 2x4 brick (~36 pixels at factor 4) tracked from
+    the truth on a static head-camera scene. Scored against "nothing there",
+    a pose that spread its silhouette onto the table (tilted ~6 deg) beat the
+    truth and both filters sat 5-8 deg off; against the surface around it
+    (``MultiObjectFilter.surface_alternative``) they stay near the truth. The
+    filter with the old alternative is run too, as the baseline (not asserted)."""
+    from tradedctl.sim.world import World
+    from tradedctl.scene.catalogue import OBJECT_NAMES
+    w = World(seed=3, noise=True)
+    try:
+        w.set_scene(OBJECT_NAMES, seed=3)
+        src = SimFrames(w, static=True, seed=4)
+        gt = src.ground_truth()
+        frames = [d for _, _, d in src.frames(45)]
+        cam = w.camera
+    finally:
+        w.close()
+    err = {}
+    for alt in (True, False):
+        tr = MultiObjectTracker(kind, camera=cam, seed=0)
+        tr.filter.surface_alternative = alt
+        tr.track([TrackRequest(n, spec(n).mesh_path, gt[n]) for n in OBJECT_NAMES])
+        rot = []
+        for k, d in enumerate(frames):
+            st = {s.name: s for s in tr.update(d, k / 30.0)}
+            if k >= 15:
+                rot.append(metrics.rotation_error("lego_toy", st["lego_toy"].T_cam_obj, gt["lego_toy"]))
+        err[alt] = float(np.median(rot))
+    print(f"{kind}: lego median rotation error, surface alternative {err[True]:.1f} deg, 'nothing there' {err[False]:.1f}")
+    assert err[True] < 4.0, err

@@ -185,11 +185,13 @@ def test_bad_camera_refused_and_filter_kept(world):
     assert tr.filter is before and tr.names == ["cup"] and np.isfinite(tr.camera.K).all()
 
 
-@pytest.mark.parametrize("kind", ["particle", "gaussian"])
-def test_kidnapped_object_is_lost_and_held(world, kind):
+@pytest.mark.parametrize("kind,before", [("particle", 50), ("gaussian", 50), ("particle", 10), ("gaussian", 10)])
+def test_kidnapped_object_is_lost_and_held(world, kind, before):
     """The cube moves 15 cm while tracked: lost within 1 s (no support at all
     where it was: within ``lost_after_empty`` 0.2 s and a frame or two), held
-    where it was last supported."""
+    where it was last supported. Also 10 frames after the start, within the
+    start-up grace (``converge_time``): the cube was supported since, so the
+    no-support rule applies (a re-found object that falls or is carried off)."""
     from tradedctl.sim.world import World
     w = World(seed=4, noise=True)
     try:
@@ -198,7 +200,7 @@ def test_kidnapped_object_is_lost_and_held(world, kind):
         gt = src.ground_truth()
         tr = MultiObjectTracker(kind, camera=w.camera, seed=0)
         tr.track([TrackRequest(n, spec(n).mesh_path, gt[n]) for n in SCENE])
-        for k, t, d in src.frames(50):      # past the start-up grace (converge_time 1.5 s)
+        for k, t, d in src.frames(before):      # 50: past the start-up grace (converge_time 1.5 s)
             states = {s.name: s for s in tr.update(d, t)}
         assert all(s.confidence > 0.5 and not s.lost for s in states.values())
         held = states["cube"].T_cam_obj.copy()
@@ -209,7 +211,7 @@ def test_kidnapped_object_is_lost_and_held(world, kind):
         src2 = SimFrames(w, static=True, seed=3)
         lost_at = None
         for k, t, d in src2.frames(45):
-            states = {s.name: s for s in tr.update(d, 2.0 + t)}
+            states = {s.name: s for s in tr.update(d, before / 30.0 + t)}
             if states["cube"].lost and lost_at is None:
                 lost_at = t
         assert lost_at is not None and lost_at <= 0.35, lost_at

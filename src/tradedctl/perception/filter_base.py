@@ -52,6 +52,22 @@ is refined by a few ICP steps on its standing points
 (:meth:`_shift_block`, the spread kept) when that beats it by the fine
 score; part of the frame's proposal, so a failed frame changes nothing.
 
+**The surface is the alternative.** DBOT's pixel model scores a
+hypothesis by ``log p(y | object at depth d) / p(y | nothing there)``
+summed over the pixels it covers. Near an object's base, the table lies
+within a sigma of the object's lowest parts, so a hypothesis that spreads
+its silhouette onto the table (tilted, slid) gains every such pixel: on
+the static tuning scenes both filters sat 5-8 deg tilted on the 2x4 lego
+brick with good confidence, a pose that scored 14 log-units *above* the
+truth (the same on noise-free depth; session 6). With the surface around
+the object (the plane :meth:`support` fits) as the alternative,
+``log p(y | d) / p(y | surface)``, and the object counted only where it is
+in front of that surface, the same pose scores 11 below the truth, and 209
+below at twice the resolution. The Gaussian filter renders the surface
+where a sigma point misses the object (instead of a constant depth behind
+it). Without a fitted surface (too few pixels around the object) the old
+alternative holds.
+
 **Start-up (and re-lock) search** (``startup.enabled``; :mod:`startup`).
 On the first frame after an object is (re)started (``track``, ``add``, a
 release after being held), its pose is searched around the given one by a
@@ -123,6 +139,9 @@ class MultiObjectFilter:
     #: measure cost ~2.6 ms of a 30 ms particle frame with 7 objects); the smoothing weight of a
     #: measure is raised so that the smoothing keeps its time constant in frames
     noise_every = 5
+    #: the likelihood's alternative to "the object is at this pixel" is the surface around it
+    #: (the plane :meth:`support` fits), not "nothing" (see the module docstring)
+    surface_alternative = True
 
     def __init__(self, grid: PixelGrid, nthreads: int = 1, seed: int = 0):
         self.grid = grid
@@ -381,6 +400,27 @@ class MultiObjectFilter:
         coef = self._background_fit(i, pix, depth_flat, margin)
         cache[key] = (coef, np.array(T, dtype=float), 1)
         return None if coef is None else plane_depth(self.grid, coef, pix)
+
+    def _surface_at(self, i, depth_flat, pixels):
+        """The depth (float32) at ``pixels`` of the
+        surface around object i (:meth:`_background`'s plane; ``inf`` where it
+        lies behind the camera), or None when none is fitted. The plane cache
+        is read, never written (a proposal changes nothing)."""
+        if not self.surface_alternative:
+            return None
+        cache = self.__dict__.get("_plane_cache", {})
+        key = (self.names[i], id(self.models[i]))
+        hit = cache.get(key)
+        T = self.mean_center_pose(i)
+        if hit is not None and hit[2] <= self.plane_reuse_frames and np.linalg.norm(hit[1][:3, 3] - T[:3, 3]) \
+                <= self.plane_reuse_move:
+            coef = hit[0]
+        else:
+            foot = np.flatnonzero(np.isfinite(self._mean_depth[i]))
+            coef = self._background_fit(i, foot, depth_flat, 3) if len(foot) else None
+        if coef is None:
+            return None
+        return plane_depth(self.grid, coef, pixels).astype(np.float32)
 
     def _noise_of(self, i):
         """The depth noise (m) at object i's depth: the frames' smoothed

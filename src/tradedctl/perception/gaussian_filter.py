@@ -183,7 +183,13 @@ class GaussianFilter(MultiObjectFilter):
         others = self._others_depth(i, pix, mean_depth).astype(np.float64)
         h = np.minimum(h, others[None, :])
         bg = float(t[0][2]) + m.radius + pm.bg_offset
-        h[~np.isfinite(h)] = bg
+        surf = self._surface_at(i, depth, pix)
+        if surf is not None:
+            # a sigma point that misses the object sees the surface around it (and the
+            # surface hides what is behind it): filter_base's docstring
+            bg = np.where(np.isfinite(surf) & (surf > 0), np.minimum(surf.astype(np.float64), bg), bg)
+            h = np.minimum(h, bg[None, :])
+        h[~np.isfinite(h)] = np.broadcast_to(bg, h.shape)[~np.isfinite(h)]
         ye = np.minimum(y.astype(np.float64), bg)
         yh = wm @ h                                                      # (P,)
         dh = h - yh
@@ -192,7 +198,7 @@ class GaussianFilter(MultiObjectFilter):
         # arm, a hand): the body cannot explain it and the finite background must
         # not pull the object toward it; the tail takes it (the pixel is dropped)
         occluded = ye < h.min(axis=0) - pm.occlusion_margin
-        keep = ((S > 1e-12) | (h[0] < bg)) & ~occluded
+        keep = ((S > 1e-12) | (h[0] < bg - 1e-9)) & ~occluded
         if not np.any(keep):
             return x, P
         dh, S, yh, ye = dh[:, keep], S[keep], yh[keep], ye[keep]

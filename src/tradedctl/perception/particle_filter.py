@@ -21,7 +21,18 @@ State per object: pose of the centred object frame in the camera frame and a
    ``KL(weights || uniform) > max_kl_divergence``.
 
 The estimate is the weighted mean (position; rotation by the weighted
-quaternion mean). Unlike DBOT, the particles keep absolute poses instead of
+quaternion mean). Each pixel's log-likelihood is taken against the surface
+around the object explaining it, not against "nothing there"
+(:mod:`filter_base`, "The surface is the alternative").
+
+**Adaptive count** (``settled_count`` > 0, an extension; DBOT keeps a fixed
+count): an object whose support stayed at least ``settle_support`` and whose
+mean moved less than ``settle_move`` a frame for ``settle_frames`` frames in
+a row is resampled down to ``settled_count`` particles; the first frame
+either test fails it is resampled back up to ``sample_count`` (duplicates
+that the next frame's process noise spreads). A still, well-seen object's
+posterior is narrow and needs few particles; one that moves, or whose
+support drops, gets them all back before the next frame's search. Unlike DBOT, the particles keep absolute poses instead of
 deltas around a nominal pose (the same distribution, a different bookkeeping).
 
 Extensions, off by DBOT's defaults, for initial poses 2-6 cm / 10-30 deg
@@ -74,6 +85,13 @@ class ParticleFilterParams:
     #: a start the start-up search located: this spread (linear m, angular rad), no
     #: annealing, sample_count particles (None: as any restart)
     located_spread: tuple | None = None
+    #: a settled object (its last support at least settle_support and its mean moving less than
+    #: settle_move m (centre shift + radius x turn) a frame, for settle_frames frames in a row)
+    #: keeps settled_count particles; back to sample_count at once when either fails (0: off)
+    settled_count: int = 0
+    settle_support: float = 0.7
+    settle_frames: int = 10
+    settle_move: float = 0.003
 
     @classmethod
     def from_params(cls, p: dict) -> "ParticleFilterParams":
@@ -91,7 +109,9 @@ class ParticleFilterParams:
                    int(p.get("initial_sample_count", d.initial_sample_count)),
                    int(p.get("anneal_frames", d.anneal_frames)),
                    float(p.get("anneal_start", d.anneal_start)),
-                   None if p.get("located_spread") is None else tuple(float(x) for x in p["located_spread"]))
+                   None if p.get("located_spread") is None else tuple(float(x) for x in p["located_spread"]),
+                   int(p.get("settled_count", d.settled_count)), float(p.get("settle_support", d.settle_support)),
+                   int(p.get("settle_frames", d.settle_frames)), float(p.get("settle_move", d.settle_move)))
 
 
 def kl_from_uniform(w: np.ndarray) -> float:
@@ -138,11 +158,15 @@ class _Block:
             self.t[0], self.R[0] = T[:3, 3], T[:3, :3]
         self.v = np.zeros((n, 6))
         self.logw = np.zeros(n)
-        # (pixels, particles): a pixel's occlusion of every particle is one contiguous row
-        self.occ = np.full((size, n), params.occlusion.initial_occlusion_prob, dtype=np.float32)
+        # (pixels, particles): a pixel's occlusion of every particle is one contiguous row; only
+        # the rows of pixels already scored (occ_time finite) are ever read (the others are
+        # initial_occlusion_prob), so the array is not filled (7.7 MB a block at 100 particles)
+        self.occ = np.empty((size, n), dtype=np.float32)
         self.occ_time = np.full(size, np.nan)       # when each pixel's occlusion was last updated
         self.mean = np.array(T, dtype=float)
         self.resampled = 0
+        #: frames in a row the block has been settled (ParticleFilterParams.settled_count)
+        self.calm = 0
 
 
 class ParticleFilter(MultiObjectFilter):
@@ -213,16 +237,32 @@ class ParticleFilter(MultiObjectFilter):
             # 2. render (only the pixels the cloud can cover: _reach), others in front
             reach = self._reach(i, pix, R, t, mean_depth[i]) if self.reach_cull else None
             d = self.renderer.render(m, R, t, pix, mask=reach)
+            surf = self._surface_at(i, depth, pix)
             front = np.isfinite(d) & (d < self._others_depth(i, pix, mean_depth)[None, :])
+            if surf is not None:
+                # the object counts where it is in front of the surface around it
+                front &= d < surf[None, :]
             cols = np.flatnonzero(front.any(axis=0))
             if len(cols):
                 pc = pix[cols]
-                # occlusion process from each pixel's last update to now
+                # occlusion process from each pixel's last update to now (a pixel never
+                # scored has the initial probability)
+                p0 = np.float32(P.occlusion.initial_occlusion_prob)
                 last = b.occ_time[pc]
+                prior = np.where(np.isfinite(last)[None, :], b.occ[pc].T, p0)
                 dt = np.where(np.isfinite(last), time - last, 0.0)
-                occ = P.occlusion.propagate(b.occ[pc].T, np.maximum(dt, 0.0)[None, :])
+                occ = P.occlusion.propagate(prior, np.maximum(dt, 0.0)[None, :])
                 dd = np.where(front[:, cols], d[:, cols], np.float32(1.0))
                 lr, post = P.pixel_model.log_ratio_and_posterior(y[cols], dd, occ)
+                if surf is not None:
+                    # against the surface explaining the pixel (filter_base's docstring), not nothing
+                    sc = surf[cols]
+                    has = np.isfinite(sc)
+                    if np.any(has):
+                        lb, _ = P.pixel_model.log_ratio_and_posterior(
+                            y[cols], np.where(has, sc, np.float32(1.0))[None, :],
+                            np.full((1, len(cols)), P.occlusion.initial_occlusion_prob, dtype=np.float32))
+                        lr = lr - np.where(has, lb[0], np.float32(0.0))[None, :]
                 fr = front[:, cols]
                 ll = np.where(fr, lr, 0.0).sum(axis=1)
                 if not np.all(np.isfinite(ll)):
@@ -239,6 +279,9 @@ class ParticleFilter(MultiObjectFilter):
         n_out = len(w)
         if b.age < P.anneal_frames and age >= P.anneal_frames:
             n_out = P.sample_count
+        elif b.age >= P.anneal_frames and P.settled_count > 0:
+            # adaptive count: settled_count particles while settled, sample_count otherwise
+            n_out = P.settled_count if b.calm >= P.settle_frames else P.sample_count
         if kl_from_uniform(w) > P.max_kl_divergence or n_out != len(w):
             idx = systematic_resample(w, self.rng, n_out)
             R, t, v = R[idx], t[idx], v[idx]
@@ -248,7 +291,14 @@ class ParticleFilter(MultiObjectFilter):
         mean = np.eye(4)
         mean[:3, 3] = w @ t
         mean[:3, :3] = chordal_mean(R, w)
-        new.update(R=R, t=t, v=v, logw=logw, mean=mean, age=age, time=time)
+        calm = 0
+        if P.settled_count > 0:
+            sup = self._support[i] if i < len(self._support) else None
+            c = min(max((float(np.trace(b.mean[:3, :3].T @ mean[:3, :3])) - 1.0) * 0.5, -1.0), 1.0)
+            move = float(np.linalg.norm(mean[:3, 3] - b.mean[:3, 3])) + m.radius * float(np.arccos(c))
+            if sup is not None and sup >= P.settle_support and move < P.settle_move:
+                calm = b.calm + 1
+        new.update(R=R, t=t, v=v, logw=logw, mean=mean, age=age, time=time, calm=calm)
         return new
 
     def _proposed_mean(self, new):
@@ -267,9 +317,9 @@ class ParticleFilter(MultiObjectFilter):
             if len(idx) == b.occ.shape[1]:
                 b.occ[touched] = b.occ[touched][:, idx]
             else:
-                occ = np.full((b.occ.shape[0], len(idx)), self.params.occlusion.initial_occlusion_prob,
-                              dtype=np.float32)
+                occ = np.empty((b.occ.shape[0], len(idx)), dtype=np.float32)
                 occ[touched] = b.occ[touched][:, idx]
                 b.occ = occ
             b.resampled += 1
         b.R, b.t, b.v, b.logw, b.mean, b.age = new["R"], new["t"], new["v"], new["logw"], new["mean"], new["age"]
+        b.calm = new.get("calm", 0)

@@ -19,7 +19,9 @@ the seconds it has been unsupported (confidence below
 ``track_status/support_threshold``) and ``lost``: unsupported for more than
 ``lost_after`` s, or with no support at all (below ``empty_threshold``) for
 ``lost_after_empty`` s (a fallen, moved or hidden object; both past the
-``converge_time`` grace of a (re)started object). A lost object is *held*
+``converge_time`` grace of a (re)started object, except that an object
+the depth has already supported since its (re)start falls under the
+no-support rule within the grace too). A lost object is *held*
 at its last supported pose (the start-up search's pose if it never was
 supported): the filter stops updating it, so it never
 runs off with the noise, and it is published there, flagged, until
@@ -135,6 +137,8 @@ class _Health:
     resume: int = 0
     confidence: float = 0.0
     seconds_unsupported: float = 0.0
+    #: the depth has supported it (confidence >= support_threshold) since the (re)start
+    located: bool = False
 
     def unsupported_for(self, time):
         return 0.0 if self.last_supported is None else max(0.0, time - self.last_supported)
@@ -142,10 +146,15 @@ class _Health:
     def overdue(self, time, sp: "StatusParams") -> bool:
         """The lost rule at ``time`` (module doc): past the ``converge_time`` grace of the
         (re)start, unsupported for more than ``lost_after`` s or with no support at all for
-        more than ``lost_after_empty`` s."""
-        if self.start is None or time - self.start <= sp.converge_time:
+        more than ``lost_after_empty`` s. Within the grace, an object the depth has
+        already supported since the (re)start (located: it needs no time to converge)
+        is lost by the no-support rule (a re-found object that falls, is dropped or
+        carried off at once)."""
+        if self.start is None:
             return False
         empty = 0.0 if self.last_some is None else max(0.0, time - self.last_some)
+        if time - self.start <= sp.converge_time:
+            return self.located and empty > sp.lost_after_empty
         return self.unsupported_for(time) > sp.lost_after or empty > sp.lost_after_empty
 
 
@@ -366,9 +375,11 @@ class MultiObjectTracker:
                     self.filter.release(i)
                     changed = True
                     h.lost, h.resume, h.start, h.last_supported, h.last_some = False, 0, time, time, time
+                    h.located = True
                     h.T_supported = self.filter.estimates()[i].T_cam_obj.copy()
             elif conf >= sp.support_threshold:
                 h.last_supported = time
+                h.located = True
                 h.T_supported = est[i].T_cam_obj.copy()
             elif h.overdue(time, sp):
                 h.lost, h.resume = True, 0
