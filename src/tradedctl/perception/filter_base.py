@@ -408,16 +408,20 @@ class MultiObjectFilter:
         is read, never written (a proposal changes nothing)."""
         if not self.surface_alternative:
             return None
-        cache = self.__dict__.get("_plane_cache", {})
-        key = (self.names[i], id(self.models[i]))
-        hit = cache.get(key)
-        T = self.mean_center_pose(i)
-        if hit is not None and hit[2] <= self.plane_reuse_frames and np.linalg.norm(hit[1][:3, 3] - T[:3, 3]) \
-                <= self.plane_reuse_move:
-            coef = hit[0]
+        frame = self.__dict__.setdefault("_surface_frame", {})     # this frame's planes, per object
+        if i in frame:
+            coef = frame[i]
         else:
-            foot = np.flatnonzero(np.isfinite(self._mean_depth[i]))
-            coef = self._background_fit(i, foot, depth_flat, 3) if len(foot) else None
+            cache = self.__dict__.get("_plane_cache", {})
+            hit = cache.get((self.names[i], id(self.models[i])))
+            T = self.mean_center_pose(i)
+            if hit is not None and hit[2] <= self.plane_reuse_frames and \
+                    np.linalg.norm(hit[1][:3, 3] - T[:3, 3]) <= self.plane_reuse_move:
+                coef = hit[0]
+            else:
+                foot = np.flatnonzero(np.isfinite(self._mean_depth[i]))
+                coef = self._background_fit(i, foot, depth_flat, 3) if len(foot) else None
+            frame[i] = coef
         if coef is None:
             return None
         return plane_depth(self.grid, coef, pixels).astype(np.float32)
@@ -469,6 +473,7 @@ class MultiObjectFilter:
             raise FilterError("depth has infinite values")
         rng_state = self.rng.bit_generator.state
         rel_before = self.__dict__.get("_rel", None)
+        self._surface_frame = {}
         # the frame's noise measure is used by this frame's tests (restored if the frame fails)
         self._rel = self._measure_noise(depth_flat)
         mean_depth = list(self._mean_depth)
