@@ -15,7 +15,7 @@ depth_source: raycast            # raycast: depth by ray casting (tradedctl.sim.
 depth_rate: 30.0                 # depth_source raycast: depth + camera_info + segmentation
 rgb_rate: 2.0                    # depth_source raycast: rgb (pybullet render; at most camera_rate), and after each /camera/rgb/request
 raycast_threads: 1               # Embree threads of the ray caster (0 = all cores)
-raycast_processes: 1             # processes casting the depth (each every n-th image row) while physics goes on; 0: in the loop
+raycast_processes: 0             # 0: depth cast in the loop (the default: measured best on these 2 shared cores); n: n processes, each every n-th image row, while physics goes on
 camera_sync: false               # true: physics waits for every frame (exact camera_rate in sim time)
 async_render: true               # render in a second process so physics keeps real time
 max_trajectory_duration: 60.0    # /sim/execute_trajectory refuses longer trajectories (s)

@@ -220,9 +220,9 @@ def test_with_raycast_depth_rgb_is_rendered_only_for_listeners_or_on_request():
 
 
 def test_the_ray_cast_process_gives_the_frames_of_the_in_loop_caster():
-    """Issue 16: depth cast by caster processes (``raycast_processes``: 1, the default, and 2,
-    each casting every other row) is the in-loop caster's frame for frame: the same pixels, the
-    same Kinect noise, the same stamps, the arm moving through the view included."""
+    """Issue 16: depth cast by caster processes (``raycast_processes`` 1, and 2 each casting
+    every other row) is the in-loop caster's (the default, 0) frame for frame: the same pixels,
+    the same Kinect noise, the same stamps, the arm moving through the view included."""
     import numpy as np
     from tradedctl.ros.sim_node import SimCore
     from tradedctl.scene import baxter

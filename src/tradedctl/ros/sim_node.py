@@ -33,7 +33,7 @@ DEFAULTS = {
     "clock_rate": 240.0, "joint_state_rate": 50.0, "tf_rate": 30.0, "objects_state_rate": 30.0,
     "camera_rate": 5.0, "camera_sync": False, "async_render": True, "gripper_arm": "right",
     "publish_segmentation": True, "physics_rate": 240.0, "max_trajectory_duration": 60.0, "allow_head": False,
-    "depth_source": "raycast", "depth_rate": 30.0, "rgb_rate": 2.0, "raycast_threads": 1, "raycast_processes": 1,
+    "depth_source": "raycast", "depth_rate": 30.0, "rgb_rate": 2.0, "raycast_threads": 1, "raycast_processes": 0,
     "gripper_state_rate": 10.0, "max_lag": 0.2,
 }
 

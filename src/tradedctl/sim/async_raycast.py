@@ -1,5 +1,6 @@
 """Ray-cast depth in child processes, so that physics, /clock and the topics go on
-while a frame is cast (the sim node's ``raycast_processes``, default 1).
+while a frame is cast (the sim node's ``raycast_processes: n``; the default 0 casts in
+the sim loop, which measured as well or better on this shared 2-core machine).
 
 Why: the whole ``teleop.launch`` on two cores ran at a real-time factor of ~0.83-0.88,
 and the sim's own loop was the bottleneck while the arm moved: in the episode a
@@ -19,10 +20,11 @@ Frames are cast one at a time, in order, and never dropped, so every frame equal
 in-loop caster's, noise included (tested, ``test_sim_node``). A frame keeps the stamp
 of the state it shows and is published once cast, a cast's time later.
 
-Measured (``system_load --seed 0``, load 9-10 from other jobs): one process RTF 0.842,
-1.74 CPU s per sim s; in the loop 0.828, 1.77; two processes 0.786, 2.03 (each band
-redoes a part's window and call overheads, and the bands travel): two pay only with
-cores to spare.
+Measured (``system_load --seed 0``, nice 0, load 5.8-10.5 of which most is the launch
+itself): in the loop RTF 0.828 / 0.835 / 0.859 (1.77 / 1.83 / 1.76 CPU s per sim s),
+one process 0.754-0.854 in 7 runs (1.71-1.98), two processes 0.786 (2.03): the extra
+process's IPC and the later frames (pose age at planning +0.02-0.03 s) cost about what
+the overlap gains when the second core is busy anyway. It pays only with cores to spare.
 """
 from __future__ import annotations
 
