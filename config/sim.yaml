@@ -13,6 +13,7 @@ gripper_state_rate: 10.0         # /robot/end_effector/<gripper_arm>_gripper/sta
 camera_rate: 5.0                 # depth_source render: depth + rgb + camera_info (a 640x480 frame costs ~0.3 s of CPU)
 depth_source: raycast            # raycast: depth by ray casting (tradedctl.sim.raycast) at depth_rate; render: pybullet
 depth_rate: 30.0                 # depth_source raycast: depth + camera_info + segmentation
+depth_min_rate: 20.0             # a sim behind its pace by over a depth period skips one due frame in 3 (20 of 30 Hz); 0 = never skips
 rgb_rate: 2.0                    # depth_source raycast: rgb (pybullet render; at most camera_rate), and after each /camera/rgb/request
 raycast_threads: 1               # Embree threads of the ray caster (0 = all cores)
 raycast_processes: 0             # 0: depth cast in the loop (the default: measured best on these 2 shared cores); n: n processes, each every n-th image row, while physics goes on

@@ -219,6 +219,33 @@ def test_with_raycast_depth_rgb_is_rendered_only_for_listeners_or_on_request():
         c.close()
 
 
+def test_a_sim_behind_its_pace_skips_depth_frames_down_to_the_minimum_rate():
+    """Issue 16: behind its pace by more than a depth period, the sim leaves out one
+    due depth frame in three (30 -> 20 Hz of sim time, ``depth_min_rate``); on pace,
+    or with ``depth_min_rate: 0``, it casts every one."""
+    from tradedctl.ros.sim_node import SimCore
+    counts = {}
+    for dmin in (20.0, 0.0):
+        params = {"async_render": False, "depth_source": "raycast", "depth_rate": 30.0, "depth_min_rate": dmin,
+                  "real_time_factor": 0.0, "noise": False, "objects": ["cube"], "raycast_processes": 0}
+        out = Outputs()
+        c = SimCore(lambda k, d, p=params: p.get(k, d), out)
+        try:
+            c.pacer.ahead = lambda t: -0.5           # half a wall second behind
+            for _ in range(240):                     # one sim second
+                c.step()
+            behind = out.n.get("depth", 0)
+            c.pacer.ahead = lambda t: 0.0            # on pace again
+            for _ in range(240):
+                c.step()
+            counts[dmin] = (behind, out.n.get("depth", 0) - behind, c.depth_skipped)
+        finally:
+            c.close()
+    behind, on_pace, skipped = counts[20.0]
+    assert 19 <= behind <= 21 and 29 <= on_pace <= 31 and 9 <= skipped <= 11   # every skip was behind
+    assert counts[0.0][0] in (29, 30, 31) and counts[0.0][2] == 0
+
+
 def test_the_ray_cast_process_gives_the_frames_of_the_in_loop_caster():
     """Issue 16: depth cast by caster processes (``raycast_processes`` 1, and 2 each casting
     every other row) is the in-loop caster's (the default, 0) frame for frame: the same pixels,

@@ -19,6 +19,7 @@ Parameters and defaults: config/sim.yaml (the node's private namespace).
 """
 from __future__ import annotations
 
+import math
 from typing import Callable
 
 import numpy as np
@@ -34,7 +35,7 @@ DEFAULTS = {
     "camera_rate": 5.0, "camera_sync": False, "async_render": True, "gripper_arm": "right",
     "publish_segmentation": True, "physics_rate": 240.0, "max_trajectory_duration": 60.0, "allow_head": False,
     "depth_source": "raycast", "depth_rate": 30.0, "rgb_rate": 2.0, "raycast_threads": 1, "raycast_processes": 0,
-    "gripper_state_rate": 10.0, "max_lag": 0.2,
+    "gripper_state_rate": 10.0, "max_lag": 0.2, "depth_min_rate": 20.0,
 }
 
 
@@ -104,6 +105,12 @@ class SimCore:
                                self.world.time)
         self.pacer = Pacer(float(g("real_time_factor")), max_lag=float(g("max_lag")))
         self.pacer.restart(self.world.time)
+        # a sim behind its pace skips a due depth frame after ``depth_keep`` cast in a row,
+        # so that at least ~depth_min_rate frames a sim second are cast (None: never skips)
+        self.depth_rate, dmin = float(g("depth_rate")), float(g("depth_min_rate"))
+        self.depth_keep = (math.ceil(dmin / (self.depth_rate - dmin) - 1e-9)
+                           if self.raycasting and 0.0 < dmin < self.depth_rate else None)
+        self.depth_run = self.depth_skipped = 0
 
     def placement(self) -> dict:
         """Placement region from ``placement_x`` / ``placement_y`` ([min, max], base frame;
@@ -249,7 +256,7 @@ class SimCore:
             self.out.gripper_state(self.arm, w.gripper_state(self.arm), t)
         if self.raycaster is not None:
             self._depth_done(block=False)
-        if "depth" in due:
+        if "depth" in due and not self._skip_depth():
             if self.raycaster is not None:
                 self._depth_done(block=True)          # the last frame first: frames are never dropped
             if self.raycaster is not None:
@@ -266,6 +273,21 @@ class SimCore:
             if self.cam_due and self.renderer.request(w.state()):
                 self.cam_due = False   # a frame that fell due while the renderer was busy
         return self.pacer.ahead(w.time)
+
+    def _skip_depth(self) -> bool:
+        """Whether the depth frame due now is skipped. A real camera makes its frames in
+        real time whatever they show; a sim that cannot cast a frame in its period (the
+        arm near the camera: up to ~170 k rays, 30-50 ms) would otherwise slow sim time
+        for everyone. So while the sim is behind its pace by more than one depth period,
+        one due frame in ``depth_keep + 1`` is left out: depth stays >= ~depth_min_rate
+        Hz of sim time (20 of 30 by default), and time stays paced. On pace, none is."""
+        if (self.depth_keep is None or self.depth_run < self.depth_keep
+                or -self.pacer.ahead(self.world.time) <= 1.0 / self.depth_rate):
+            self.depth_run += 1
+            return False
+        self.depth_run = 0
+        self.depth_skipped += 1
+        return True
 
     def rgb_wanted(self) -> bool:
         """Does the periodic frame fall due? Always when depth comes from the render; with
