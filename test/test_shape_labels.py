@@ -145,3 +145,22 @@ def test_a_confident_name_outweighs_a_misread_shape_but_not_a_clear_one():
     # the old floor (0.02) let the misread shape win
     ll[OBJECT_NAMES.index("sphere")] = -6.6
     assert S.assign([reg], [ll], floor=0.02) == {0: OBJECT_NAMES.index("lego_toy") + 1}
+
+
+def test_a_false_region_does_not_push_a_clear_one_off_its_name():
+    """Session 6 (issue 17), seen on the validation set of seed 5301: a teapot detected at 1.00
+    whose shape fits, and a false detection (teapot 0.59, no other class fits it). Made to name
+    both, the assignment gave the teapot's name to the false region and called the teapot a
+    cup; with the unnamed option (``drop``) the false region is left out instead."""
+    m = np.zeros((4, 4), bool)
+    t, cup = OBJECT_NAMES.index("teapot"), OBJECT_NAMES.index("cup")
+    sa, sb = np.zeros(7), np.zeros(7)
+    sa[t], sb[t] = 1.0, 0.59
+    a, b = S.Region(m, np.zeros(4), sa, 1.0), S.Region(m, np.zeros(4), sb, 0.59)
+    la, lb = np.full(7, -12.0), np.full(7, -12.0)
+    la[t], la[cup] = -0.6, -1.1
+    lb[t] = -1.6
+    assert S.assign([a, b], [la, lb]) == {0: cup + 1, 1: t + 1}
+    assert S.assign([a, b], [la, lb], drop=S.DROP) == {0: t + 1}
+    # alone, a poorly fitting region keeps its best name
+    assert S.assign([b], [lb], drop=S.DROP) == {0: t + 1}

@@ -52,7 +52,16 @@ round. This module combines the two.
    exists once, so regions and classes are matched by the Hungarian method
    (scipy's ``linear_sum_assignment``); a region whose total is below
    ``min_total`` (default: none) is dropped, as is any region beyond the
-   seventh.
+   seventh. Session 6 (issue 17), from the wrong labels on validation renders
+   (seeds 4301, 5301, det_dr 0-99; ``datasets/s6/diag.py``): most labels the
+   step made wrong where the detector was right were *displacements*: a false
+   detection (a fragment, an arm nearer than the sensor's range) wanted the
+   class of a clear region, and the matching, made to name every region,
+   renamed the clear one. So (a) a confident region whose detector class is
+   also its own best total by :data:`LOCK_MARGIN` keeps it when no other such
+   region claims it; (b) the other confident regions may stay unnamed, at
+   min(best - :data:`DROP`, :data:`DROP_ABS`); (c) a region with depth on
+   under :data:`MIN_DEPTH_SHARE` of its mask is named like an unsure one.
 
 Written here because it is a few lines of geometry on the catalogue's own
 dimensions and meshes; no library classifies point clouds by them.
@@ -100,6 +109,16 @@ SCORE_FLOOR = 0.002
 #: residual (a decision half-way between them); at most ROUND_POINTS points are fitted
 ROUND_SPREAD = 4.0
 ROUND_POINTS = 300
+#: shape_assignment (session 6): a confident region keeps the detector's best class, whatever the
+#: other regions need, when that class is also its own best total by at least LOCK_MARGIN and no
+#: other such region claims it
+LOCK_MARGIN = 3.0
+#: assign: a confident region may be left unnamed at a total of min(its best - DROP, DROP_ABS)
+DROP = 4.0
+DROP_ABS = -6.0
+#: a region with depth on less than this share of its mask (e.g. an arm nearer than the sensor's
+#: range) has no shape evidence: it is named like an unsure one, after the confident regions
+MIN_DEPTH_SHARE = 0.3
 
 
 @dataclass
@@ -326,10 +345,12 @@ def shape_loglik(ev: ShapeEvidence) -> np.ndarray:
 
 
 def assign(regs: Sequence[Region], logliks: Sequence[np.ndarray], floor: float = SCORE_FLOOR,
-           min_total: float = -np.inf, taken=()) -> Dict[int, int]:
+           min_total: float = -np.inf, taken=(), drop: float = np.inf) -> Dict[int, int]:
     """{region index: class id 1..7}, each class at most once (Hungarian), maximising
     log(max(score, floor)) + shape log-likelihood; a region whose total is below ``min_total``
-    is left out, and so are the class ids in ``taken``."""
+    is left out, and so are the class ids in ``taken``. ``drop``: a region may also be left
+    unnamed, at a cost of ``drop`` below its own best total (so that a region no class fits,
+    a false detection, does not push another region off its name)."""
     if not regs:
         return {}
     tot = np.array([np.log(np.maximum(r.scores, floor)) + ll for r, ll in zip(regs, logliks)])
@@ -337,8 +358,16 @@ def assign(regs: Sequence[Region], logliks: Sequence[np.ndarray], floor: float =
     if not free.any():
         return {}
     cols_free = np.nonzero(free)[0]
-    rows, cols = linear_sum_assignment(-tot[:, cols_free])
-    return {int(r): int(cols_free[c]) + 1 for r, c in zip(rows, cols) if tot[r, cols_free[c]] >= min_total}
+    cost = tot[:, cols_free]
+    if np.isfinite(drop):
+        # one "unnamed" column per region, usable by that region only
+        best = cost.max(axis=1)
+        dummy = np.full((len(regs), len(regs)), -1e9)
+        dummy[np.arange(len(regs)), np.arange(len(regs))] = np.minimum(best - drop, DROP_ABS)
+        cost = np.hstack([cost, dummy])
+    rows, cols = linear_sum_assignment(-cost)
+    return {int(r): int(cols_free[c]) + 1 for r, c in zip(rows, cols)
+            if c < len(cols_free) and tot[r, cols_free[c]] >= min_total}
 
 
 def label_by_shape(raw_dets: Sequence, depth, camera, up_cam, score_threshold: float = 0.5,
@@ -349,20 +378,37 @@ def label_by_shape(raw_dets: Sequence, depth, camera, up_cam, score_threshold: f
     labels are returned."""
     from tradedctl.perception.detector import Detection
     from tradedctl.scene.catalogue import name_of_class
+    regs, _, _, lab = shape_assignment(raw_dets, depth, camera, up_cam, score_threshold, floor, min_total)
+    out = [Detection(c, name_of_class(c), regs[i].best, regs[i].box, regs[i].mask) for i, c in lab.items()]
+    return sorted(out, key=lambda d: -d.score)
+
+
+def _depth_share(mask, depth) -> float:
+    n = np.count_nonzero(mask)
+    return float(np.count_nonzero(mask & np.isfinite(depth) & (depth > 0))) / n if n else 0.0
+
+
+def shape_assignment(raw_dets: Sequence, depth, camera, up_cam, score_threshold: float = 0.5,
+                     floor: float = SCORE_FLOOR, min_total: float = -np.inf):
+    """The steps of :func:`label_by_shape`, for it and for diagnosis: (regions, their shape
+    evidence, their class log-likelihoods, {region index: class id}). Without an up axis the
+    evidence and log-likelihoods are None and each region takes its best class not yet taken."""
     regs = regions(raw_dets, score_threshold)
     if up_cam is None or not regs:
-        seen, out = set(), []
-        for r in regs:
+        seen, lab = set(), {}
+        for i, r in enumerate(regs):
             c = int(np.argmax(r.scores)) + 1
             if c not in seen:
                 seen.add(c)
-                out.append(Detection(c, name_of_class(c), r.best, r.box, r.mask))
-        return out
+                lab[i] = c
+        return regs, None, None, lab
     # confident regions (one class at the threshold) are named first; a region kept only for
     # its objectness may then take a class that none of them took, unless it lies mostly on a
     # confident region (then it is a part of that object seen twice)
-    sure = [r for r in regs if r.best >= score_threshold]
-    weak = [r for r in regs if r.best < score_threshold
+    # a region with little depth has no shape evidence to stand on: it is named like an unsure one
+    has_depth = [_depth_share(r.mask, depth) >= MIN_DEPTH_SHARE for r in regs]
+    sure = [r for r, ok in zip(regs, has_depth) if r.best >= score_threshold and ok]
+    weak = [r for r, ok in zip(regs, has_depth) if (r.best < score_threshold or not ok)
             and not any(np.count_nonzero(r.mask & q.mask) > WEAK_OVERLAP * np.count_nonzero(r.mask) for q in sure)]
     regs = sure + weak
     # the confident regions' evidence is what it would be without the unsure ones (their
@@ -373,10 +419,24 @@ def label_by_shape(raw_dets: Sequence, depth, camera, up_cam, score_threshold: f
     union = union_sure.copy()
     for r in weak:
         union |= r.mask
-    lls = [shape_loglik(describe(r.mask, depth, camera, up_cam, others=union_sure & ~r.mask)) for r in sure]
-    lls += [shape_loglik(describe(r.mask, depth, camera, up_cam, others=union & ~r.mask)) for r in weak]
-    lab = assign(sure, lls[:len(sure)], floor=floor, min_total=min_total)
+    evs = [describe(r.mask, depth, camera, up_cam, others=union_sure & ~r.mask) for r in sure]
+    evs += [describe(r.mask, depth, camera, up_cam, others=union & ~r.mask) for r in weak]
+    lls = [shape_loglik(e) for e in evs]
+    # a confident region whose own best total is the detector's own best class, by LOCK_MARGIN,
+    # keeps that class when no other such region claims it: another region's needs (a false
+    # detection's above all) do not displace it; the rest are matched with the unnamed option
+    claims = {}
+    for i, (r, ll) in enumerate(zip(sure, lls)):
+        tot = np.log(np.maximum(r.scores, floor)) + ll
+        c = int(np.argmax(r.scores))
+        if tot[c] - np.max(np.delete(tot, c)) >= LOCK_MARGIN and tot[c] >= min_total:
+            claims.setdefault(c + 1, []).append(i)
+    locked = {v[0]: c for c, v in claims.items() if len(v) == 1}
+    rest = [i for i in range(len(sure)) if i not in locked]
+    lab_r = assign([sure[i] for i in rest], [lls[i] for i in rest], floor=floor, min_total=min_total,
+                   taken=locked.values(), drop=DROP)
+    lab = dict(locked)
+    lab.update({rest[i]: c for i, c in lab_r.items()})
     lab2 = assign(weak, lls[len(sure):], floor=floor, min_total=min_total, taken=lab.values())
     lab.update({len(sure) + i: c for i, c in lab2.items()})
-    out = [Detection(c, name_of_class(c), regs[i].best, regs[i].box, regs[i].mask) for i, c in lab.items()]
-    return sorted(out, key=lambda d: -d.score)
+    return regs, evs, lls, lab
