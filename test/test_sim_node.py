@@ -112,7 +112,13 @@ def test_the_loop_publishes_at_its_rates(core):
     got = {k: out.n.get(k, 0) - n0.get(k, 0) for k in ("clock", "joint_state", "tf", "objects", "frame")}
     assert got["clock"] in (239, 240, 241) and got["joint_state"] in (49, 50, 51)
     assert got["tf"] in (29, 30, 31) and got["objects"] in (29, 30, 31) and got["frame"] in (1, 2, 3)
-    assert out.n["static"] == 1 and [c for _, _, c in out.last["static"][0]] == ["base", core.cam.frame_id]
+    static = [c for _, _, c in out.last["static"][0]]
+    assert out.n["static"] == 1 and static[:2] == ["base", core.cam.frame_id]
+    # fixed joints' links once on /tf_static, the moving ones on /tf (as robot_state_publisher)
+    moving = {c for _, _, c in out.last["tf"][0]}
+    assert {"head_camera_link", "right_hand_link", "torso", "right_gripper"} <= set(static[2:])
+    assert {"head", "right_upper_shoulder", "right_wrist", "r_gripper_l_finger"} <= moving
+    assert not moving & set(static) and len(moving) + len(static[2:]) == 56
     assert out.n.get("gripper_state", 0) - n0.get("gripper_state", 0) in (9, 10, 11)
 
 
@@ -183,3 +189,82 @@ def test_gripper_says_what_it_holds(core):
     assert ok and "nothing grasped" in msg
     ok, msg = _serve(core, core.gripper, False)
     assert ok and msg.endswith("open")
+
+
+def test_with_raycast_depth_rgb_is_rendered_only_for_listeners_or_on_request():
+    """Issue 16: RGB at ``rgb_rate`` while someone listens, and always after a request;
+    with nobody on the RGB topics the periodic frame is skipped (depth goes on)."""
+    from tradedctl.ros.sim_node import SimCore
+
+    class Quiet(Outputs):
+        listeners = 0
+
+        def rgb_listeners(self):
+            return self.listeners
+    params = {"async_render": False, "depth_source": "raycast", "rgb_rate": 4.0, "depth_rate": 10.0,
+              "real_time_factor": 0.0, "noise": False, "objects": ["cube"], "raycast_processes": 0}
+    out = Quiet()
+    c = SimCore(lambda k, d: params.get(k, d), out)
+    try:
+        for _ in range(120):               # half a sim second, nobody listening
+            c.step()
+        assert out.n.get("frame", 0) == 0 and out.n.get("depth", 0) in (4, 5, 6)
+        ok, msg = _serve(c, c.rgb_request)
+        assert ok and "rgb frame" in msg and out.n["frame"] == 1
+        out.listeners = 1                  # a subscriber: the periodic frames come again
+        for _ in range(120):
+            c.step()
+        assert out.n["frame"] in (2, 3, 4)
+    finally:
+        c.close()
+
+
+def test_the_ray_cast_process_gives_the_frames_of_the_in_loop_caster():
+    """Issue 16: depth cast by caster processes (``raycast_processes`` 1, and 2 each casting
+    every other row) is the in-loop caster's (the default, 0) frame for frame: the same pixels,
+    the same Kinect noise, the same stamps, the arm moving through the view included."""
+    import numpy as np
+    from tradedctl.ros.sim_node import SimCore
+    from tradedctl.scene import baxter
+
+    class Frames(Outputs):
+        def __init__(self):
+            super().__init__()
+            self.frames = []
+
+        def depth(self, depth, seg, cam, t):
+            self.frames.append((round(t, 6), depth.copy(), None if seg is None else seg.copy()))
+    cores = []
+    for processes in (0, 1, 2):
+        params = {"async_render": False, "depth_source": "raycast", "rgb_rate": 0.0, "depth_rate": 30.0,
+                  "real_time_factor": 0.0, "noise": True, "objects": ["cube", "cup"], "seed": 4,
+                  "raycast_processes": processes}
+        cores.append(SimCore(lambda k, d, p=params: p.get(k, d), Frames()))
+    try:
+        assert cores[0].raycaster is None and [len(c.raycaster.workers) for c in cores[1:]] == [1, 2]
+        from tradedctl.geometry import make_pose
+        w0, arm = cores[0].world, baxter.arm_joint_names("right")
+        q0 = np.array([w0.joint_positions()[n] for n in arm])
+        above = w0.object_poses()["cube"][:3, 3] + [0.0, 0.0, 0.15]
+        q1 = w0.inverse_kinematics("right", make_pose(np.diag([1.0, -1.0, -1.0]), above))
+        q1 = np.array([q1[n] for n in arm])
+        w0.set_joint_positions(dict(zip(arm, q0)))
+        for k in range(64):                      # 2 frames at rest, then the arm swinging into view
+            for c in cores:
+                if k >= 16 and k % 8 == 0:
+                    c.world.set_joint_positions(dict(zip(arm, q0 + (q1 - q0) * min(1.0, (k - 8) / 48))))
+                c.step()
+        a = cores[0].out.frames
+        for c in cores[1:]:
+            c._depth_done(block=True)            # the frame still in flight
+            b = c.out.frames
+            assert len(a) == len(b) >= 5
+            for (ta, da, sa), (tb, db, sb) in zip(a, b):
+                assert ta == tb
+                assert np.array_equal(np.isnan(da), np.isnan(db)) and np.array_equal(da[~np.isnan(da)],
+                                                                                     db[~np.isnan(db)])
+                assert np.array_equal(sa, sb)
+        assert not np.array_equal(np.isnan(a[0][1]), np.isnan(a[-1][1]))   # the arm did come into view
+    finally:
+        for c in cores:
+            c.close()
