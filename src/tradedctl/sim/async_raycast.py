@@ -28,75 +28,32 @@ the overlap gains when the second core is busy anyway. It pays only with cores t
 """
 from __future__ import annotations
 
-import os
-import pickle
-import secrets
-import subprocess
-import sys
-import tempfile
-from multiprocessing.connection import Client, Listener
-
 import numpy as np
 
+from tradedctl.sim.child import Child, child_main
 
-def _serve(conn, kwargs):
+
+def _setup(kwargs):
     from tradedctl.sim.raycast import RaycastCamera
     from tradedctl.sim.world import World
     nthreads, rows = int(kwargs.pop("nthreads", 1)), kwargs.pop("rows", None)
     w = World(renderer="tiny", **kwargs)
     rc = RaycastCamera(w, nthreads=nthreads, rows=rows)
-    conn.send("ready")
-    while True:
-        try:
-            msg = conn.recv()
-        except (EOFError, OSError):    # the parent went away
-            break
-        if msg is None:
-            break
-        try:
-            clean = rc.cast(*msg)
-            # only this band's pixels travel back; None: nothing moved, the last band holds
-            conn.send(None if clean is None else (clean[0][rc.pixels], clean[1][rc.pixels], rc.last_rays))
-        except Exception as e:  # never die on one bad request
-            conn.send(repr(e))
-    w.close()
+
+    def cast(msg):
+        clean = rc.cast(*msg)
+        # only this band's pixels travel back; None: nothing moved, the last band holds
+        return None if clean is None else (clean[0][rc.pixels], clean[1][rc.pixels], rc.last_rays)
+    return cast, w.close
 
 
-class _Worker:
+class _Worker(Child):
     """One caster process (rows ``first, first + step, ...`` of the image)."""
 
     def __init__(self, kwargs: dict, timeout: float):
-        self._dir = tempfile.TemporaryDirectory(prefix="tradedctl_raycast_")
-        address = os.path.join(self._dir.name, "sock")
-        key = secrets.token_bytes(16)
-        listener = Listener(address, family="AF_UNIX", authkey=key)
-        env = dict(os.environ, OMP_NUM_THREADS="1")
-        args = pickle.dumps(kwargs).hex()
-        self.proc = subprocess.Popen([sys.executable, "-m", "tradedctl.sim.async_raycast", address, key.hex(), args],
-                                     env=env, stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL)
-        try:
-            listener._listener._socket.settimeout(timeout)
-            self.conn = listener.accept()
-        except OSError as e:
-            self.proc.kill()
-            raise RuntimeError(f"ray-cast process did not connect: {e}") from None
-        finally:
-            listener.close()
-        if not self.conn.poll(timeout) or self.conn.recv() != "ready":
-            self.proc.kill()
-            raise RuntimeError("ray-cast process did not start")
+        super().__init__("tradedctl.sim.async_raycast", kwargs, "ray-cast", "tradedctl_raycast_", timeout)
         self.reply = None          # this frame's answer, once in
         self.last = None           # the band of the last cast: (depth values, seg values)
-
-    def close(self):
-        try:
-            self.conn.send(None)
-        except Exception:
-            pass
-        try:
-            self.proc.wait(5)
-        except subprocess.TimeoutExpired:
-            self.proc.kill()
 
 
 class AsyncRaycaster:
@@ -189,8 +146,4 @@ class AsyncRaycaster:
 
 
 if __name__ == "__main__":
-    import signal
-    signal.signal(signal.SIGINT, signal.SIG_IGN)   # Ctrl-C goes to the parent; we stop on EOF
-    _address, _key, _args = sys.argv[1:4]
-    _conn = Client(_address, family="AF_UNIX", authkey=bytes.fromhex(_key))
-    _serve(_conn, pickle.loads(bytes.fromhex(_args)))
+    child_main(_setup)

@@ -13,60 +13,28 @@ kinematically (``World.apply_state``) and runs no physics.
 """
 from __future__ import annotations
 
-import os
-import pickle
-import secrets
-import subprocess
-import sys
-import tempfile
-from multiprocessing.connection import Client, Listener
-
+from tradedctl.sim.child import Child, child_main
 from tradedctl.sim.world import Frame
 
 
-def _serve(conn, kwargs):
+def _setup(kwargs):
     from tradedctl.sim.world import World
     w = World(**kwargs)
-    conn.send("ready")
-    while True:
-        try:
-            msg = conn.recv()
-        except (EOFError, OSError):   # the parent went away
-            break
-        if msg is None:
-            break
-        try:
-            w.apply_state(msg)
-            f = w.render()
-            conn.send((f.rgb, f.depth, f.seg, f.time))
-        except Exception as e:  # never die on one bad snapshot
-            conn.send(repr(e))
-    w.close()
+
+    def render(state):
+        w.apply_state(state)
+        f = w.render()
+        return f.rgb, f.depth, f.seg, f.time
+    return render, w.close
 
 
 class AsyncRenderer:
     """A render mirror in a child process; see the module docstring."""
 
     def __init__(self, seed: int = 0, noise: bool = False, camera=None, timeout: float = 120.0):
-        self._dir = tempfile.TemporaryDirectory(prefix="tradedctl_render_")
-        address = os.path.join(self._dir.name, "sock")
-        key = secrets.token_bytes(16)
-        listener = Listener(address, family="AF_UNIX", authkey=key)
-        env = dict(os.environ, OMP_NUM_THREADS="1")
-        args = pickle.dumps(dict(seed=seed, noise=noise, camera=camera)).hex()
-        self._proc = subprocess.Popen([sys.executable, "-m", "tradedctl.sim.renderer", address, key.hex(), args],
-                                      env=env, stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL)
-        try:
-            listener._listener._socket.settimeout(timeout)
-            self._conn = listener.accept()
-        except OSError as e:
-            self._proc.kill()
-            raise RuntimeError(f"render process did not connect: {e}") from None
-        finally:
-            listener.close()
-        if not self._conn.poll(timeout) or self._conn.recv() != "ready":
-            self._proc.kill()
-            raise RuntimeError("render process did not start")
+        self._child = Child("tradedctl.sim.renderer", dict(seed=seed, noise=noise, camera=camera), "render",
+                            "tradedctl_render_", timeout)
+        self._conn = self._child.conn
         from tradedctl.scene.camera import CameraModel
         self.camera = camera or CameraModel()
         self.busy = False
@@ -100,14 +68,7 @@ class AsyncRenderer:
         return self.poll(timeout)
 
     def close(self):
-        try:
-            self._conn.send(None)
-        except Exception:
-            pass
-        try:
-            self._proc.wait(5)
-        except subprocess.TimeoutExpired:
-            self._proc.kill()
+        self._child.close()
 
     def __del__(self):
         try:
@@ -117,8 +78,4 @@ class AsyncRenderer:
 
 
 if __name__ == "__main__":
-    import signal
-    signal.signal(signal.SIGINT, signal.SIG_IGN)   # Ctrl-C goes to the parent; we stop on EOF
-    _address, _key, _args = sys.argv[1:4]
-    _conn = Client(_address, family="AF_UNIX", authkey=bytes.fromhex(_key))
-    _serve(_conn, pickle.loads(bytes.fromhex(_args)))
+    child_main(_setup)
