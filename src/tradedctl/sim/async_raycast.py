@@ -138,12 +138,6 @@ class AsyncRaycaster:
             wk.close()
         self.workers = []
 
-    def __del__(self):
-        try:
-            self.close()
-        except Exception:
-            pass
-
 
 if __name__ == "__main__":
     child_main(_setup)

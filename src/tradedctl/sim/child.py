@@ -57,6 +57,12 @@ class Child:
         except subprocess.TimeoutExpired:
             self.proc.kill()
 
+    def __del__(self):
+        try:
+            self.close()
+        except Exception:    # half built, or at interpreter exit
+            pass
+
 
 def child_main(setup: Callable[[dict], tuple]):
     """The child's main: connect to the parent (``sys.argv``), build ``handle, close =

@@ -28,13 +28,12 @@ def _setup(kwargs):
     return render, w.close
 
 
-class AsyncRenderer:
+class AsyncRenderer(Child):
     """A render mirror in a child process; see the module docstring."""
 
     def __init__(self, seed: int = 0, noise: bool = False, camera=None, timeout: float = 120.0):
-        self._child = Child("tradedctl.sim.renderer", dict(seed=seed, noise=noise, camera=camera), "render",
-                            "tradedctl_render_", timeout)
-        self._conn = self._child.conn
+        super().__init__("tradedctl.sim.renderer", dict(seed=seed, noise=noise, camera=camera), "render",
+                         "tradedctl_render_", timeout)
         from tradedctl.scene.camera import CameraModel
         self.camera = camera or CameraModel()
         self.busy = False
@@ -44,15 +43,15 @@ class AsyncRenderer:
         """Start rendering a snapshot; False (nothing sent) when one is still in flight."""
         if self.busy:
             return False
-        self._conn.send(state)
+        self.conn.send(state)
         self.busy = True
         return True
 
     def poll(self, timeout: float = 0.0):
         """The finished Frame, or None if not ready (or failed: see ``error``)."""
-        if not self.busy or not self._conn.poll(timeout):
+        if not self.busy or not self.conn.poll(timeout):
             return None
-        out = self._conn.recv()
+        out = self.conn.recv()
         self.busy = False
         if isinstance(out, str):
             self.error = out
@@ -66,15 +65,6 @@ class AsyncRenderer:
             self.poll(timeout)
         self.request(state)
         return self.poll(timeout)
-
-    def close(self):
-        self._child.close()
-
-    def __del__(self):
-        try:
-            self.close()
-        except Exception:
-            pass
 
 
 if __name__ == "__main__":
