@@ -80,7 +80,6 @@ of them, so that each later pass masks the others at their searched poses.
 """
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -106,6 +105,14 @@ class ObjectEstimate:
     T_cam_obj: np.ndarray
     linear: np.ndarray = field(default_factory=lambda: np.zeros(3))
     angular: np.ndarray = field(default_factory=lambda: np.zeros(3))
+
+
+def surface_move(T_ref, R, t, radius: float):
+    """How far any point of a model of ``radius`` (m) can move between the pose
+    ``T_ref`` (4x4) and ``(R (..., 3, 3), t (..., 3))``: a bound, its centre's shift
+    plus radius x the turn angle; shape ``R.shape[:-2]``."""
+    c = (np.einsum("...ij,ij->...", R, T_ref[:3, :3]) - 1.0) * 0.5
+    return np.linalg.norm(t - T_ref[:3, 3], axis=-1) + radius * np.arccos(np.clip(c, -1.0, 1.0))
 
 
 class MultiObjectFilter:
@@ -226,8 +233,7 @@ class MultiObjectFilter:
         hit = cache.get(key)
         if hit is not None:
             T1, d1 = hit
-            c = min(max((float(np.trace(T1[:3, :3].T @ T[:3, :3])) - 1.0) * 0.5, -1.0), 1.0)
-            move = float(np.linalg.norm(T1[:3, 3] - T[:3, 3])) + m.radius * math.acos(c)
+            move = float(surface_move(T1, T[:3, :3], T[:3, 3], m.radius))
             z = max(float(min(T1[2, 3], T[2, 3])), 0.05)
             if move <= self.render_reuse_px * z / self.grid.f_ds:
                 return d1
@@ -254,8 +260,7 @@ class MultiObjectFilter:
             return None
         T1 = hit[0]
         r = self.models[i].radius
-        c = (np.einsum("nij,ij->n", R, T1[:3, :3]) - 1.0) * 0.5
-        move = np.linalg.norm(t - T1[:3, 3], axis=1) + r * np.arccos(np.clip(c, -1.0, 1.0))
+        move = surface_move(T1, R, t, r)
         z = min(float(T1[2, 3]), float(np.min(t[:, 2]))) - r
         if not np.all(np.isfinite(move)) or z < 0.1:
             return None
@@ -391,15 +396,24 @@ class MultiObjectFilter:
         cache = self.__dict__.setdefault("_plane_cache", {})
         T = self.mean_center_pose(i)
         key = (self.names[i], id(self.models[i]))
-        hit = cache.get(key)
+        hit = self._plane_hit(i, T, self.plane_reuse_frames - 1)
         if hit is not None:
             coef, T1, age = hit
-            if age < self.plane_reuse_frames and np.linalg.norm(T1[:3, 3] - T[:3, 3]) <= self.plane_reuse_move:
-                cache[key] = (coef, T1, age + 1)
-                return None if coef is None else plane_depth(self.grid, coef, pix)
+            cache[key] = (coef, T1, age + 1)
+            return None if coef is None else plane_depth(self.grid, coef, pix)
         coef = self._background_fit(i, pix, depth_flat, margin)
         cache[key] = (coef, np.array(T, dtype=float), 1)
         return None if coef is None else plane_depth(self.grid, coef, pix)
+
+    def _plane_hit(self, i, T, max_age: int):
+        """Object i's cached surface plane ``(coef, pose fitted at, age)`` while it still
+        holds for the mean pose ``T``: fitted at most ``max_age`` frames ago, the object
+        moved at most ``plane_reuse_move`` since; else None."""
+        hit = self.__dict__.get("_plane_cache", {}).get((self.names[i], id(self.models[i])))
+        if hit is not None and hit[2] <= max_age and \
+                np.linalg.norm(hit[1][:3, 3] - T[:3, 3]) <= self.plane_reuse_move:
+            return hit
+        return None
 
     def _surface_at(self, i, depth_flat, pixels):
         """The depth (float32) at ``pixels`` of the
@@ -412,11 +426,8 @@ class MultiObjectFilter:
         if i in frame:
             coef = frame[i]
         else:
-            cache = self.__dict__.get("_plane_cache", {})
-            hit = cache.get((self.names[i], id(self.models[i])))
-            T = self.mean_center_pose(i)
-            if hit is not None and hit[2] <= self.plane_reuse_frames and \
-                    np.linalg.norm(hit[1][:3, 3] - T[:3, 3]) <= self.plane_reuse_move:
+            hit = self._plane_hit(i, self.mean_center_pose(i), self.plane_reuse_frames)
+            if hit is not None:
                 coef = hit[0]
             else:
                 foot = np.flatnonzero(np.isfinite(self._mean_depth[i]))

@@ -62,7 +62,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from tradedctl.perception.filter_base import FilterError, MultiObjectFilter
+from tradedctl.perception.filter_base import FilterError, MultiObjectFilter, surface_move
 from tradedctl.perception.kinect_model import KinectPixelModel, OcclusionProcess
 from tradedctl.perception.object_transition import ObjectTransition, exp_so3
 from tradedctl.perception.render import PixelGrid
@@ -294,8 +294,7 @@ class ParticleFilter(MultiObjectFilter):
         calm = 0
         if P.settled_count > 0:
             sup = self._support[i] if i < len(self._support) else None
-            c = min(max((float(np.trace(b.mean[:3, :3].T @ mean[:3, :3])) - 1.0) * 0.5, -1.0), 1.0)
-            move = float(np.linalg.norm(mean[:3, 3] - b.mean[:3, 3])) + m.radius * float(np.arccos(c))
+            move = float(surface_move(b.mean, mean[:3, :3], mean[:3, 3], m.radius))
             if sup is not None and sup >= P.settle_support and move < P.settle_move:
                 calm = b.calm + 1
         new.update(R=R, t=t, v=v, logw=logw, mean=mean, age=age, time=time, calm=calm)
