@@ -24,6 +24,18 @@ from tradedctl.scene import catalogue, workspace
 DIRECTIONS = ("top", "right")
 
 
+def grab_offset(name: str, direction: str) -> np.ndarray:
+    """The nominal palm position for grabbing catalogue object ``name`` from ``direction``,
+    relative to the object's origin: 3 cm above its top; or beside it, 3.5 cm beyond half
+    its footprint, at 0.55 of its height."""
+    ex, ey, ez = catalogue.spec(name).extents
+    if direction == "top":
+        return np.array([0.0, 0.0, ez + 0.03])
+    if direction == "right":
+        return np.array([0.0, -(max(ex, ey) / 2 + 0.035), 0.55 * ez])
+    raise ValueError(f"unknown direction {direction!r}; known: {DIRECTIONS}")
+
+
 @dataclass
 class Layout:
     names: list          # catalogue names, left to right
@@ -46,14 +58,8 @@ class Layout:
 
     def grab_point(self, name: str, direction: str) -> np.ndarray:
         """Nominal palm position (base frame) for grabbing ``name`` from ``direction``."""
-        s = catalogue.spec(name)
-        p = self.positions[self.index(name)]
-        ex, ey, ez = s.extents
-        if direction == "top":
-            return p + np.array([0.0, 0.0, ez + 0.03])
-        if direction == "right":
-            return p + np.array([0.0, -(max(ex, ey) / 2 + 0.035), 0.55 * ez])
-        raise ValueError(f"unknown direction {direction!r}; known: {DIRECTIONS}")
+        offset = grab_offset(name, direction)
+        return self.positions[self.index(name)] + offset
 
 
 def random_layout(seed: int, names=None, n: int = 3) -> Layout:

@@ -321,15 +321,14 @@ GEOMETRY_TERMS = ("progress", "heading_rest", "heading_half")
 
 def grab_offsets(names) -> np.ndarray:
     """(N, 2, 3) the nominal grab points of the objects ``names`` relative to their origins,
-    top and right (``layout.Layout.grab_point``: 3 cm above the top; beside it, 3.5 cm
-    beyond half the footprint, at 0.55 of the height); :data:`AIMS` for a name the catalogue
-    does not know."""
+    top and right (:func:`tradedctl.intent.layout.grab_offset`); :data:`AIMS` for a name the
+    catalogue does not know."""
+    from tradedctl.intent.layout import grab_offset
     from tradedctl.scene import catalogue
     out = np.repeat(AIMS[None], len(names), axis=0).astype(float)
     for i, n in enumerate(names):
         if n in catalogue.CATALOGUE:
-            ex, ey, ez = catalogue.CATALOGUE[n].extents
-            out[i] = [[0.0, 0.0, ez + 0.03], [0.0, -(max(ex, ey) / 2 + 0.035), 0.55 * ez]]
+            out[i] = [grab_offset(n, "top"), grab_offset(n, "right")]
     return out
 
 
