@@ -344,6 +344,11 @@ def shape_loglik(ev: ShapeEvidence) -> np.ndarray:
     return ll
 
 
+def class_totals(r: Region, loglik: np.ndarray, floor: float = SCORE_FLOOR) -> np.ndarray:
+    """A region's total per class: log(max(detector score, floor)) + shape log-likelihood."""
+    return np.log(np.maximum(r.scores, floor)) + loglik
+
+
 def assign(regs: Sequence[Region], logliks: Sequence[np.ndarray], floor: float = SCORE_FLOOR,
            min_total: float = -np.inf, taken=(), drop: float = np.inf) -> Dict[int, int]:
     """{region index: class id 1..7}, each class at most once (Hungarian), maximising
@@ -353,7 +358,7 @@ def assign(regs: Sequence[Region], logliks: Sequence[np.ndarray], floor: float =
     a false detection, does not push another region off its name)."""
     if not regs:
         return {}
-    tot = np.array([np.log(np.maximum(r.scores, floor)) + ll for r, ll in zip(regs, logliks)])
+    tot = np.array([class_totals(r, ll, floor) for r, ll in zip(regs, logliks)])
     free = np.array([c + 1 not in set(taken) for c in range(tot.shape[1])])
     if not free.any():
         return {}
@@ -427,7 +432,7 @@ def shape_assignment(raw_dets: Sequence, depth, camera, up_cam, score_threshold:
     # detection's above all) do not displace it; the rest are matched with the unnamed option
     claims = {}
     for i, (r, ll) in enumerate(zip(sure, lls)):
-        tot = np.log(np.maximum(r.scores, floor)) + ll
+        tot = class_totals(r, ll, floor)
         c = int(np.argmax(r.scores))
         if tot[c] - np.max(np.delete(tot, c)) >= LOCK_MARGIN and tot[c] >= min_total:
             claims.setdefault(c + 1, []).append(i)
