@@ -329,6 +329,23 @@ def test_table_region_places_objects_nearer_the_robot():
     assert min(xs) < workspace.PLACEMENT_X[0]
 
 
+def test_tilted_cameras_draw_the_pitch_nearer_the_test_conditions():
+    """``--camera tilted`` (session 7): random cameras pitched 20-60 deg, most of them 25-40 deg;
+    ``random`` keeps its 10-60 deg draws."""
+    from tradedctl.perception.dataset import random_camera_pose
+
+    def pitches(mode):
+        rng = np.random.default_rng(3)
+        return np.array([np.degrees(np.arcsin(-random_camera_pose(rng, mode)[2, 2])) for _ in range(300)])
+    p = pitches("tilted")
+    assert p.min() >= 20.0 - 1e-6 and p.max() <= 60.0 + 1e-6
+    assert np.mean((p >= 25.0) & (p <= 40.0)) > 0.6
+    r = pitches("random")
+    assert r.min() < 20.0 and np.mean((r >= 25.0) & (r <= 40.0)) < 0.45
+    with pytest.raises(ValueError):
+        random_camera_pose(np.random.default_rng(0), "sideways")
+
+
 def test_paste_occluder_hides_part_of_an_object_and_keeps_depth_in_front():
     """Copy-paste occlusion: a class the image lacks is pasted over part of one of its objects;
     the segmentation names the pasted pixels, the hidden object keeps the rest, and the pasted
