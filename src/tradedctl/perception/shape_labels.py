@@ -111,8 +111,13 @@ ROUND_SPREAD = 4.0
 ROUND_POINTS = 300
 #: shape_assignment (session 6): a confident region keeps the detector's best class, whatever the
 #: other regions need, when that class is also its own best total by at least LOCK_MARGIN and no
-#: other such region claims it
-LOCK_MARGIN = 3.0
+#: other such region claims it. Session 7: 3 -> 2, the smallest margin of 1.3 / 1.6 / 2 / 2.5 / 3 that
+#: keeps a confident wrong name overruled where the shape disagrees (1.3 and 1.6 fail
+#: ``test_shape_overrules_a_confident_wrong_name``: a sphere called lego, which the lego fits loosely,
+#: locks at ~1.3-1.9). On the tuning validation sets (seeds 4301, 5301, det_dr 0-99) every margin of
+#: 1.3-3 gives the same labels; on the held-out validation sets (seeds 6301, 6401, 6501) the
+#: session-4 weights' wrong labels 8 -> 6 -> 5 at 3 / 2.5 / 2 (round-1 weights 7 -> 3), found the same.
+LOCK_MARGIN = 2.0
 #: assign: a confident region may be left unnamed at a total of min(its best - DROP, DROP_ABS)
 DROP = 4.0
 DROP_ABS = -6.0
