@@ -77,6 +77,25 @@ def test_retrieve_escapes_a_neighbour_the_fingers_graze(planner):
     assert not r.success and "start state in collision" in r.message and "sphere" in r.message
 
 
+def test_a_pre_grasp_arm_whose_descent_is_blocked_gives_way_to_another_seeds_arm(planner):
+    """Recorded from Table III (Late, seed 4, the lego after the jug): the nearest
+    collision-free pre-grasp of both top grasps descends onto the lego's estimate, while
+    the untuck seed's arm reaches the yaw-180 grasp cleanly. The ranking used to keep only
+    the nearest arm per grasp, and the pick failed as "goal unreachable"."""
+    from scipy.spatial.transform import Rotation
+
+    def pose(t, rotvec):
+        T = np.eye(4)
+        T[:3, :3], T[:3, 3] = Rotation.from_rotvec(rotvec).as_matrix(), t
+        return T
+    poses = {"lego_toy": pose([0.522, -0.2864, -0.1479], [0.0196, -0.0206, -0.787]),
+             "sphere": pose([0.704, -0.5452, -0.149], [0.1998, -0.1229, -1.7525])}
+    q0 = np.array([-0.5265, -0.8246, 0.1024, 1.2753, 0.3872, 0.9413, 0.3])
+    r = planner.plan(q0, poses, "lego_toy", "top", "grasp")
+    assert r.success, r.message
+    assert r.min_clearance >= 0.01
+
+
 def test_grasp_candidates_all_objects():
     T = np.eye(4)
     T[:3, 3] = (0.6, -0.4, -0.15)

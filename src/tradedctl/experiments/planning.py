@@ -212,11 +212,11 @@ def main(argv=None):
 
     # --- summary ------------------------------------------------------
     def summary(tag):
+        if f"{tag}_planned" not in rows[0]:        # not run (--no-komo, or KOMO missing)
+            return None
         succ = [r[f"{tag}_success"] for r in rows]
         planned = [r[f"{tag}_planned"] for r in rows]
         contact = [r[f"{tag}_planned"] and not r[f"{tag}_contact_free"] for r in rows]
-        if f"{tag}_planned" not in rows[0]:
-            return None
         t = np.array([r[f"{tag}_time"] for r in rows if np.isfinite(r.get(f"{tag}_time", np.nan))])
         dur = np.array([r[f"{tag}_duration"] for r in rows if f"{tag}_duration" in r])
         clr = np.array([r.get(f"{tag}_clearance_pb", np.nan) for r in rows if r[f"{tag}_success"]])

@@ -1,6 +1,6 @@
 """Grasp candidate ranking: IK of every candidate's pre-grasp from three
-seeds, a collision screen, the approach line solved step by step, and the
-survivors sorted by joint distance from the start."""
+seeds, a collision screen, the approach line solved step by step from each
+distinct pre-grasp arm, and the survivors sorted by joint distance from the start."""
 from __future__ import annotations
 
 import numpy as np
@@ -8,6 +8,8 @@ import numpy as np
 from tradedctl.planning.kinematics import solve_ik_batch
 from tradedctl.planning.margins import violating
 from tradedctl.scene import baxter
+
+SAME_ARM = 0.05     # rad: two IK solutions closer than this in every joint are one arm
 
 
 def line(T_a, T_b, n):
@@ -21,7 +23,12 @@ def line(T_a, T_b, n):
 
 
 def rank_candidates(kin, model, cfg, dist_tol: float, rest, q0, cands, target_index):
-    """[(candidate, q_pre, approach waypoints (A, 7))] sorted by joint distance."""
+    """[(candidate, q_pre, approach waypoints (A, 7))] sorted by joint distance.
+
+    A candidate keeps every distinct collision-free pre-grasp solution (one per seed at
+    most) into the approach screen, nearest first, and is kept with the nearest one whose
+    approach is clear: the nearest pre-grasp can be an elbow-up arm whose straight descent
+    grazes the object, while another seed's arm descends cleanly to the same grasp."""
     if not cands:
         return []
     Tp = np.array([c.T_pre for c in cands])
@@ -34,41 +41,42 @@ def rank_candidates(kin, model, cfg, dist_tol: float, rest, q0, cands, target_in
     okk = np.nonzero(ok)[0]
     if len(okk):
         ok[okk[violating(model, cfg, dist_tol, q_pre[okk])]] = False
-    best = {}
+    sols = {}                   # candidate -> [(cost, q_pre)], nearest first, distinct arms
     for k in np.nonzero(ok)[0]:
-        i = int(k % M)
-        cost = float(np.sum((q_pre[k] - q0) ** 2))
-        if i not in best or cost < best[i][0]:
-            best[i] = (cost, q_pre[k])
-    if not best:
+        sols.setdefault(int(k % M), []).append((float(np.sum((q_pre[k] - q0) ** 2)), q_pre[k]))
+    for i, lst in sols.items():
+        lst.sort(key=lambda r: r[0])
+        sols[i] = [r for j, r in enumerate(lst)
+                   if all(np.abs(r[1] - o[1]).max() > SAME_ARM for o in lst[:j])]
+    if not sols:
         return []
-    idx = sorted(best, key=lambda i: best[i][0])[:max(2 * cfg.max_candidates, 6)]
+    idx = sorted(sols, key=lambda i: sols[i][0][0])[:max(2 * cfg.max_candidates, 6)]
+    rows = [(i, cost, q) for i in idx for cost, q in sols[i]]
     A = cfg.approach_steps
-    # approach: IK along the line, the best candidates at once, step by step
-    lines = [line(cands[i].T_pre, cands[i].T_grasp, A) for i in idx]
-    q_cur = np.array([best[i][1] for i in idx])
-    ok_all = np.ones(len(idx), dtype=bool)
+    # approach: IK along the line, every row at once, step by step
+    lines = [line(cands[i].T_pre, cands[i].T_grasp, A) for i, _, _ in rows]
+    q_cur = np.array([q for _, _, q in rows])
+    ok_all = np.ones(len(rows), dtype=bool)
     appr = []
     for j in range(1, A + 1):
         q_cur, okj, _ = solve_ik_batch(kin, np.array([l_[j] for l_ in lines]), q_cur, iters=30)
         ok_all &= okj
         appr.append(q_cur.copy())
-    appr = np.stack(appr, axis=1)   # (C, A, 7)
+    appr = np.stack(appr, axis=1)   # (rows, A, 7)
     # collision screen at the pre-grasp and the grasp (fingers may touch the target at the grasp)
     fingers = np.array([b.is_finger for b in model.bodies])
-    out = []
-    cand_ids = [k for k, i in enumerate(idx) if ok_all[k]]
-    if not cand_ids:
+    row_ids = [r for r in range(len(rows)) if ok_all[r]]
+    if not row_ids:
         return []
-    bad = set(int(n) for n in violating(model, cfg, dist_tol, appr[cand_ids, -1],
+    bad = set(int(n) for n in violating(model, cfg, dist_tol, appr[row_ids, -1],
                                         skip=lambda n, b, o: o == target_index and fingers[b]))
-    for k, cid in enumerate(cand_ids):
-        if k in bad:
+    out = {}
+    for k, r in enumerate(row_ids):
+        i, cost, qp = rows[r]
+        if k in bad or i in out:    # rows of a candidate come nearest first
             continue
-        i = idx[cid]
-        jump = np.abs(np.diff(np.vstack([best[i][1], appr[cid]]), axis=0)).max()
+        jump = np.abs(np.diff(np.vstack([qp, appr[r]]), axis=0)).max()
         if jump > 0.5:   # a wrist flip inside the approach: not a straight line
             continue
-        out.append((best[i][0], cands[i], best[i][1], appr[cid]))
-    out.sort(key=lambda r: r[0])
-    return [(c_, qp, ap) for _, c_, qp, ap in out]
+        out[i] = (cost, cands[i], qp, appr[r])
+    return [(c_, qp, ap) for _, c_, qp, ap in sorted(out.values(), key=lambda r: r[0])]
