@@ -268,7 +268,7 @@ def main(argv=None):
         return
     if a.teleop_rotation:
         from tradedctl.experiments.tracking_robustness import teleop_rotation
-        res = teleop_rotation(a)
+        res = teleop_rotation(a, CONFIGS)
         print("RESULT " + " ".join(f"{k}={v:.2f}" for k, v in res.items()))
         return
     if a.robustness:

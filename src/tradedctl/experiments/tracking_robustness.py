@@ -395,7 +395,7 @@ def _track_while_stepping(world, adapters, kind):
     world.step = stepping
 
 
-def teleop_rotation(a):
+def teleop_rotation(a, configs=None):
     """Rotation error of the asymmetric objects (teapot, jug, cup, lego_toy)
     over whole in-process teleop episodes (``control.episode.run_episode``,
     the library objects the nodes use; normal user, early mode, episode seeds
@@ -429,7 +429,9 @@ def teleop_rotation(a):
     reports that is in the world and not in the gripper ("all"); "claimed"
     are those of them not flagged ``lost`` in that frame's state (a lost
     object is held and published with ``lost`` set: a client is told not to
-    trust it)."""
+    trust it). ``configs``: {kind: params dict} replacing the package's
+    ``config/<kind>_tracker.yaml`` (``--config kind=file.yaml``), as for the
+    other parts of the benchmark."""
     from tradedctl.control import adapters
     from tradedctl.control.episode import Pipeline, run_episode
     from tradedctl.sim.world import World
@@ -447,6 +449,9 @@ def teleop_rotation(a):
 
         def init(self, world, *args, **kw):
             orig_init(self, world, *args, **kw)
+            if (configs or {}).get(kind) is not None:
+                from tradedctl.perception.tracking import MultiObjectTracker
+                self.tracker = MultiObjectTracker(kind, params=configs[kind], camera=world.camera, seed=self.seed)
             upd = self.tracker.update
             perc, policy = self, ReinitPolicy(1.0, 8.0)
 
