@@ -20,8 +20,13 @@ particle_filter:
   # (only 1.0: no smoothing), center_object_frame (only true); other values stop the node
   max_kl_divergence: 2.0
   # extension: per-object pixel budget; an object that would cover more
-  # pixels uses every s-th row/column (0 = all, DBOT)
-  max_pixels: 100
+  # pixels uses every s-th row/column (0 = all, DBOT). 200 as the Gaussian
+  # tracker's (session 7; was 100): at 100 the jug (~150 pixels) was scored on
+  # every 2nd row and column, a quarter of its pixels, too few of its handle
+  # to tell its yaw: started 10-20 deg off on a static scene it stayed 20 deg
+  # off, at 200 it comes back to 5-8 deg (teleop episode seeds 3-5, not the
+  # reported ones: claimed-frame rotation p95 16.5 -> 13.0 deg, the jug's 19.5 -> 11.8)
+  max_pixels: 200
   # extensions for initial poses 2-6 cm / 10-30 deg off (particle_filter.py's docstring):
   # scatter the initial particles (linear m, angular rad; DBOT: 0), use
   # initial_sample_count of them during the first anneal_frames frames of a

@@ -248,3 +248,44 @@ def test_lego_on_the_table_keeps_its_tilt(kind):
         err[alt] = float(np.median(rot))
     print(f"{kind}: lego median rotation error, surface alternative {err[True]:.1f} deg, 'nothing there' {err[False]:.1f}")
     assert err[True] < 4.0, err
+
+
+def test_particle_jug_yaw_comes_back_with_its_pixel_budget():
+    """Session 7's jug: on the first scene of teleop episode seed 3 (a
+    diagnosis seed, not a reported one) the jug (~150 pixels at factor 4)
+    started 10 deg off in yaw. With a pixel budget of 100 the particle filter
+    scored it on every 2nd row and column, too few of its handle's pixels,
+    and it went on to ~20 deg; with the package's budget (200, as the
+    Gaussian tracker's) it comes back. The old budget is run too, as the
+    printed baseline (not asserted)."""
+    from tradedctl.control.episode import episode_objects
+    from tradedctl.perception.tracking import default_params
+    from tradedctl.sim.world import World
+    w = World(seed=3, noise=True)
+    try:
+        w.reset_robot("right")
+        names = episode_objects(3)
+        w.set_scene(names, seed=3)
+        src = SimFrames(w, static=True, seed=10)
+        gt = src.ground_truth()
+        frames = [(t, d) for _, t, d in src.frames(60)]
+        cam = w.camera
+    finally:
+        w.close()
+    assert "jug" in names
+    start = gt["jug"] @ make_pose(rot_z(math.radians(-10.0)), (0, 0, 0))
+    err = {}
+    for budget in (None, 100):
+        P = default_params("particle")
+        if budget is not None:
+            P["particle_filter"]["max_pixels"] = budget
+        tr = MultiObjectTracker("particle", params=P, camera=cam, seed=3)
+        tr.track([TrackRequest(n, spec(n).mesh_path, start if n == "jug" else gt[n]) for n in names])
+        rot = []
+        for t, d in frames:
+            st = {s.name: s for s in tr.update(d, t)}
+            rot.append(metrics.rotation_error("jug", st["jug"].T_cam_obj, gt["jug"]))
+        err[budget] = float(np.median(rot[-15:]))
+    print(f"jug rotation error, last 0.5 s: budget {default_params('particle')['particle_filter']['max_pixels']} "
+          f"{err[None]:.1f} deg, budget 100 {err[100]:.1f} deg")
+    assert err[None] < 10.0, err

@@ -493,7 +493,8 @@ def teleop_rotation(a, configs=None):
                             errs_ok.append(e)
                         rows.append(dict(tracker=kind, episode=episode["i"], name=s.name, time=float(time), rot=e,
                                          lost=bool(s.lost), confidence=float(s.confidence),
-                                         pos=float(np.linalg.norm(s.T_cam_obj[:3, 3] - (T_cb @ truth[s.name])[:3, 3]))))
+                                         pos=float(np.linalg.norm(s.T_cam_obj[:3, 3] - (T_cb @ truth[s.name])[:3, 3])),
+                                         truth=[float(x) for x in truth[s.name][:3, 3]]))
                 if reinit:
                     refind(out, time)
                 return out
