@@ -223,3 +223,33 @@ def test_the_ros_robot_backs_out_along_the_reversed_trajectory():
     assert [p.time_from_start.to_sec() for p in back.points] == pytest.approx([0.0, 1.5, 2.5])
     assert [list(p.positions) for p in back.points] == [[1.0, -1.0], [0.5, -0.5], [0.0, 0.0]]
     assert list(back.points[1].velocities) == [-0.4, 0.4] and sent[0].duration == pytest.approx(2.5)
+
+
+def test_the_in_process_clock_charges_the_computation_not_the_machines_load():
+    """adapters.compute_seconds: a call's wall seconds, bounded by its CPU seconds (a loaded
+    machine's waiting is not the robot's); LibraryPlanner and LibraryPerception put that on the clock."""
+    import time
+    from types import SimpleNamespace
+    from tradedctl.control import adapters
+    assert adapters.compute_seconds(5.0, 0.4) == 0.4          # single-threaded under load: the CPU seconds
+    assert adapters.compute_seconds(0.3, 1.2) == 0.3          # multi-threaded on free cores: the wall seconds
+    assert adapters.compute_seconds(0.2, -1e-9) == 0.0
+
+    class Planner:                                             # waits (as under load), computes nothing
+        def plan(self, q, objects, name, direction, motion):
+            time.sleep(0.2)
+            return SimpleNamespace(success=True, message="", planning_time=0.2, times=np.array([0.0, 1.5]))
+    world = SimpleNamespace(joint_positions=lambda: {n: 0.0 for n in adapters.baxter.arm_joint_names("right")})
+    clock = adapters.SimClock()
+    p = adapters.LibraryPlanner(Planner(), world, SimpleNamespace(objects=lambda: {}), clock).plan("cup", "top", "grasp")
+    assert p.success and p.planning_time < 0.05 and clock.t == p.planning_time and p.duration == 1.5
+
+    class Initializer:
+        def find(self, rgb, depth, names, camera=None):
+            time.sleep(0.2)
+            return SimpleNamespace(found=[], missing={"cup": "not seen"})
+    per = adapters.LibraryPerception.__new__(adapters.LibraryPerception)
+    per.world = SimpleNamespace(render=lambda: SimpleNamespace(rgb=None, depth=None), camera=None)
+    per.init, per.clock, per._found = Initializer(), adapters.SimClock(), {}
+    f = per.find(["cup"])
+    assert 0.0 <= per.clock.t < 0.05 and "cup" in f.message

@@ -6,6 +6,18 @@ The clock is the episode's time: planning adds the planner's measured
 seconds (a real robot waits for them), perception adds the measured seconds of
 a find (the node's ``find_objects`` call takes them too), robot motion adds the
 sim seconds it took.
+
+Measured seconds are :func:`compute_seconds`: the wall seconds, but never more
+than the CPU seconds this process spent in the call (session 7). The benchmarks
+run on a shared machine; at nice 19 under load 5-11, a find that needs 0.3-0.6 s
+of CPU took 3-19 wall seconds and a plan that needs 0.1 s took 0.7-4.2 s
+(``logs/s7/t3diag.py``, Table III episodes on seeds 20-22), so an episode's
+duration measured the other jobs' load more than the robot: A -> B Table III
+seeds 7-10 had Early pauses of 3-5.4 s between picks where the other rounds had
+1-1.5 s. What a dedicated robot computer waits for is the computation itself: the
+CPU seconds of a single-threaded call under contention, the wall seconds of a
+multi-threaded one on free cores (then the CPU seconds are the larger). The
+``--ros`` episodes run in real time and are not affected.
 """
 from __future__ import annotations
 
@@ -16,6 +28,25 @@ import numpy as np
 
 from tradedctl.control.ports import Found, Gripper, Plan
 from tradedctl.scene import baxter, catalogue
+
+
+def compute_seconds(wall: float, cpu: float) -> float:
+    """Seconds a call's computation costs the episode: ``min(wall, cpu)`` (see the module
+    docstring), never negative."""
+    return max(0.0, min(float(wall), float(cpu)))
+
+
+class _Timed:
+    """Wall and process CPU seconds of a ``with`` block; ``seconds``: :func:`compute_seconds`."""
+
+    def __enter__(self):
+        self.w0, self.c0 = time.perf_counter(), time.process_time()
+        return self
+
+    def __exit__(self, *exc):
+        self.wall, self.cpu = time.perf_counter() - self.w0, time.process_time() - self.c0
+        self.seconds = compute_seconds(self.wall, self.cpu)
+        return False
 
 
 class SimClock:
@@ -53,10 +84,10 @@ class LibraryPerception:
         return {s.name: self._T_bc() @ s.T_cam_obj for s in self.tracker.states()}
 
     def find(self, names) -> Found:
-        t0 = time.perf_counter()
-        frame = self.world.render()
-        res = self.init.find(frame.rgb, frame.depth, list(names), camera=self.world.camera)
-        self.clock.t += time.perf_counter() - t0
+        with _Timed() as tm:
+            frame = self.world.render()
+            res = self.init.find(frame.rgb, frame.depth, list(names), camera=self.world.camera)
+        self.clock.t += tm.seconds
         self._found = {f.name: f.T_mesh for f in res.found}
         return Found({n: self._T_bc() @ T for n, T in self._found.items()},
                      "; ".join(f"{n}: {why}" for n, why in res.missing.items()))
@@ -93,11 +124,13 @@ class LibraryPlanner:
 
     def plan(self, object_name, direction, motion) -> Plan:
         q = self.world.joint_positions()
-        res = self.planner.plan(np.array([q[n] for n in self.joints]), self.perception.objects(),
-                                object_name, direction, motion)
-        self.clock.t += res.planning_time
+        with _Timed() as tm:
+            res = self.planner.plan(np.array([q[n] for n in self.joints]), self.perception.objects(),
+                                    object_name, direction, motion)
+        spent = compute_seconds(res.planning_time, tm.cpu)   # the planner's own wall seconds, CPU-bounded
+        self.clock.t += spent
         dur = float(res.times[-1]) if res.success and len(res.times) else 0.0
-        return Plan(res.success, res.message, res.planning_time, res, dur)
+        return Plan(res.success, res.message, spent, res, dur)
 
 
 class WorldRobot:

@@ -14,7 +14,9 @@ still reports) -> ``TradedControl`` (``Supervisor``: Early / Late, acting on
 
 The clock is the episode's time: the user's demonstration runs in its own
 time (frame stamps), planning and finding objects add their measured
-wall-clock seconds (as a real robot would wait for them) and robot motion
+seconds (as a real robot would wait for them; wall seconds bounded by the CPU
+seconds, so that a loaded machine does not lengthen the episode:
+``adapters.compute_seconds``) and robot motion
 adds the sim seconds it took. The robot starts moving as soon as its plan is
 ready; in Early mode that is while the user is still demonstrating. A pick is
 over when both the robot is done and the demonstration has ended; the user
