@@ -174,9 +174,20 @@ def test_goal_geometry_is_per_object_and_fits_a_known_mixing():
     assert g.shape == (50, 4, len(GEOMETRY_TERMS))
     perm = [2, 0, 3, 1]
     assert np.allclose(goal_geometry(o[:, perm]), g[:, perm])
-    geo = {"terms": list(GEOMETRY_TERMS), "net_scale": 0.5, "weights": [3.0, 1.0, -0.5]}
+    geo = {"terms": list(GEOMETRY_TERMS), "net_scale": 0.5, "weights": [3.0, 1.0, -0.5, 0.7]}
     lo = rng.normal(size=(50, 4))
     assert np.allclose(object_logits(lo[:, perm], o[:, perm], 2.0, geo), object_logits(lo, o, 2.0, geo)[:, perm])
+    # a model calibrated before the 1/6 s heading (session 6: three terms, no "terms" key or its three)
+    old = {"net_scale": 0.5, "weights": [3.0, 1.0, -0.5]}
+    want = 0.5 * lo + g[..., :3] @ np.array(old["weights"])
+    assert np.allclose(object_logits(lo, o, 2.0, old), want)
+    assert np.allclose(object_logits(lo, o, 2.0, dict(old, terms=list(GEOMETRY_TERMS[:3]))), want)
+    # each term is the one its name says: the 1/6 s heading is the larger cosine of columns 10-11
+    assert np.allclose(goal_geometry(o, terms=("heading_sixth",))[..., 0], o[..., 10:12].max(-1))
+    with pytest.raises(ValueError):
+        object_logits(lo, o, 2.0, dict(old, terms=["progress", "no_such_term", "heading_half"]))
+    with pytest.raises(ValueError):
+        object_logits(lo, o, 2.0, dict(old, terms=list(GEOMETRY_TERMS)))     # 4 terms, 3 weights
     assert np.allclose(object_logits(lo, o, 2.0, None), lo / 2.0)
     # the palm at an object's upper aim point: its progress share is d / (d + 5 cm)
     one = np.zeros((1, 1, N_OBJECT))

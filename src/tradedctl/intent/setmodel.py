@@ -316,7 +316,30 @@ def goal_evidence(hand, objects, obj, direction, heading: bool = True, heights=N
 #: the fixed aim points of the features (:data:`AIMS`) instead of the catalogue's grab points
 #: (per-frame 89.2 % instead of 90.6 %, both right 96.5 %: a tall object's grab points are
 #: far from them), the unnormalised progress (87.6 %), the headings alone (87.7 %).
-GEOMETRY_TERMS = ("progress", "heading_rest", "heading_half")
+#:
+#: Session 7: a fourth term, the palm's heading toward the object over the last 1/6 s (the
+#: cosine of the features' 1/6 s displacement to its aim points), mixed jointly with the
+#: others as before (the same fit, on the training family's validation persons). Family B's
+#: transport heads for a pre-grasp point and then turns toward the object; the recent heading
+#: shows that turn before the 1/2 s one does. Validation persons of the other family (user
+#: seeds 3225-3296, 72 a kind, 1152 reaches each), per-frame object over the moving part,
+#: 3 terms -> 4: A-trained model on B Normal / Noisy / Biased 90.6 / 89.9 / 89.2 -> 90.9 /
+#: 90.0 / 89.6 %, B-trained on A 88.7 / 87.7 / 86.9 -> 89.5 / 87.9 / 87.7 %; both right
+#: unchanged or up (98.1 / 98.4 / 97.0 -> 98.3 / 98.5 / 97.0 %, B on A unchanged), decided
+#: unchanged; with 5 objects (24 persons a family, seeds 3601-3624) 80.8 -> 81.2 % and
+#: 79.9 -> 80.7 %, both right 95.2 -> 95.6 % and 99.4 -> 99.6 %. Tried there and not taken
+#: (``logs/s7``): a sticky-HMM filter over the goal object on these probabilities,
+#: p_t ~ ((1 - eps) p_{t-1} + eps / N) exp(beta z_t), whose (eps, beta) fitted by NLL on the
+#: training family's validation came out the identity (eps = 1, beta = 1: no filtering) for
+#: both models; with filtering the per-frame accuracy fell (0.3, 0.3: 88.7 -> 88.5 %): the
+#: windowed features already carry 1 s of the past, and the network's errors last as long as
+#: the part of the reach that misleads it, so accumulating them does not average them out.
+#: A product of experts (the geometry fitted alone, added to the temperature-scaled logits):
+#: +1.2 for the B-trained model but +0.1 for the A-trained one; more terms (the closing shares,
+#: the distance ratio): within 0.3 of these.
+GEOMETRY_TERMS = ("progress", "heading_rest", "heading_half", "heading_sixth")
+#: The terms of a model calibrated before session 7 (metadata without ``heading_sixth``).
+GEOMETRY_TERMS_S6 = GEOMETRY_TERMS[:3]
 
 
 def grab_offsets(names) -> np.ndarray:
@@ -332,30 +355,44 @@ def grab_offsets(names) -> np.ndarray:
     return out
 
 
-def goal_geometry(objects, offsets=None) -> np.ndarray:
-    """(..., N, 3) the :data:`GEOMETRY_TERMS` of object features (..., N, N_OBJECT): computed
-    from the features alone, so streaming and batch give the same numbers. ``offsets``:
-    (N, 2, 3) the objects' grab points (:func:`grab_offsets`; None: :data:`AIMS`)."""
+def goal_geometry(objects, offsets=None, terms=GEOMETRY_TERMS) -> np.ndarray:
+    """(..., N, len(terms)) the geometry ``terms`` (of :data:`GEOMETRY_TERMS`) of object features
+    (..., N, N_OBJECT): computed from the features alone, so streaming and batch give the same
+    numbers. ``offsets``: (N, 2, 3) the objects' grab points (:func:`grab_offsets`; None: :data:`AIMS`)."""
     o = np.asarray(objects, dtype=np.float64)
     r, q = o[..., 0:3] / MAG, o[..., 4:7] / MAG                 # palm -> object, reference -> object (m)
     aims = np.broadcast_to(AIMS, (o.shape[-2], 2, 3)) if offsets is None else np.asarray(offsets, float)
-    share = []
-    for k in range(2):
-        start = np.linalg.norm(q + aims[:, k], axis=-1)
-        share.append((start - np.linalg.norm(r + aims[:, k], axis=-1)) / (start + 0.05))
-    return np.stack([np.maximum(*share), o[..., 8:10].max(-1), o[..., 12:14].max(-1)], -1)
+    out = []
+    for name in terms:
+        if name == "progress":
+            share = []
+            for k in range(2):
+                start = np.linalg.norm(q + aims[:, k], axis=-1)
+                share.append((start - np.linalg.norm(r + aims[:, k], axis=-1)) / (start + 0.05))
+            out.append(np.maximum(*share))
+        elif name == "heading_rest":
+            out.append(o[..., 8:10].max(-1))
+        elif name == "heading_sixth":
+            out.append(o[..., 10:12].max(-1))
+        elif name == "heading_half":
+            out.append(o[..., 12:14].max(-1))
+        else:
+            raise ValueError(f"unknown geometry term {name!r}; known: {GEOMETRY_TERMS}")
+    return np.stack(out, -1)
 
 
 def object_logits(lo, objects, T_object: float = 1.0, geometry=None, offsets=None) -> np.ndarray:
     """Calibrated object logits (..., N) from the network's ``lo`` (..., N): ``lo / T_object``,
-    or with ``geometry`` (the model's metadata: ``net_scale``, ``weights`` of
-    :data:`GEOMETRY_TERMS`) ``net_scale * lo + weights . goal_geometry(objects, offsets)``."""
+    or with ``geometry`` (the model's metadata: ``terms`` (default :data:`GEOMETRY_TERMS_S6`),
+    ``net_scale``, ``weights`` of the terms) ``net_scale * lo + weights . goal_geometry(objects,
+    offsets, terms)``."""
     lo = np.asarray(lo, dtype=np.float64)
     if not geometry:
         return lo / T_object
-    if tuple(geometry.get("terms", GEOMETRY_TERMS)) != GEOMETRY_TERMS:
-        raise ValueError(f"geometry terms {geometry.get('terms')} are not {GEOMETRY_TERMS}")
-    return float(geometry["net_scale"]) * lo + goal_geometry(objects, offsets) @ np.asarray(geometry["weights"], float)
+    terms = tuple(geometry.get("terms", GEOMETRY_TERMS_S6))
+    if not set(terms) <= set(GEOMETRY_TERMS) or len(terms) != len(geometry["weights"]):
+        raise ValueError(f"geometry terms {terms} must be of {GEOMETRY_TERMS}, one weight each")
+    return float(geometry["net_scale"]) * lo + goal_geometry(objects, offsets, terms) @ np.asarray(geometry["weights"], float)
 
 
 def _base_arrays(arr: HandArrays, mapping: LeapMapping):
