@@ -21,7 +21,7 @@ particle_filter:
   max_kl_divergence: 2.0
   # extension: per-object pixel budget; an object that would cover more
   # pixels uses every s-th row/column (0 = all, DBOT). 200 as the Gaussian
-  # tracker's (session 7; was 100): at 100 the jug (~150 pixels) was scored on
+  # tracker's (session 7; was 100): at 100 the jug (101-200 pixels) was scored on
   # every 2nd row and column, a quarter of its pixels, too few of its handle
   # to tell its yaw: started 10-20 deg off on a static scene it stayed 20 deg
   # off, at 200 it comes back to 5-8 deg (teleop episode seeds 3-5, not the

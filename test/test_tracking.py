@@ -252,7 +252,7 @@ def test_lego_on_the_table_keeps_its_tilt(kind):
 
 def test_particle_jug_yaw_comes_back_with_its_pixel_budget():
     """Session 7's jug: on the first scene of teleop episode seed 3 (a
-    diagnosis seed, not a reported one) the jug (~150 pixels at factor 4)
+    diagnosis seed, not a reported one) the jug (101-200 pixels at factor 4)
     started 10 deg off in yaw. With a pixel budget of 100 the particle filter
     scored it on every 2nd row and column, too few of its handle's pixels,
     and it went on to ~20 deg; with the package's budget (200, as the
