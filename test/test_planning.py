@@ -56,6 +56,20 @@ def test_retrieve_lifts(planner, scene):
     assert z[-1] - z[0] >= 0.1
 
 
+def test_retrieve_lifts_an_object_whose_estimate_sank_into_the_table(planner, scene):
+    """The closed fingers hide the object; a tracker estimate 3 cm too low put the held
+    hull inside the table and the lift failed ("right_gripper within -0.6 cm of table", a
+    Table III pick over ROS). The held object is raised onto the table top instead."""
+    g = planner.plan(Q0, scene, "cube", "top", "grasp")
+    assert g.success, g.message
+    sunk = dict(scene)
+    sunk["cube"] = scene["cube"].copy()
+    sunk["cube"][2, 3] -= 0.03
+    r = planner.plan(g.positions[-1], sunk, "cube", "top", "retrieve")
+    assert r.success, r.message
+    assert planner.kin.fk(r.positions)[-1, 2, 3] - planner.kin.fk(g.positions[-1])[2, 3] >= 0.1
+
+
 def test_retrieve_escapes_a_neighbour_the_fingers_graze(planner):
     """Fingers closed on the target that sit shallowly (< 2 cm) inside a neighbour's
     estimate (a tracker a few mm off, objects that touch) lift out of it; deeper is still

@@ -80,7 +80,14 @@ def plan_retrieve(p, q0, poses, target, t0):
     err, escape = start_collision(p.model, q0, escapable=tuple(n for n in poses if n != target))
     if err:
         return failed(err, t0, p.joint_names)
-    p.model.add_held(held_body(target, invert(T_tcp) @ poses[target], p.kin.tcp_link))
+    # the held object cannot start inside the table: a tracker whose estimate the closed
+    # fingers pushed lower (they hide the object) is corrected upward, or the lift starts
+    # with the held hull in the table and fails as "right_gripper within -x cm of table"
+    T_held = poses[target].copy()
+    v_obj, _ = object_hull(target)
+    T_held[2, 3] += max(0.0, workspace.TABLE_TOP_Z - float((v_obj @ T_held[:3, :3].T + T_held[:3, 3])[:, 2].min()))
+    T_tcp_obj = invert(T_tcp) @ T_held
+    p.model.add_held(held_body(target, T_tcp_obj, p.kin.tcp_link))
     held = np.array([b.is_held for b in p.model.bodies])
     fingers = np.array([b.is_finger for b in p.model.bodies])
     near_tcp = np.array([b.is_gripper for b in p.model.bodies])
@@ -102,8 +109,6 @@ def plan_retrieve(p, q0, poses, target, t0):
     # drop-off: the grasp orientation at the drop-off position, yawed if needed, the TCP
     # raised where the held object would hang lower than dropoff_min_height above the
     # table top (tall objects taken high: the jug at its rim, the teapot at its knob)
-    T_tcp_obj = invert(T_tcp) @ poses[target]
-    v_obj, _ = object_hull(target)
     drops = []
     for yaw in np.deg2rad([0, 30, -30, 60, -60, 90, -90, 120, -120, 180]):
         D = make_pose(rot_z(yaw) @ T_tcp[:3, :3], cfg.dropoff_position)
