@@ -10,7 +10,7 @@ import time
 
 import numpy as np
 
-from tradedctl.geometry import invert, make_pose, rot_z
+from tradedctl.geometry import invert, make_pose, rot_z, transform_points
 from tradedctl.planning import grasps as grasp_lib
 from tradedctl.planning.collision import (held_body, object_hull, object_obstacle, robot_fixed_obstacles,
                                          table_obstacle)
@@ -83,9 +83,12 @@ def plan_retrieve(p, q0, poses, target, t0):
     # the held object cannot start inside the table: a tracker whose estimate the closed
     # fingers pushed lower (they hide the object) is corrected upward, or the lift starts
     # with the held hull in the table and fails as "right_gripper within -x cm of table"
-    T_held = poses[target].copy()
     v_obj, _ = object_hull(target)
-    T_held[2, 3] += max(0.0, workspace.TABLE_TOP_Z - float((v_obj @ T_held[:3, :3].T + T_held[:3, 3])[:, 2].min()))
+
+    def lowest(T_obj):          # the held hull's lowest point (base z) with the object at T_obj
+        return float(transform_points(T_obj, v_obj)[:, 2].min())
+    T_held = poses[target].copy()
+    T_held[2, 3] += max(0.0, workspace.TABLE_TOP_Z - lowest(T_held))
     T_tcp_obj = invert(T_tcp) @ T_held
     p.model.add_held(held_body(target, T_tcp_obj, p.kin.tcp_link))
     held = np.array([b.is_held for b in p.model.bodies])
@@ -112,9 +115,7 @@ def plan_retrieve(p, q0, poses, target, t0):
     drops = []
     for yaw in np.deg2rad([0, 30, -30, 60, -60, 90, -90, 120, -120, 180]):
         D = make_pose(rot_z(yaw) @ T_tcp[:3, :3], cfg.dropoff_position)
-        M = D @ T_tcp_obj
-        low = float((v_obj @ M[:3, :3].T + M[:3, 3])[:, 2].min())
-        D[2, 3] += max(0.0, workspace.TABLE_TOP_Z + cfg.dropoff_min_height - low)
+        D[2, 3] += max(0.0, workspace.TABLE_TOP_Z + cfg.dropoff_min_height - lowest(D @ T_tcp_obj))
         drops.append(D)
     qd, okd, _ = solve_ik_batch(p.kin, np.array(drops), np.broadcast_to(q_l, (len(drops), 7)), iters=80)
     timing["ik"] = time.perf_counter() - ts
