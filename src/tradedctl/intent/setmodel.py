@@ -162,6 +162,8 @@ APPROACH = 1.0 / 3.0
 #: displacement of 50 ms means, as much as a slow hand's motion (first tried: 1 cm over
 #: 1/6 s, which held half the Noisy validation reaches of the training family undecided).
 STILL, HEADING_MARGIN = 0.03, 0.1
+COL_COS_REST = slice(8, 10)     # per-object features: cosines of the displacement since the reference to the aims
+COL_COS_SIXTH = slice(10, 12)   # per-object features: cosines of the 1/6 s displacement to the aims
 COL_COS_LAG = slice(12, 14)     # per-object features: cosines of the 1/2 s displacement to the aims
 COL_DISP_LAG = slice(6, 9)      # hand features: the palm's 1/2 s displacement (x MAG)
 
@@ -340,6 +342,8 @@ def goal_evidence(hand, objects, obj, direction, heading: bool = True, heights=N
 GEOMETRY_TERMS = ("progress", "heading_rest", "heading_half", "heading_sixth")
 #: The terms of a model calibrated before session 7 (metadata without ``heading_sixth``).
 GEOMETRY_TERMS_S6 = GEOMETRY_TERMS[:3]
+#: The heading terms' per-object feature columns.
+_HEADING_COLUMNS = {"heading_rest": COL_COS_REST, "heading_sixth": COL_COS_SIXTH, "heading_half": COL_COS_LAG}
 
 
 def grab_offsets(names) -> np.ndarray:
@@ -370,12 +374,8 @@ def goal_geometry(objects, offsets=None, terms=GEOMETRY_TERMS) -> np.ndarray:
                 start = np.linalg.norm(q + aims[:, k], axis=-1)
                 share.append((start - np.linalg.norm(r + aims[:, k], axis=-1)) / (start + 0.05))
             out.append(np.maximum(*share))
-        elif name == "heading_rest":
-            out.append(o[..., 8:10].max(-1))
-        elif name == "heading_sixth":
-            out.append(o[..., 10:12].max(-1))
-        elif name == "heading_half":
-            out.append(o[..., 12:14].max(-1))
+        elif name in _HEADING_COLUMNS:        # the palm's heading toward the nearer aim point
+            out.append(o[..., _HEADING_COLUMNS[name]].max(-1))
         else:
             raise ValueError(f"unknown geometry term {name!r}; known: {GEOMETRY_TERMS}")
     return np.stack(out, -1)
