@@ -164,3 +164,36 @@ def test_a_false_region_does_not_push_a_clear_one_off_its_name():
     assert S.assign([a, b], [la, lb], drop=S.DROP) == {0: t + 1}
     # alone, a poorly fitting region keeps its best name
     assert S.assign([b], [lb], drop=S.DROP) == {0: t + 1}
+
+
+def test_a_mask_that_spills_past_the_object_reads_the_objects_shape(monkeypatch):
+    """Session 8 (issue 17), seen on pitch-25-35 validation renders (seed 8101): the detector's
+    mask of a small object spills a few pixels past its outline onto the table behind it, whose
+    points made a 4 cm cube 8-12 cm tall and 13-33 cm wide. The shape is read on the mask's part
+    on one surface (:func:`surface_piece`); without the cut (``DEPTH_JUMP`` 0) it is not."""
+    from scipy.ndimage import binary_dilation
+    cam, depth, seg, up = _scene(30.0, noise_seed=2)
+    other = seg > 0
+    c = OBJECT_NAMES.index("cube") + 1
+    spill = binary_dilation(seg == c, iterations=3)
+    assert np.count_nonzero(spill & (seg != c)) > 0.3 * np.count_nonzero(seg == c)
+    ev = S.describe(spill, depth, cam, up, others=other & ~spill)
+    assert abs(ev.top - 0.04) < 0.01 and ev.extent < S._max_extent("cube") + S.EXTENT_TOL
+    ll = S.shape_loglik(ev)
+    assert int(np.argmax(ll)) in (OBJECT_NAMES.index("cube"), OBJECT_NAMES.index("lego_toy"))
+    monkeypatch.setattr(S, "DEPTH_JUMP", 0.0)
+    ev0 = S.describe(spill, depth, cam, up, others=other & ~spill)
+    assert ev0.extent > 0.08
+
+
+def test_a_top_lower_than_a_class_counts_less_than_a_higher_one():
+    """Session 8: a partly hidden jug shows a lower top than its own (an arm over its upper part);
+    no object shows a higher top than its own. Below a class's height the sigma is HEIGHT_LOW
+    times wider."""
+    jug = OBJECT_NAMES.index("jug")
+    H = S._resting_heights("jug")[0]
+    sig = S.HEIGHT_SIGMA + S.HEIGHT_REL * H
+    lo = S.shape_loglik(S.ShapeEvidence(500, H - 2 * sig, 0.10, float("nan"), 0.002))[jug]
+    hi = S.shape_loglik(S.ShapeEvidence(500, H + 2 * sig, 0.10, float("nan"), 0.002))[jug]
+    assert hi == pytest.approx(-2.0)
+    assert lo == pytest.approx(-2.0 / S.HEIGHT_LOW ** 2)

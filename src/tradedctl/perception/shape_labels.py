@@ -124,6 +124,26 @@ DROP_ABS = -6.0
 #: a region with depth on less than this share of its mask (e.g. an arm nearer than the sensor's
 #: range) has no shape evidence: it is named like an unsure one, after the confident regions
 MIN_DEPTH_SHARE = 0.3
+#: describe (session 8): the detector's masks spill 20-60 pixels past a small object's outline,
+#: onto the table behind it and onto neighbours (at a camera pitch of 25-35 deg, where the
+#: background behind a cube is 5-50 cm deeper). Those points made a 4 cm cube 8-12 cm tall and
+#: 13-33 cm wide, and the shape overruled a detector score of 0.8-1.0. So a mask pixel more than
+#: DEPTH_JUMP m behind one of its 4-neighbours in the mask is cut (the far side of a depth edge),
+#: and the shape is read on the largest 4-connected piece left (0: off). Chosen by the pipeline
+#: rule (found - 10 x wrong, pooled over the tuning validation sets: seeds 4301, 5301, 8101 and
+#: det_dr 0-99; ``datasets/s8/ev.sh``) of 0 / 0.015 / 0.025 / 0.04 / 0.06 / 0.1 m: 77.4 / 83.0 / 83.0 /
+#: 83.5 / 84.0 / 81.6 (wrong labels 36 -> 22 of 2261 at 0.06, found the same); the held-out
+#: validation sets (seeds 6301, 6401, 6501, 8201), beside: wrong 16 -> 7 of 1808.
+DEPTH_JUMP = 0.06
+#: shape_assignment (session 8): such a region (depth on under MIN_DEPTH_SHARE of its mask) gets
+#: no shape terms: a jug 0.4 m from the camera, depth on 3 % of it, was read as a cube (rule 81.6 -> 82.0)
+NO_DEPTH_NO_SHAPE = 1
+#: shape_loglik (session 8): a top LOWER than a class's height is also what a partly hidden object
+#: shows (an arm or a nearer object over its upper part: a jug measured 8-13 cm, a cup's or a
+#: teapot's height, and lost its name at detector scores of 0.7-0.99 on the pitch-25-35 validation
+#: renders), a top higher than the class's is not: below, the height sigma is HEIGHT_LOW times wider.
+#: By the same rule (at DEPTH_JUMP 0.025) of 1 / 1.5 / 2 / 3: 82.0 / 83.0 / 81.6 / 79.2.
+HEIGHT_LOW = 1.5
 
 
 @dataclass
@@ -240,6 +260,39 @@ def table_height(region_mask, depth, camera, up_cam, others: Optional[np.ndarray
     return table, (float(np.std(near)) if len(near) >= 5 else float("nan"))
 
 
+def surface_piece(mask, depth, jump: Optional[float] = None) -> np.ndarray:
+    """The part of ``mask`` (H, W bool) on one surface of the depth image: the mask's pixels with
+    depth, less every pixel more than ``jump`` (default :data:`DEPTH_JUMP`) m deeper than one of its
+    4-neighbours in the mask (the far side of a depth edge: background or a neighbour behind), and
+    of what is left the largest 4-connected piece. The mask itself where that leaves under half
+    of its pixels with depth or fewer than 8 pixels (nothing is clearly one surface)."""
+    from scipy.ndimage import label
+    jump = DEPTH_JUMP if jump is None else float(jump)
+    d = np.asarray(depth, float)
+    ok = np.asarray(mask, bool) & np.isfinite(d) & (d > 0)
+    n_ok = int(ok.sum())
+    if n_ok < 8:
+        return np.asarray(mask, bool)
+    z = np.where(ok, d, np.nan)
+    far = np.zeros_like(ok)
+    with np.errstate(invalid="ignore"):
+        dv = z[1:, :] - z[:-1, :]          # lower pixel minus upper pixel
+        dh = z[:, 1:] - z[:, :-1]
+        far[1:, :] |= dv > jump
+        far[:-1, :] |= -dv > jump
+        far[:, 1:] |= dh > jump
+        far[:, :-1] |= -dh > jump
+    keep = ok & ~far
+    lab, n = label(keep)
+    if n == 0:
+        return np.asarray(mask, bool)
+    sizes = np.bincount(lab.ravel())[1:]
+    piece = lab == (int(np.argmax(sizes)) + 1)
+    if piece.sum() < max(8, 0.5 * n_ok):
+        return np.asarray(mask, bool)
+    return piece
+
+
 def describe(region_mask, depth, camera, up_cam, others: Optional[np.ndarray] = None,
              points=None) -> ShapeEvidence:
     """Shape evidence of one region (see module doc). ``others``: a bool image of the other
@@ -248,8 +301,9 @@ def describe(region_mask, depth, camera, up_cam, others: Optional[np.ndarray] = 
     up = np.asarray(up_cam, float)
     up = up / np.linalg.norm(up)
     if points is None:
-        core = binary_erosion(region_mask)
-        pts = camera.backproject(depth, core if core.sum() >= 20 else region_mask)
+        m = surface_piece(region_mask, depth) if DEPTH_JUMP > 0 else region_mask
+        core = binary_erosion(m)
+        pts = camera.backproject(depth, core if core.sum() >= 20 else m)
     else:
         pts = np.asarray(points, float)
     if len(pts) < 8:
@@ -323,7 +377,8 @@ def shape_loglik(ev: ShapeEvidence) -> np.ndarray:
     """(7,) log-likelihood of each catalogue class given the shape evidence; 0 where the
     evidence is missing."""
     ll = np.zeros(len(OBJECT_NAMES))
-    z2 = np.array([min(((ev.top - H) / (HEIGHT_SIGMA + HEIGHT_REL * H)) ** 2 for H in _resting_heights(n))
+    z2 = np.array([min(((ev.top - H) / ((HEIGHT_SIGMA + HEIGHT_REL * H) * (HEIGHT_LOW if ev.top < H else 1.0))) ** 2
+                       for H in _resting_heights(n))
                    for n in OBJECT_NAMES]) if np.isfinite(ev.top) else None
     if z2 is not None and z2.min() > HEIGHT_NONE ** 2:
         z2 = None            # no object stands this high: the table under it was misread
@@ -432,6 +487,10 @@ def shape_assignment(raw_dets: Sequence, depth, camera, up_cam, score_threshold:
     evs = [describe(r.mask, depth, camera, up_cam, others=union_sure & ~r.mask) for r in sure]
     evs += [describe(r.mask, depth, camera, up_cam, others=union & ~r.mask) for r in weak]
     lls = [shape_loglik(e) for e in evs]
+    if NO_DEPTH_NO_SHAPE:
+        # a region with depth on under MIN_DEPTH_SHARE of its mask has too little of it to say a shape
+        ok = [True] * len(sure) + [_depth_share(r.mask, depth) >= MIN_DEPTH_SHARE for r in weak]
+        lls = [ll if k else np.zeros_like(ll) for ll, k in zip(lls, ok)]
     # a confident region whose own best total is the detector's own best class, by LOCK_MARGIN,
     # keeps that class when no other such region claims it: another region's needs (a false
     # detection's above all) do not displace it; the rest are matched with the unnamed option
