@@ -52,6 +52,20 @@ few are refined by CPD and rescored, and the winner is polished by a local
 yaw search (+-8 deg). Written here rather than taken from a renderer
 (pyrender/OpenGL) because it must run a few hundred hypotheses a second on
 a CPU inside the 1 s budget; a point z-buffer in numpy does.
+
+The handle term (issue 17, session 8). A handle is thin (the cup's is 1 cm wide, ~5 % of the
+surface) and the detector's mask often leaves it out, so the per-cell score above hardly sees it:
+a handle outside the mask costs nothing where the camera sees it and nothing where it is hidden,
+and the yaws that hide it behind the body tied with the true one (the cup's rotation p90 was
+28-93 deg). The symmetry-breaking features (:func:`feature_index`: the surface points outside the
+body of revolution, found from the mesh) are therefore scored on their own, at their own pixels
+of the full-resolution depth, mask or not: exposed feature points where the depth agrees support
+the pose, exposed points where the camera sees past them (table, floor) violate it, points hidden
+behind the body or behind a nearer surface say nothing. Where no yaw shows the feature, the yaws
+that keep it hidden (judged with the camera's actual pose and the measured depth) explain the
+view equally well: the middle of their run is taken, the choice that bounds the error by half the
+run, after a finer look at the run's ends, where a handle that just peeks out past the body fixes
+the yaw.
 """
 from __future__ import annotations
 
@@ -151,6 +165,26 @@ def model_normals(name: str, n: int = 2000, seed: int = 0) -> np.ndarray:
 RENDER_POINTS = 8000
 RENDER_TRUNC = 0.02
 RENDER_MARGIN = 0.01
+#: The symmetry-breaking features of an object without symmetry (the cup's handle, the teapot's
+#: spout and handle, the jug's handle and spout): the surface points farther from the z axis than
+#: the body's radius at their height plus FEATURE_GAP (see feature_index); their evidence is
+#: ``RenderContext._features`` (tolerances in m: a feature point counts as the model's nearest
+#: surface within FEATURE_SELF, agrees with the depth within FEATURE_AGREE, is seen past where even
+#: the nearest depth within FEATURE_WINDOW pixels is FEATURE_FREE farther). Scored with
+#: FEATURE_WEIGHT (m per share of the feature points). The feature counts as seen where some yaw's
+#: support exceeds its violations by FEATURE_SEEN; else the yaws that keep it hidden (exposed share
+#: below FEATURE_HIDDEN) are equally good and the middle of their run is taken, unless a finer look
+#: at the run's ends finds the feature peeking out (support above violations by FEATURE_PEEK).
+#: Chosen on the development scenes of ``initialization`` seeds 5 and 100-103 (cached detections).
+FEATURE_GAP = 0.005
+FEATURE_SELF = 0.004
+FEATURE_AGREE = 0.01
+FEATURE_FREE = 0.015
+FEATURE_WINDOW = 5
+FEATURE_WEIGHT = 0.03
+FEATURE_SEEN = 0.03
+FEATURE_HIDDEN = 0.03
+FEATURE_PEEK = 0.01
 
 
 @lru_cache(maxsize=None)
@@ -160,6 +194,28 @@ def _render_points(name: str):
     pts, nrm = _sample(name, RENDER_POINTS, 1)
     area = float(load_mesh(name).area)
     return pts, nrm, float(np.sqrt(area / RENDER_POINTS))
+
+
+@lru_cache(maxsize=None)
+def feature_index(name: str):
+    """Indices into the dense render points of ``name``'s symmetry-breaking features (see
+    FEATURE_GAP), None for an object with a declared symmetry."""
+    if spec(name).symmetry != "none":
+        return None
+    pts = _render_points(name)[0]
+    r = np.hypot(pts[:, 0], pts[:, 1])
+    # the body's radius at each height (1 cm slices): the median over 30-degree sectors of the
+    # sector's outermost point (an inner wall, a handle or a spout in a few sectors do not move it)
+    level = np.floor(pts[:, 2] / 0.01).astype(int)
+    sector = np.floor((np.arctan2(pts[:, 1], pts[:, 0]) + np.pi) / (np.pi / 6)).astype(int) % 12
+    body = np.full(len(pts), np.inf)
+    for h in np.unique(level):
+        at = level == h
+        outer = [r[at & (sector == k)].max() for k in range(12) if np.count_nonzero(at & (sector == k)) >= 3]
+        if len(outer) >= 6:
+            body[at] = np.median(outer)
+    idx = np.nonzero(r > body + FEATURE_GAP)[0]
+    return idx if len(idx) else None
 
 
 class RenderContext:
@@ -187,9 +243,20 @@ class RenderContext:
         self.n_mask = max(1, int(self.m.sum()))
         d = np.where(np.isfinite(self.d), self.d, np.inf)   # no return: seen "infinitely far"
         self.d_inf = d
+        self.fidx = feature_index(name)
+        if self.fidx is not None:
+            # the features are thin (a 1 cm handle is a few pixels): they are read at their own
+            # pixel of the full-resolution depth, and "seen past" only where even the nearest
+            # surface within FEATURE_WINDOW pixels is farther
+            from scipy.ndimage import minimum_filter
+            full = np.asarray(depth[v0:v1, u0:u1], float)
+            full = np.where(np.isfinite(full), full, np.inf)
+            self.fd = full
+            self.fd_near = minimum_filter(full, size=int(FEATURE_WINDOW), mode="nearest")
 
-    def zbuffer(self, R, t):
-        """(H, gh, gw) nearest model depth per cell (inf = no model)."""
+    def _project(self, R, t):
+        """Posed dense points of a batch of poses: depth z (H, n), grid cells (iu, iv) and the mask
+        ``ok`` of the points that face the camera and fall on the grid."""
         cam, s = self.camera, self.s
         Rt = R.transpose(0, 2, 1).astype(np.float32)
         P = self.pts[None] @ Rt + t[:, None, :].astype(np.float32)           # (H, n, 3)
@@ -203,6 +270,11 @@ class RenderContext:
         iv = np.floor((P[..., 1] * np.float32(cam.fy / s) / zc + np.float32((cam.cy - self.v0 + 0.5) / s))
                       ).astype(np.int64)
         ok = front & (iu >= 0) & (iu < self.gw) & (iv >= 0) & (iv < self.gh) & (z > 0.05)
+        return z, iu, iv, ok
+
+    def zbuffer(self, R, t, projected=None):
+        """(H, gh, gw) nearest model depth per cell (inf = no model)."""
+        z, iu, iv, ok = self._project(R, t) if projected is None else projected
         H = R.shape[0]
         zb = np.full(H * self.gh * self.gw, np.inf, np.float32)
         hidx = np.broadcast_to(np.arange(H)[:, None], z.shape)
@@ -214,12 +286,13 @@ class RenderContext:
         zb[flat[order]] = zz[order]
         return zb.reshape(H, self.gh, self.gw)
 
-    def score(self, R, t) -> np.ndarray:
-        """(H,) render score: mean per mask cell of the depth disagreement (truncated, 0..1),
-        the unexplained mask cells (1 each) and the free-space violations (1 each)."""
+    def terms(self, R, t):
+        """The render score (H,) of :meth:`score` and the feature evidence (:class:`FeatureTerms`,
+        None for an object without features) of a batch of poses, from one projection."""
         R = np.asarray(R, float).reshape(-1, 3, 3)
         t = np.asarray(t, float).reshape(-1, 3)
-        zb = self.zbuffer(R, t)
+        proj = self._project(R, t)
+        zb = self.zbuffer(R, t, proj)
         sil = np.isfinite(zb)
         d = self.d_inf[None]
         m = self.m[None]
@@ -229,7 +302,54 @@ class RenderContext:
         unexplained = m & ~sil
         violation = sil & ~m & (d > zb + RENDER_MARGIN)
         tot = err.sum(axis=(1, 2)) + unexplained.sum(axis=(1, 2)) + violation.sum(axis=(1, 2))
-        return tot / self.n_mask
+        return tot / self.n_mask, self._features(zb, proj, R, t)
+
+    def score(self, R, t) -> np.ndarray:
+        """(H,) render score: mean per mask cell of the depth disagreement (truncated, 0..1),
+        the unexplained mask cells (1 each) and the free-space violations (1 each)."""
+        return self.terms(R, t)[0]
+
+    def _features(self, zb, proj, R, t):
+        """Where the posed feature points (handle, spout) would be seen, what the camera saw there:
+        a feature point is *exposed* where it is the model's nearest surface in its cell (not behind
+        the body) and the measured depth there is not nearer (nothing hides it); exposed points are
+        *supported* where the measured depth agrees (within FEATURE_AGREE, mask or not: a detector's
+        mask often drops a thin handle) and *violated* where the camera sees past them (farther by
+        FEATURE_FREE: the table, the floor). Counts as shares of the object's feature points."""
+        if self.fidx is None:
+            return None
+        z, iu, iv, ok = (a[:, self.fidx] for a in proj)
+        H = z.shape[0]
+        iu_c, iv_c = np.clip(iu, 0, self.gw - 1), np.clip(iv, 0, self.gh - 1)
+        hidx = np.broadcast_to(np.arange(H)[:, None], z.shape)
+        zb_at = zb[hidx, iv_c, iu_c]
+        front = ok & (z <= zb_at + FEATURE_SELF)
+        P = self.pts[self.fidx][None] @ R.transpose(0, 2, 1).astype(np.float32) + t[:, None, :].astype(np.float32)
+        zc = np.maximum(P[..., 2], np.float32(1e-3))
+        cam = self.camera
+        pu = np.clip(np.round(P[..., 0] * np.float32(cam.fx) / zc + np.float32(cam.cx - self.u0)).astype(np.int64),
+                     0, self.fd.shape[1] - 1)
+        pv = np.clip(np.round(P[..., 1] * np.float32(cam.fy) / zc + np.float32(cam.cy - self.v0)).astype(np.int64),
+                     0, self.fd.shape[0] - 1)
+        d = self.fd[pv, pu]
+        dn = self.fd_near[pv, pu]
+        exposed = front & ~(d < z - FEATURE_AGREE)
+        support = exposed & ((np.abs(d - z) < FEATURE_AGREE) | (np.abs(dn - z) < FEATURE_AGREE))
+        viol = exposed & np.isfinite(dn) & (dn > z + FEATURE_FREE)
+        n = float(len(self.fidx))
+        return FeatureTerms(exposed.sum(1) / n, support.sum(1) / n, viol.sum(1) / n)
+
+
+@dataclass
+class FeatureTerms:
+    """Per hypothesis (H,): the shares of the feature points exposed to the camera, supported by the
+    measured depth and violated by it (see ``RenderContext._features``)."""
+    exposed: np.ndarray
+    support: np.ndarray
+    viol: np.ndarray
+
+    def cost(self) -> np.ndarray:
+        return self.viol - self.support
 
 
 def mask_pose(points_cam, z_offset: float = MASK_Z_OFFSET) -> np.ndarray:
@@ -428,7 +548,8 @@ def mesh_pose_rendered(points_cam, name, up_cam, depth, camera, mask, upright=Tr
                        refine_scale=1.5, n_model=150, refine_iters=15, w=0.1, seed=0,
                        render_weight=RENDER_WEIGHT, polish_deg=POLISH_DEG, polish_moves: int = POLISH_MOVES,
                        polish_others: bool = True, plateau_tol: float = 0.1,
-                       on_table: bool = True) -> MeshPoseResult:
+                       on_table: bool = True, feature_weight: float = FEATURE_WEIGHT,
+                       debug: dict | None = None) -> MeshPoseResult:
     """The symmetry-aware search (module doc): yaws about ``up_cam`` over the object's distinct range
     (:data:`YAW_SEARCH` by ``ObjectSpec.symmetry``), translation-only ICP each, scored by the mean
     distance plus ``render_weight`` x :class:`RenderContext` score; the best three refined by CPD
@@ -459,8 +580,15 @@ def mesh_pose_rendered(points_cam, name, up_cam, depth, camera, mask, upright=Tr
     t = centre[None] - np.einsum("hij,j->hi", R, c_model)
     t = ticp(R, t, obs_c)
 
+    def evals(R, t, obs):
+        r, f = ctx.terms(R, t)
+        s = _fit(name, obs, R, t) + render_weight * r
+        if f is not None and feature_weight:
+            s = s + feature_weight * f.cost()
+        return s, f
+
     def scores(R, t, obs):
-        return _fit(name, obs, R, t) + render_weight * ctx.score(R, t)
+        return evals(R, t, obs)[0]
 
     def keep_upright(R, t):
         if not upright:
@@ -468,10 +596,47 @@ def mesh_pose_rendered(points_cam, name, up_cam, depth, camera, mask, upright=Tr
         Ts = [upright_projection(make_pose(R[k], t[k]), z, c_model) for k in range(len(R))]
         return np.array([T[:3, :3] for T in Ts]), snap(np.array([T[:3, 3] for T in Ts]))
 
-    sc = scores(R, t, obs_c)
+    sc, ft = evals(R, t, obs_c)
     top = list(np.argsort(sc)[:3])
     plateau = None
-    if span >= 360.0 and n >= 12:
+    if debug is not None:
+        debug.update(yaws=np.degrees(yaws), coarse=sc.copy(), features=ft, R=R.copy(), t=t.copy())
+    if ft is not None and feature_weight and span >= 360.0 and n >= 12:
+        b = int(np.argmin(sc))
+        hidden = ft.exposed < FEATURE_HIDDEN
+        # seen: some yaw's feature pixels agree with the depth more than they contradict it
+        if -ft.cost().min() < FEATURE_SEEN and hidden.any() and not hidden.all():
+            # the feature (the cup's handle) is not seen: every yaw that keeps it out of the camera's
+            # sight (behind the body, behind a nearer surface) explains the view equally well, so
+            # take the middle of the run of hidden yaws around the best hidden one (the yaw error
+            # is then at most half the run)
+            b = int(np.argmin(np.where(hidden, sc, np.inf)))
+            lo = hi = 0
+            while lo < n and hidden[(b - lo - 1) % n]:
+                lo += 1
+            while hi < n and hidden[(b + hi + 1) % n]:
+                hi += 1
+            plateau = int(round(b + (hi - lo) / 2.0)) % n
+            top = [plateau] + [k for k in np.argsort(sc) if not hidden[k]][:2]
+            if FEATURE_PEEK > 0 and lo + hi + 1 < n:
+                # at the run's ends the handle starts to peek out past the body: a finer look
+                # there (quarter steps); a yaw whose handle pixels the camera sees (support above
+                # violation by FEATURE_PEEK) fixes the yaw better than the run's middle
+                q = step / 4.0
+                ends = ((b - lo) * step, (b + hi) * step)
+                extra = np.radians(np.array([e + q * j for e in ends for j in (-3, -2, -1, 1, 2, 3)]))
+                Re = Rotation.from_rotvec(extra[:, None] * z[None]).as_matrix() @ base
+                te = ticp(Re, centre[None] - np.einsum("hij,j->hi", Re, c_model), obs_c)
+                se, fe = evals(Re, te, obs_c)
+                R, t = np.concatenate([R, Re]), np.concatenate([t, te])
+                sc = np.concatenate([sc, se])
+                net = np.concatenate([ft.support - ft.viol, fe.support - fe.viol])
+                hid_all = np.concatenate([hidden, fe.exposed < 2 * FEATURE_HIDDEN])
+                peek = np.nonzero((net >= FEATURE_PEEK) & hid_all)[0]
+                if len(peek):
+                    plateau = int(peek[np.argmin(sc[peek])])
+                    top = [plateau] + [k for k in np.argsort(sc[:n]) if not hidden[k]][:2]
+    elif span >= 360.0 and n >= 12:
         # a feature that breaks the symmetry (the cup's handle) hidden behind the body leaves a
         # run of equally good yaws: take the middle of the run around the best, not a random
         # point of it (the yaw error is then at most half the run, usually far less)
@@ -492,7 +657,17 @@ def mesh_pose_rendered(points_cam, name, up_cam, depth, camera, mask, upright=Tr
     tc = np.concatenate([t[top], tr])
     sc = scores(Rc, tc, obs_f)
     k = int(np.argmin(sc))
-    if plateau is not None:
+    if plateau is not None and ft is not None:
+        # the feature is unseen: the middle of the hidden run (as found, or refined by CPD when the
+        # refinement kept its yaw), unless another candidate shows the feature and scores better
+        y0 = _yaw_about(R[plateau], z)
+        mids = [j for j in (0, len(top)) if abs(_wrap_deg(_yaw_about(Rc[j], z) - y0, 360.0)) <= step / 2]
+        j = min(mids, key=lambda j: sc[j])
+        _, fc = ctx.terms(Rc[k][None], tc[k][None])
+        if not (sc[k] < sc[j] and fc.support[0] >= FEATURE_SEEN):
+            k = j
+            polish_deg = ()
+    elif plateau is not None:
         j = len(top)     # the refined middle of the run, unless another yaw is clearly better
         if sc[j] <= sc[k] + max(PLATEAU_FLOOR, plateau_tol * float(np.median(sc) - sc.min())):
             k = j
@@ -532,7 +707,8 @@ def mesh_pose_rendered(points_cam, name, up_cam, depth, camera, mask, upright=Tr
 def mesh_pose(points_cam, name: str, up_cam=None, depth=None, camera=None, n_yaw: int = 8,
               n_obs: int = 100, n_model: int = 150, coarse_iters: int = 10, refine_iters: int = 15,
               n_refine: int = 2, refine_scale: float = 1.5, w: float = 0.1, upright: bool = False,
-              seed: int = 0, mask=None, render_weight: float = RENDER_WEIGHT) -> MeshPoseResult:
+              seed: int = 0, mask=None, render_weight: float = RENDER_WEIGHT,
+              feature_weight: float = FEATURE_WEIGHT) -> MeshPoseResult:
     """Rigid CPD of the masked cloud (camera frame) against the mesh of
     ``name`` from several initial rotations; returns the best
     ``T_camera_object`` (see module doc). ``depth``/``camera`` (the full
@@ -543,7 +719,8 @@ def mesh_pose(points_cam, name: str, up_cam=None, depth=None, camera=None, n_yaw
             and np.count_nonzero(mask) >= 10:
         return mesh_pose_rendered(points_cam, name, up_cam, depth, camera, mask, upright=upright,
                                   n_obs=n_obs, refine_scale=refine_scale, n_model=n_model,
-                                  refine_iters=refine_iters, w=w, seed=seed, render_weight=render_weight)
+                                  refine_iters=refine_iters, w=w, seed=seed, render_weight=render_weight,
+                                  feature_weight=feature_weight)
     c = _clouds(points_cam, name, seed, n_obs, refine_scale, n_model)
     obs_c, obs_f, Ym_c, Ym_f, c_model, centre = c.obs_c, c.obs_f, c.Ym_c, c.Ym_f, c.c_model, c.centre
     rots = _up_rotations(up_cam, n_yaw) if up_cam is not None else _cube_group()
