@@ -116,3 +116,32 @@ def test_add_or_adds_picks_add_for_asymmetric():
     half = _T((0, 0, 180))
     assert add_or_adds("lego_toy", pts, half, _T()) == pytest.approx(0.0, abs=1e-9)   # ADD-S
     assert add_or_adds("teapot", pts, half, _T()) > 0.09                             # ADD
+
+
+def test_rotation_error_cup_sees_the_handle_side_in_any_frame():
+    """The cup is a body of revolution except for its handle (catalogue symmetry 'none'): a turn
+    about its own axis moves the handle and counts in full, in whatever frame the poses are given
+    (camera pitched, cup anywhere); a half turn puts the handle on the other side (180 deg, not
+    0); a tilt adds to the yaw as one geodesic angle; ADD (not ADD-S) sees the handle move."""
+    cam = _T((-118, 4, 31), t=(0.2, -0.1, 0.9))           # an arbitrary camera pose
+    gt = cam @ _T((0, 0, 40), t=(0.65, 0.05, 0.76))        # the cup upright, yaw 40, in the camera frame
+    handle = np.array([[0.072, 0.0, 0.05], [0.06, 0.0, 0.02], [0.06, 0.0, 0.08], [-0.04, 0.0, 0.05]])
+    for yaw in (5, -15, 90, 179, 180, 345):
+        est = gt @ _T((0, 0, yaw))
+        want = abs((yaw + 180) % 360 - 180)
+        assert rotation_error("cup", est, gt) == pytest.approx(want, abs=1e-6), yaw
+        assert rotation_error("cup", gt, est) == pytest.approx(want, abs=1e-6), yaw
+        # the handle tip moves by the chord of the turn, and ADD (the cup's rotation-aware distance) sees it
+        tip = 2 * 0.072 * np.sin(np.radians(want) / 2)
+        d = M.add(handle[:1], est, gt)
+        assert d == pytest.approx(tip, abs=1e-9), yaw
+    assert add_or_adds("cup", handle, gt @ _T((0, 0, 180)), gt) == pytest.approx(
+        M.add(handle, gt @ _T((0, 0, 180)), gt))
+    # a 10 deg tilt on top of a 30 deg turn: one geodesic angle, not a sum and not the turn alone
+    est = gt @ _T((0, 0, 30)) @ _T((10, 0, 0))
+    expected = np.degrees(_Rot.from_matrix(_T((0, 0, 30))[:3, :3] @ _T((10, 0, 0))[:3, :3]).magnitude())
+    assert rotation_error("cup", est, gt) == pytest.approx(expected, abs=1e-6)
+    assert 30.0 < expected < 40.0
+    # the same handle error is read by the symmetric objects as nothing (bowl: any yaw) or half (lego)
+    assert rotation_error("bowl", gt @ _T((0, 0, 180)), gt) == pytest.approx(0.0, abs=1e-6)
+    assert rotation_error("lego_toy", gt @ _T((0, 0, 180)), gt) == pytest.approx(0.0, abs=1e-6)
