@@ -174,8 +174,11 @@ RENDER_MARGIN = 0.01
 #: FEATURE_WEIGHT (m per share of the feature points). The feature counts as seen where some yaw's
 #: support exceeds its violations by FEATURE_SEEN; else the yaws that keep it hidden (exposed share
 #: below FEATURE_HIDDEN) are equally good and the middle of their run is taken, unless a finer look
-#: at the run's ends finds the feature peeking out (support above violations by FEATURE_PEEK).
-#: Chosen on the development scenes of ``initialization`` seeds 5 and 100-103 (cached detections).
+#: at the run's ends finds the feature peeking out (support above violations by FEATURE_PEEK); a
+#: run shorter than FEATURE_RUN coarse steps is no hidden feature (a poor view of a teapot). Where
+#: no hidden run is taken, the FEATURE_HALF best coarse basins are also tried half a step either
+#: side. Chosen on the development scenes of ``initialization`` seeds 5 and 100-103 (cached
+#: detections; never the report seeds 0 and 1).
 FEATURE_GAP = 0.005
 FEATURE_SELF = 0.004
 FEATURE_AGREE = 0.01
@@ -185,6 +188,8 @@ FEATURE_WEIGHT = 0.03
 FEATURE_SEEN = 0.03
 FEATURE_HIDDEN = 0.03
 FEATURE_PEEK = 0.01
+FEATURE_RUN = 3
+FEATURE_HALF = 4
 
 
 @lru_cache(maxsize=None)
@@ -324,13 +329,14 @@ class RenderContext:
         hidx = np.broadcast_to(np.arange(H)[:, None], z.shape)
         zb_at = zb[hidx, iv_c, iu_c]
         front = ok & (z <= zb_at + FEATURE_SELF)
-        P = self.pts[self.fidx][None] @ R.transpose(0, 2, 1).astype(np.float32) + t[:, None, :].astype(np.float32)
+        Rt = R.transpose(0, 2, 1).astype(np.float32)
+        P = self.pts[self.fidx][None] @ Rt + t[:, None, :].astype(np.float32)
         zc = np.maximum(P[..., 2], np.float32(1e-3))
         cam = self.camera
-        pu = np.clip(np.round(P[..., 0] * np.float32(cam.fx) / zc + np.float32(cam.cx - self.u0)).astype(np.int64),
-                     0, self.fd.shape[1] - 1)
-        pv = np.clip(np.round(P[..., 1] * np.float32(cam.fy) / zc + np.float32(cam.cy - self.v0)).astype(np.int64),
-                     0, self.fd.shape[0] - 1)
+        pu = np.round(P[..., 0] * np.float32(cam.fx) / zc + np.float32(cam.cx - self.u0)).astype(np.int64)
+        pv = np.round(P[..., 1] * np.float32(cam.fy) / zc + np.float32(cam.cy - self.v0)).astype(np.int64)
+        pu = np.clip(pu, 0, self.fd.shape[1] - 1)
+        pv = np.clip(pv, 0, self.fd.shape[0] - 1)
         d = self.fd[pv, pu]
         dn = self.fd_near[pv, pu]
         exposed = front & ~(d < z - FEATURE_AGREE)
@@ -616,9 +622,10 @@ def mesh_pose_rendered(points_cam, name, up_cam, depth, camera, mask, upright=Tr
                 lo += 1
             while hi < n and hidden[(b + hi + 1) % n]:
                 hi += 1
-            plateau = int(round(b + (hi - lo) / 2.0)) % n
-            top = [plateau] + [k for k in np.argsort(sc) if not hidden[k]][:2]
-            if FEATURE_PEEK > 0 and lo + hi + 1 < n:
+            if lo + hi + 1 >= FEATURE_RUN:
+                plateau = int(round(b + (hi - lo) / 2.0)) % n
+                top = [plateau] + [k for k in np.argsort(sc) if not hidden[k]][:2]
+            if plateau is not None and FEATURE_PEEK > 0 and lo + hi + 1 < n:
                 # at the run's ends the handle starts to peek out past the body: a finer look
                 # there (quarter steps); a yaw whose handle pixels the camera sees (support above
                 # violation by FEATURE_PEEK) fixes the yaw better than the run's middle
@@ -651,6 +658,18 @@ def mesh_pose_rendered(points_cam, name, up_cam, depth, camera, mask, upright=Tr
         if lo + hi + 1 >= 3 and lo + hi + 1 < n:
             plateau = (b + (hi - lo) // 2) % n
             top = [plateau] + [k for k in np.argsort(sc) if not good[k]][:2]
+    if plateau is None and ft is not None and feature_weight and FEATURE_HALF > 0 and n >= 12:
+        # the feature terms are sharp (a spout 12 cm out moves 1 cm per 5 deg): the best few
+        # basins of the coarse yaws (local minima) are looked at half a step either side too
+        m = sc[:n]
+        minima = [k for k in np.argsort(m) if m[k] <= m[(k - 1) % n] and m[k] <= m[(k + 1) % n]]
+        base_k = minima[:int(FEATURE_HALF)]
+        extra = np.radians(np.array([(k + h) * step for k in base_k for h in (-0.5, 0.5)]))
+        Re = Rotation.from_rotvec(extra[:, None] * z[None]).as_matrix() @ base
+        te = ticp(Re, centre[None] - np.einsum("hij,j->hi", Re, c_model), obs_c)
+        R, t = np.concatenate([R, Re]), np.concatenate([t, te])
+        sc = np.concatenate([sc, scores(Re, te, obs_c)])
+        top = list(np.argsort(sc)[:3])
     Rr, tr, _ = cpd_rigid(obs_f, Ym_f, R[top], t[top], refine_iters, w=w, sigma2=1e-4)
     Rr, tr = keep_upright(Rr, tr)
     Rc = np.concatenate([R[top], Rr])
