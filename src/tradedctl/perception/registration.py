@@ -170,7 +170,8 @@ RENDER_MARGIN = 0.01
 #: the body's radius at their height plus FEATURE_GAP (see feature_index); their evidence is
 #: ``RenderContext._features`` (tolerances in m: a feature point counts as the model's nearest
 #: surface within FEATURE_SELF, agrees with the depth within FEATURE_AGREE, is seen past where even
-#: the nearest depth within FEATURE_WINDOW pixels is FEATURE_FREE farther). Scored with
+#: the nearest depth within FEATURE_WINDOW pixels is FEATURE_FREE farther, and, in front of the
+#: body, is told from it only where the body is FEATURE_TOLD behind it). Scored with
 #: FEATURE_WEIGHT (m per share of the feature points). The feature counts as seen where some yaw's
 #: support exceeds its violations by FEATURE_SEEN; else the yaws that keep it hidden (exposed share
 #: below FEATURE_HIDDEN) are equally good and the middle of their run is taken, unless a finer look
@@ -183,6 +184,7 @@ FEATURE_GAP = 0.005
 FEATURE_SELF = 0.004
 FEATURE_AGREE = 0.01
 FEATURE_FREE = 0.015
+FEATURE_TOLD = 0.02
 FEATURE_WINDOW = 5
 FEATURE_WEIGHT = 0.03
 FEATURE_SEEN = 0.03
@@ -202,9 +204,9 @@ def _render_points(name: str):
 
 
 @lru_cache(maxsize=None)
-def feature_index(name: str):
-    """Indices into the dense render points of ``name``'s symmetry-breaking features (see
-    FEATURE_GAP), None for an object with a declared symmetry."""
+def _feature_points(name: str):
+    """(indices into the dense render points, the body's radius at each one's height) of ``name``'s
+    symmetry-breaking features, or None (see :func:`feature_index`)."""
     if spec(name).symmetry != "none":
         return None
     pts = _render_points(name)[0]
@@ -220,7 +222,15 @@ def feature_index(name: str):
         if len(outer) >= 6:
             body[at] = np.median(outer)
     idx = np.nonzero(r > body + FEATURE_GAP)[0]
-    return idx if len(idx) else None
+    return (idx, body[idx]) if len(idx) else None
+
+
+def feature_index(name: str):
+    """Indices into the dense render points of ``name``'s symmetry-breaking features: the points
+    farther from the z axis than the body's radius at their height plus FEATURE_GAP; None for an
+    object with a declared symmetry (or none found)."""
+    f = _feature_points(name)
+    return None if f is None else f[0]
 
 
 class RenderContext:
@@ -248,7 +258,8 @@ class RenderContext:
         self.n_mask = max(1, int(self.m.sum()))
         d = np.where(np.isfinite(self.d), self.d, np.inf)   # no return: seen "infinitely far"
         self.d_inf = d
-        self.fidx = feature_index(name)
+        f = _feature_points(name)
+        self.fidx, self.fbody = (None, None) if f is None else f
         if self.fidx is not None:
             # the features are thin (a 1 cm handle is a few pixels): they are read at their own
             # pixel of the full-resolution depth, and "seen past" only where even the nearest
@@ -258,6 +269,7 @@ class RenderContext:
             full = np.where(np.isfinite(full), full, np.inf)
             self.fd = full
             self.fd_near = minimum_filter(full, size=int(FEATURE_WINDOW), mode="nearest")
+            self.fm = np.asarray(mask[v0:v1, u0:u1], bool)
 
     def _project(self, R, t):
         """Posed dense points of a batch of poses: depth z (H, n), grid cells (iu, iv) and the mask
@@ -340,7 +352,27 @@ class RenderContext:
         d = self.fd[pv, pu]
         dn = self.fd_near[pv, pu]
         exposed = front & ~(d < z - FEATURE_AGREE)
-        support = exposed & ((np.abs(d - z) < FEATURE_AGREE) | (np.abs(dn - z) < FEATURE_AGREE))
+        agree = (np.abs(d - z) < FEATURE_AGREE) | (np.abs(dn - z) < FEATURE_AGREE)
+        # outside the mask a feature is supported only off the body: a detector's mask leaves out a
+        # thin handle sticking out past the body, but not one in front of the body, where a
+        # surface at the handle's depth outside the mask is something else hiding the object
+        # (the body is taken as the body of revolution; the test is the viewing ray's closest
+        # approach to the object's axis beyond the point, in the table plane)
+        c_o = -np.einsum("hji,hj->hi", R, t)                        # camera centre, object frame
+        p_o = self.pts[self.fidx]
+        dxy = p_o[None, :, :2] - c_o[:, None, :2]
+        s_ = -np.sum(p_o[None, :, :2] * dxy, axis=2) / np.maximum(np.sum(dxy * dxy, axis=2), 1e-12)
+        closest = np.hypot(*(p_o[None, :, :2] + np.maximum(s_, 0.0)[..., None] * dxy).transpose(2, 0, 1))
+        before_body = (s_ > 0) & (closest < self.fbody[None])
+        # in front of the body a feature point is told from the body only where the body's surface
+        # is more than FEATURE_TOLD behind it along the ray (the ray enters the body's circle at
+        # p + e (p - c), at depth z (1 + e)); nearer than that, agreement says nothing
+        a2 = np.maximum(np.sum(dxy * dxy, axis=2), 1e-12)
+        b2 = np.sum(p_o[None, :, :2] * dxy, axis=2)
+        c2 = np.sum(p_o[:, :2] ** 2, axis=1)[None] - self.fbody[None] ** 2
+        e = (-b2 - np.sqrt(np.maximum(b2 * b2 - a2 * c2, 0.0))) / a2
+        told = ~before_body | (z * e > FEATURE_TOLD)
+        support = exposed & agree & told & (self.fm[pv, pu] | ~before_body)
         viol = exposed & np.isfinite(dn) & (dn > z + FEATURE_FREE)
         n = float(len(self.fidx))
         return FeatureTerms(exposed.sum(1) / n, support.sum(1) / n, viol.sum(1) / n)
