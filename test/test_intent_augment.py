@@ -44,6 +44,18 @@ def test_time_warp_is_monotone_and_can_hesitate():
     assert run >= int(0.3 * FRAME_RATE) - 1        # the inserted stop
 
 
+def test_tempo_plays_the_reach_faster_and_leaves_the_default_stream_alone():
+    """AugmentConfig.tempo (session 8): a factor 2 covers the reach in about half the output
+    frames; the default (1, 1) draws nothing more, so its copies are the ones cached before."""
+    base = source_times(900, 150, 700, np.random.default_rng(4), AugmentConfig(p_hesitate=0.0))
+    fast = source_times(900, 150, 700, np.random.default_rng(4), AugmentConfig(p_hesitate=0.0, tempo=(2.0, 2.0)))
+    n_base, n_fast = ((base >= 150) & (base < 700)).sum(), ((fast >= 150) & (fast < 700)).sum()
+    assert abs(n_fast / n_base - 0.5) < 0.02
+    assert np.array_equal(source_times(900, 150, 700, np.random.default_rng(4), AugmentConfig(p_hesitate=0.0)), base)
+    assert np.array_equal(source_times(900, 150, 700, np.random.default_rng(4),
+                                       AugmentConfig(p_hesitate=0.0, tempo=(1.0, 1.0))), base)
+
+
 def test_palm_turn_retiming_moves_the_turn():
     ep = _episode("right")
     arr = stack_frames(ep.frames)

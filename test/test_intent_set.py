@@ -167,27 +167,35 @@ def test_goal_geometry_is_per_object_and_fits_a_known_mixing():
     object_logits is equivariant to the objects' order; progress is the share of the way
     covered to the nearer aim point; fit_geometry recovers the mixing it was drawn from."""
     from tradedctl.intent.calibration import fit_geometry
-    from tradedctl.intent.setmodel import AIMS, GEOMETRY_TERMS, MAG, goal_geometry, object_logits
+    from tradedctl.intent.setmodel import AIMS, GEOMETRY_TERMS, GEOMETRY_TERMS_S7, MAG, goal_geometry, object_logits
     rng = np.random.default_rng(0)
     o = rng.normal(size=(50, 4, N_OBJECT)).astype(np.float32)
-    g = goal_geometry(o)
-    assert g.shape == (50, 4, len(GEOMETRY_TERMS))
+    hand = rng.normal(size=(50, N_HAND)).astype(np.float32)
     perm = [2, 0, 3, 1]
-    assert np.allclose(goal_geometry(o[:, perm]), g[:, perm])
-    geo = {"terms": list(GEOMETRY_TERMS), "net_scale": 0.5, "weights": [3.0, 1.0, -0.5, 0.7]}
     lo = rng.normal(size=(50, 4))
-    assert np.allclose(object_logits(lo[:, perm], o[:, perm], 2.0, geo), object_logits(lo, o, 2.0, geo)[:, perm])
+    # the session-8 default terms (approach headings: they read the hand) and session 7's
+    for terms in (GEOMETRY_TERMS, GEOMETRY_TERMS_S7):
+        g = goal_geometry(o, terms=terms, hand=hand)
+        assert g.shape == (50, 4, len(terms))
+        assert np.allclose(goal_geometry(o[:, perm], terms=terms, hand=hand), g[:, perm])
+        geo = {"terms": list(terms), "net_scale": 0.5, "weights": [3.0, 1.0, -0.5, 0.7]}
+        assert np.allclose(object_logits(lo[:, perm], o[:, perm], 2.0, geo, hand=hand),
+                           object_logits(lo, o, 2.0, geo, hand=hand)[:, perm])
+    # a session-7 model's metadata gives its mixing (no hand needed)
+    assert np.allclose(object_logits(lo, o, 2.0, geo), 0.5 * lo + g @ np.array(geo["weights"]))
+    with pytest.raises(ValueError):          # the default terms need the hand
+        goal_geometry(o)
     # a model calibrated before the 1/6 s heading (session 6: three terms, no "terms" key or its three)
     old = {"net_scale": 0.5, "weights": [3.0, 1.0, -0.5]}
     want = 0.5 * lo + g[..., :3] @ np.array(old["weights"])
     assert np.allclose(object_logits(lo, o, 2.0, old), want)
-    assert np.allclose(object_logits(lo, o, 2.0, dict(old, terms=list(GEOMETRY_TERMS[:3]))), want)
+    assert np.allclose(object_logits(lo, o, 2.0, dict(old, terms=list(GEOMETRY_TERMS_S7[:3]))), want)
     # each term is the one its name says: the 1/6 s heading is the larger cosine of columns 10-11
     assert np.allclose(goal_geometry(o, terms=("heading_sixth",))[..., 0], o[..., 10:12].max(-1))
     with pytest.raises(ValueError):
         object_logits(lo, o, 2.0, dict(old, terms=["progress", "no_such_term", "heading_half"]))
     with pytest.raises(ValueError):
-        object_logits(lo, o, 2.0, dict(old, terms=list(GEOMETRY_TERMS)))     # 4 terms, 3 weights
+        object_logits(lo, o, 2.0, dict(old, terms=list(GEOMETRY_TERMS_S7)))     # 4 terms, 3 weights
     assert np.allclose(object_logits(lo, o, 2.0, None), lo / 2.0)
     # the palm at an object's upper aim point: its progress share is d / (d + 5 cm)
     one = np.zeros((1, 1, N_OBJECT))
@@ -195,7 +203,7 @@ def test_goal_geometry_is_per_object_and_fits_a_known_mixing():
     one[0, 0, 4:7] = MAG * q                                  # reference -> object
     one[0, 0, 0:3] = -MAG * AIMS[0]                           # palm -> object: the palm at the aim
     d = np.linalg.norm(q + AIMS[0])
-    assert np.isclose(goal_geometry(one)[0, 0, 0], d / (d + 0.05))
+    assert np.isclose(goal_geometry(one, terms=("progress",))[0, 0, 0], d / (d + 0.05))
     # labels drawn from a known mixing: the fit comes back near it
     Z, G, Y = [], [], []
     for _ in range(40):
@@ -225,3 +233,74 @@ def test_with_a_goal_geometry_the_network_must_name_the_goal_object_too():
     assert base[-1]
     assert np.array_equal(ge(seq.hand, seq.objects, 0, 1, heights=heights, net_obj=np.zeros(len(base), int)), base)
     assert not ge(seq.hand, seq.objects, 0, 1, heights=heights, net_obj=np.ones(len(base), int)).any()
+
+
+def test_geometry_inputs_keep_the_order_invariance_and_survive_save_load(tmp_path):
+    """A model trained with goal-geometry inputs (IntentSet(geometry_inputs=...), session 8):
+    the terms are computed inside forward from the features, the hand's and the grab points, so
+    the model is still invariant to the objects' order (the grab points permuted with them); the
+    inputs survive a save / load, and a model saved before them (no ``geometry_inputs`` key)
+    loads without. The approach headings: a palm moving straight at an object's pre-grasp point
+    scores ~1 for it; the 1/2 s and 1/6 s ones need the hand."""
+    from tradedctl.intent.setmodel import APPROACH_OUT, APPROACH_TERMS, MAG, goal_geometry, grab_offsets
+    torch.manual_seed(0)
+    terms = ("progress",) + APPROACH_TERMS
+    m = IntentSet(16, geometry_inputs=terms).eval()
+    rng = np.random.default_rng(3)
+    names = ["cup", "jug", "cube", "bowl", "no_such_thing"]
+    h = torch.as_tensor(rng.normal(size=(4, N_HAND)), dtype=torch.float32)
+    o = torch.as_tensor(rng.normal(size=(4, 5, N_OBJECT)), dtype=torch.float32)
+    off = grab_offsets(names)
+    perm = rng.permutation(5)
+    with torch.no_grad():
+        lo, ld = m(h, o, offsets=off)
+        lo2, ld2 = m(h, o[:, perm], offsets=off[perm])
+        lo3, _ = m(h, o, offsets=None)
+    assert torch.allclose(lo[:, perm], lo2, atol=1e-5) and torch.allclose(ld, ld2, atol=1e-5)
+    assert not torch.allclose(lo, lo3, atol=1e-4)          # the grab points matter
+    models.save(m, {}, tmp_path)
+    m2, meta = models.load("set", tmp_path)
+    assert tuple(meta["geometry_inputs"]) == terms and m2.geometry_inputs == terms
+    with torch.no_grad():
+        assert torch.allclose(m2(h, o, offsets=off)[0], lo)
+    meta.pop("geometry_inputs")
+    (tmp_path / "intent_set.json").write_text(__import__("json").dumps(meta))
+    with pytest.raises(RuntimeError):                        # the weights want 6 more inputs
+        models.load("set", tmp_path)
+    assert models.load("set")[0].geometry_inputs == ()       # the committed model
+    with pytest.raises(ValueError):
+        IntentSet(16, geometry_inputs=("no_such_term",))
+    # one object ahead of a palm heading for its top pre-grasp point (object features by hand)
+    one = np.zeros((1, 1, N_OBJECT))
+    goff = grab_offsets(["cube"])
+    rest_to_obj = np.array([0.3, 0.0, -0.1])
+    pre = rest_to_obj + goff[0, 0] + APPROACH_OUT[0]
+    palm = 0.5 * pre                                          # half way there, in a straight line
+    one[0, 0, 0:3], one[0, 0, 4:7] = MAG * (rest_to_obj - palm), MAG * rest_to_obj
+    hand = np.zeros((1, N_HAND))
+    hand[0, 3:6] = hand[0, 6:9] = MAG * 0.1 * pre / np.linalg.norm(pre)
+    g = goal_geometry(one, goff, APPROACH_TERMS[:3], hand)
+    assert np.all(g > 0.85), g
+    assert np.isclose(goal_geometry(one, goff, ("grab_distance",))[0, 0, 0],
+                      MAG * min(np.linalg.norm(rest_to_obj - palm + goff[0, k]) for k in range(2)))
+    with pytest.raises(ValueError):
+        goal_geometry(one, goff, ("approach_half",))
+
+
+def test_geometry_input_model_streams_as_in_batch(tmp_path):
+    """The streaming predictor gives a geometry-input model's batch numbers (the grab points
+    passed in both paths)."""
+    from tradedctl.intent.setmodel import APPROACH_TERMS
+    torch.manual_seed(1)
+    m = IntentSet(16, geometry_inputs=("progress",) + APPROACH_TERMS).eval()
+    base = models.load("set")[1]
+    models.save(m, {k: base[k] for k in ("temperature_object", "temperature_direction", "rule", "geometry",
+                                         "mapping")}, tmp_path)
+    layout = random_layout(4, n=4)
+    ep = SimulatedUserB("normal", 2204).episode(layout, layout.names[1], "top", seed=2)
+    p = IntentPredictor("set", goal_rule="calibrated", model_dir=tmp_path)
+    got = [r for r in (p.update(f, layout.as_dict()) for f in ep.frames) if r is not None]
+    seq = dataset.to_set_sequence(ep, p.mapping)
+    po, pd = predict_set(p.model, seq, p.T_object, p.T_direction, p.geometry)
+    assert np.allclose(po, [r.object_probabilities for r in got], atol=1e-4)
+    assert np.allclose(pd, [r.direction_probabilities for r in got], atol=1e-4)

@@ -11,6 +11,12 @@ posture and grab) and change what is only one generator's habit:
   with a random, smooth, piecewise speed profile (speed 0.6-1.6 x, four knots
   over the reach), so the bell-shaped single stroke of family A and the
   sub-movements of family B are not the only profiles;
+* **tempo** (session 8, off by default; ``train_set --augment-tempo``): the whole reach
+  also played a per-copy factor faster or slower (log-uniform in ``tempo``, e.g. 0.5-2 x).
+  Why: how fast a person reaches is a habit, not where they reach to (reach durations of one
+  distance vary about twofold between people; the two families' mid-reach speeds differ by
+  that much: ~0.25 m/s for family A, ~0.45 m/s for family B at a third of the way). A model
+  trained on one family read a slower hand as one about to stop at a nearer object;
 * **hesitation**: with probability ``p_hesitate`` the hand stops (speed ~3 %)
   for 0.1-0.5 s somewhere in the first 70 % of the reach;
 * **palm-turn and grab timing**: the palm orientation (normal, direction)
@@ -57,6 +63,7 @@ class AugmentConfig:
     noise_palm: float = 0.002          # m, max sd
     noise_vec: float = 0.03
     noise_grab: float = 0.03
+    tempo: tuple = (1.0, 1.0)          # the reach's global speed factor, log-uniform (1, 1: off)
 
 
 def _clip_lognormal(rng, sd, lo, hi):
@@ -69,6 +76,8 @@ def source_times(n, onset, end, rng, cfg: AugmentConfig):
     v_rest = rng.uniform(*cfg.phase_speed)
     v_hold = rng.uniform(*cfg.phase_speed)
     knots = np.clip(np.exp(rng.normal(0.0, cfg.speed_sd, 5)), *cfg.speed_range)
+    if tuple(cfg.tempo) != (1.0, 1.0):          # drawn only when on: the default's stream is unchanged
+        knots = knots * float(np.exp(rng.uniform(np.log(cfg.tempo[0]), np.log(cfg.tempo[1]))))
     hes_at = hes_n = None
     if rng.random() < cfg.p_hesitate and end > onset + 10:
         hes_at = onset + rng.uniform(0.0, 0.7) * (end - onset)

@@ -179,7 +179,8 @@ def save(model: nn.Module, meta: dict, directory=None):
     pt, js = paths(model.kind, directory)
     pt.parent.mkdir(parents=True, exist_ok=True)
     torch.save(model.state_dict(), pt)
-    extra = {"object_hand": model.object_hand} if model.kind == "set" else {}
+    extra = {"object_hand": model.object_hand, "geometry_inputs": list(model.geometry_inputs)} \
+        if model.kind == "set" else {}
     js.write_text(json.dumps(dict(meta, kind=model.kind, hidden=model.hidden, **extra), indent=1, default=float))
     return pt
 
@@ -190,7 +191,8 @@ def load(kind: str, directory=None):
     if not pt.is_file():
         raise FileNotFoundError(f"no intent weights {pt}; train with python -m tradedctl.intent.train")
     meta = json.loads(js.read_text()) if js.is_file() else {}
-    options = {"object_hand": meta.get("object_hand", "all")} if kind == "set" else {}
+    options = {"object_hand": meta.get("object_hand", "all"), "geometry_inputs": tuple(meta.get("geometry_inputs", ()))} \
+        if kind == "set" else {}
     model = build(kind, int(meta.get("hidden", 64)), **options)
     model.load_state_dict(torch.load(pt, map_location="cpu", weights_only=True))
     model.eval()

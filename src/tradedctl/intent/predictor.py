@@ -75,9 +75,10 @@ def predict_set(model, seq, T_object: float = 1.0, T_direction: float = 1.0, geo
     with ``net_obj`` also the network's own arg-max object per frame (None without a
     geometry: the goal evidence's ``net_obj``)."""
     with torch.no_grad():
-        lo, ld = model(torch.as_tensor(seq.hand), torch.as_tensor(seq.objects))
+        off = grab_offsets(seq.names) if geometry or getattr(model, "geometry_inputs", ()) else None
+        lo, ld = model(torch.as_tensor(seq.hand), torch.as_tensor(seq.objects), offsets=off)
         lo = lo.double().numpy()
-        zo = object_logits(lo, seq.objects, T_object, geometry, grab_offsets(seq.names) if geometry else None)
+        zo = object_logits(lo, seq.objects, T_object, geometry, off, seq.hand)
         out = (softmax(zo), torch.softmax(ld.double() / T_direction, -1).numpy())
         return out + ((lo.argmax(-1) if geometry else None),) if net_obj else out
 
@@ -199,7 +200,9 @@ class IntentPredictor:
             if self.kind == "set":
                 h, o = self._feat.step(frame, obj)
                 travel = self._feat.travel
-                lo, ld = self.model(torch.as_tensor(h[None]), torch.as_tensor(o[None]))
+                if self._heights is None or self._heights[0] != names:
+                    self._heights = (names, object_heights(names), grab_offsets(names))
+                lo, ld = self.model(torch.as_tensor(h[None]), torch.as_tensor(o[None]), offsets=self._heights[2])
             else:
                 xt = torch.as_tensor(features(frame, obj, self.mapping)[None])
                 if self.kind == "gru":
@@ -208,10 +211,8 @@ class IntentPredictor:
                 else:
                     lo, ld = self.model(xt)
             if self.kind == "set":
-                if self._heights is None or self._heights[0] != names:
-                    self._heights = (names, object_heights(names), grab_offsets(names))
                 z = lo.double().numpy()[0]
-                po = softmax(object_logits(z, o, self.T_object, self.geometry, self._heights[2]))
+                po = softmax(object_logits(z, o, self.T_object, self.geometry, self._heights[2], h))
                 if self.geometry:             # the network's own first object among the candidates
                     net_obj = [int(np.argmax(np.where(keep, z, -np.inf)))]
             else:

@@ -339,9 +339,38 @@ def goal_evidence(hand, objects, obj, direction, heading: bool = True, heights=N
 #: A product of experts (the geometry fitted alone, added to the temperature-scaled logits):
 #: +1.2 for the B-trained model but +0.1 for the A-trained one; more terms (the closing shares,
 #: the distance ratio): within 0.3 of these.
-GEOMETRY_TERMS = ("progress", "heading_rest", "heading_half", "heading_sixth")
+GEOMETRY_TERMS_S7 = ("progress", "heading_rest", "heading_half", "heading_sixth")
+#: Session 8: more per-object terms for :func:`goal_geometry` (the inputs of a model trained
+#: with geometry inputs, :class:`IntentSet` ``geometry_inputs``, or the mixing): the palm's
+#: heading since the reference / over the last 1/2 s / 1/6 s toward the best of the object's
+#: approach points (:data:`APPROACH_OUT`), and the distance (x MAG) of the palm now / of the
+#: reference to the nearer grab point. These need the hand features (``hand``).
+APPROACH_TERMS = ("approach_rest", "approach_half", "approach_sixth", "grab_distance", "grab_distance_rest")
+#: Approach points of an object, relative to its grab points (base frame, m): a person who will
+#: grasp from above or from the right heads first for a pre-grasp point a few cm out of the grab
+#: point (family B: 3-6 cm; Jeannerod's transport then homing), or straight for it (family A).
+#: An approach heading is the best cosine over the object's origin, its two grab points and
+#: these two pre-grasp points (above the top grab point; at the right one's side, a little up).
+APPROACH_OUT = np.array([[0.0, 0.0, 0.045], [0.0, -0.045, 0.02]])
+#: The hand-feature column (x MAG) of the palm's displacement over the last 1/6 s.
+COL_DISP_SIXTH = slice(3, 6)
+#: Every term :func:`goal_geometry` knows.
+KNOWN_TERMS = GEOMETRY_TERMS_S7 + APPROACH_TERMS
+#: The terms a calibration mixes (session 8): the progress and the three headings, each toward
+#: the best of the object's approach points instead of the features' two fixed aim points.
+#: Chosen on the training family's validation persons (fit on every second one, scored on the
+#: others: NLL of the object over the moving part), the other family's validation persons
+#: beside (``logs/s8/appx.py``; per-frame object, moving part):
+#: A-trained model: NLL 0.2865 -> 0.2806, 88.2 -> 88.6 % (family B's 72 Normal / Biased
+#: persons: 90.9 -> 91.2 / 89.5 -> 89.7 %); B-trained: NLL 0.2379 -> 0.2313, 89.6 -> 89.9 %
+#: (family A's: 89.5 -> 89.6 / 88.0 -> 88.2 %). Also tried there, not taken (within 0.1 or
+#: worse on the other family): all seven headings together, the end point extrapolated along
+#: the 1/6 s heading at the current speed (0.15-0.6 s ahead), its distance to the approach
+#: points as a term, and a penalty on objects nearer than twice the distance covered while the
+#: hand still accelerates (a bell-shaped speed profile peaks half way).
+GEOMETRY_TERMS = ("progress", "approach_rest", "approach_half", "approach_sixth")
 #: The terms of a model calibrated before session 7 (metadata without ``heading_sixth``).
-GEOMETRY_TERMS_S6 = GEOMETRY_TERMS[:3]
+GEOMETRY_TERMS_S6 = GEOMETRY_TERMS_S7[:3]
 #: The heading terms' per-object feature columns.
 _HEADING_COLUMNS = {"heading_rest": COL_COS_REST, "heading_sixth": COL_COS_SIXTH, "heading_half": COL_COS_LAG}
 
@@ -359,40 +388,64 @@ def grab_offsets(names) -> np.ndarray:
     return out
 
 
-def goal_geometry(objects, offsets=None, terms=GEOMETRY_TERMS) -> np.ndarray:
-    """(..., N, len(terms)) the geometry ``terms`` (of :data:`GEOMETRY_TERMS`) of object features
-    (..., N, N_OBJECT): computed from the features alone, so streaming and batch give the same
-    numbers. ``offsets``: (N, 2, 3) the objects' grab points (:func:`grab_offsets`; None: :data:`AIMS`)."""
+def _approach_cos(d, pts, soft):
+    """The best softened cosine of displacements d (..., N or 1, 3) toward points pts (..., N, K, 3)."""
+    dn = np.linalg.norm(d, axis=-1)[..., None]
+    return ((pts * d[..., None, :]).sum(-1) / ((dn + soft) * (np.linalg.norm(pts, axis=-1) + 1e-6))).max(-1)
+
+
+def goal_geometry(objects, offsets=None, terms=GEOMETRY_TERMS, hand=None) -> np.ndarray:
+    """(..., N, len(terms)) the geometry ``terms`` (of :data:`KNOWN_TERMS`) of object features (..., N, N_OBJECT): computed from the features
+    alone, so streaming and batch give the same numbers. ``offsets``: (..., N, 2, 3) the objects'
+    grab points (:func:`grab_offsets`; None: :data:`AIMS`); ``hand``: the hand features
+    (..., N_HAND) of the same frames (objects' leading shape, without N) (needed by the approach headings over 1/2 s and 1/6 s)."""
     o = np.asarray(objects, dtype=np.float64)
     r, q = o[..., 0:3] / MAG, o[..., 4:7] / MAG                 # palm -> object, reference -> object (m)
-    aims = np.broadcast_to(AIMS, (o.shape[-2], 2, 3)) if offsets is None else np.asarray(offsets, float)
+    aims = np.broadcast_to(AIMS, o.shape[:-1] + (2, 3)) if offsets is None else \
+        np.broadcast_to(np.asarray(offsets, float), o.shape[:-1] + (2, 3))
+    pts = None
     out = []
     for name in terms:
         if name == "progress":
             share = []
             for k in range(2):
-                start = np.linalg.norm(q + aims[:, k], axis=-1)
-                share.append((start - np.linalg.norm(r + aims[:, k], axis=-1)) / (start + 0.05))
+                start = np.linalg.norm(q + aims[..., k, :], axis=-1)
+                share.append((start - np.linalg.norm(r + aims[..., k, :], axis=-1)) / (start + 0.05))
             out.append(np.maximum(*share))
         elif name in _HEADING_COLUMNS:        # the palm's heading toward the nearer aim point
             out.append(o[..., _HEADING_COLUMNS[name]].max(-1))
+        elif name in APPROACH_TERMS:
+            if pts is None:                   # origin, grab points, pre-grasp points (..., N, 5, 3)
+                pts = np.concatenate([np.zeros(aims.shape[:-2] + (1, 3)), aims, aims + APPROACH_OUT], -2)
+            if name == "approach_rest":       # the displacement since the reference: q - r (per object)
+                out.append(_approach_cos(q - r, q[..., None, :] + pts, SOFT[0]))
+            elif name in ("approach_half", "approach_sixth"):
+                if hand is None:
+                    raise ValueError(f"geometry term {name!r} needs the hand features")
+                h = np.asarray(hand, dtype=np.float64)
+                cols, soft = (COL_DISP_LAG, SOFT[2]) if name == "approach_half" else (COL_DISP_SIXTH, SOFT[1])
+                out.append(_approach_cos(h[..., None, cols] / MAG, r[..., None, :] + pts, soft))
+            else:
+                base = r if name == "grab_distance" else q
+                out.append(MAG * np.linalg.norm(base[..., None, :] + aims, axis=-1).min(-1))
         else:
-            raise ValueError(f"unknown geometry term {name!r}; known: {GEOMETRY_TERMS}")
+            raise ValueError(f"unknown geometry term {name!r}; known: {KNOWN_TERMS}")
     return np.stack(out, -1)
 
 
-def object_logits(lo, objects, T_object: float = 1.0, geometry=None, offsets=None) -> np.ndarray:
+def object_logits(lo, objects, T_object: float = 1.0, geometry=None, offsets=None, hand=None) -> np.ndarray:
     """Calibrated object logits (..., N) from the network's ``lo`` (..., N): ``lo / T_object``,
     or with ``geometry`` (the model's metadata: ``terms`` (default :data:`GEOMETRY_TERMS_S6`),
     ``net_scale``, ``weights`` of the terms) ``net_scale * lo + weights . goal_geometry(objects,
-    offsets, terms)``."""
+    offsets, terms, hand)``."""
     lo = np.asarray(lo, dtype=np.float64)
     if not geometry:
         return lo / T_object
     terms = tuple(geometry.get("terms", GEOMETRY_TERMS_S6))
-    if not set(terms) <= set(GEOMETRY_TERMS) or len(terms) != len(geometry["weights"]):
-        raise ValueError(f"geometry terms {terms} must be of {GEOMETRY_TERMS}, one weight each")
-    return float(geometry["net_scale"]) * lo + goal_geometry(objects, offsets, terms) @ np.asarray(geometry["weights"], float)
+    if not set(terms) <= set(KNOWN_TERMS) or len(terms) != len(geometry["weights"]):
+        raise ValueError(f"geometry terms {terms} must be of {KNOWN_TERMS}, one weight each")
+    return float(geometry["net_scale"]) * lo + goal_geometry(objects, offsets, terms, hand) @ np.asarray(
+        geometry["weights"], float)
 
 
 def _base_arrays(arr: HandArrays, mapping: LeapMapping):
@@ -493,26 +546,35 @@ class IntentSet(nn.Module):
     palm; what removed it is the rule's heading evidence, :func:`heading_evidence`),
     and it was not better on the training family's validation persons by more
     than 1 point, so ``"all"`` stays the default.
+
+    ``geometry_inputs`` (session 8): names of :func:`goal_geometry` terms appended to each
+    object's features (computed inside :meth:`forward` from the features, the hand's and the
+    objects' grab points ``offsets``), so the scorer learns from them rather than only having
+    them mixed in after it; () (the default, and every model before session 8): none.
     """
     kind = "set"
 
-    def __init__(self, hidden: int = 64, object_hand: str = "all"):
+    def __init__(self, hidden: int = 64, object_hand: str = "all", geometry_inputs=()):
         super().__init__()
         if object_hand not in OBJECT_HAND:
             raise ValueError(f"unknown object_hand {object_hand!r}; known: {OBJECT_HAND}")
+        self.geometry_inputs = tuple(geometry_inputs)
+        if not set(self.geometry_inputs) <= set(KNOWN_TERMS):
+            raise ValueError(f"unknown geometry inputs {self.geometry_inputs}; known: {KNOWN_TERMS}")
         self.hidden, self.object_hand = hidden, object_hand
+        n_obj = N_OBJECT + len(self.geometry_inputs)
         keep = np.ones(N_HAND, bool)
         if object_hand == "transport":
             keep[COL_POSTURE] = False
         self.register_buffer("obj_cols", torch.as_tensor(np.nonzero(keep)[0]), persistent=False)
         self.register_buffer("h_mean", torch.zeros(N_HAND))
         self.register_buffer("h_std", torch.ones(N_HAND))
-        self.register_buffer("o_mean", torch.zeros(N_OBJECT))
-        self.register_buffer("o_std", torch.ones(N_OBJECT))
+        self.register_buffer("o_mean", torch.zeros(n_obj))
+        self.register_buffer("o_std", torch.ones(n_obj))
         self.hand = nn.Sequential(nn.Linear(N_HAND, hidden), nn.ReLU())
         self.hand_obj = nn.Sequential(nn.Linear(int(keep.sum()), hidden), nn.ReLU()) \
             if object_hand == "transport" else None
-        self.phi = nn.Sequential(nn.Linear(N_OBJECT + hidden, hidden), nn.ReLU(), nn.Linear(hidden, hidden),
+        self.phi = nn.Sequential(nn.Linear(n_obj + hidden, hidden), nn.ReLU(), nn.Linear(hidden, hidden),
                                  nn.ReLU())
         self.rho = nn.Sequential(nn.Linear(3 * hidden, hidden), nn.ReLU(), nn.Linear(hidden, 1))
         self.dir = nn.Sequential(nn.Linear(4 * hidden, hidden), nn.ReLU(), nn.Linear(hidden, 2))
@@ -522,9 +584,20 @@ class IntentSet(nn.Module):
                         ("o_std", np.maximum(o_std, 1e-6))):
             getattr(self, name).copy_(torch.as_tensor(np.asarray(v), dtype=torch.float32))
 
-    def forward(self, h, o, mask=None):
-        """h (..., N_HAND), o (..., N, N_OBJECT), mask (..., N) bool (True: a real object)
-        -> object logits (..., N) (-inf where masked), direction logits (..., 2)."""
+    def with_geometry(self, h, o, offsets=None):
+        """The object features the scorer reads: ``o`` (..., N, N_OBJECT) and, with
+        ``geometry_inputs``, its :func:`goal_geometry` terms (``offsets``: the objects' grab
+        points (N, 2, 3) or (..., N, 2, 3), None: :data:`AIMS`) appended."""
+        if not self.geometry_inputs or o.shape[-1] == N_OBJECT + len(self.geometry_inputs):
+            return o
+        g = goal_geometry(o.detach().cpu().numpy(), offsets, self.geometry_inputs, h.detach().cpu().numpy())
+        return torch.cat([o, torch.as_tensor(g, dtype=o.dtype)], -1)
+
+    def forward(self, h, o, mask=None, offsets=None):
+        """h (..., N_HAND), o (..., N, N_OBJECT), mask (..., N) bool (True: a real object),
+        ``offsets``: the objects' grab points (only read with ``geometry_inputs``, see
+        :meth:`with_geometry`) -> object logits (..., N) (-inf where masked), direction logits (..., 2)."""
+        o = self.with_geometry(h, o, offsets)
         if mask is None:
             mask = torch.ones(o.shape[:-1], dtype=torch.bool)
         hn = (h - self.h_mean) / self.h_std

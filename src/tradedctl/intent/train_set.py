@@ -36,14 +36,19 @@ KIND_MIX = (("normal", 1.0), ("noisy", 0.5), ("biased", 0.5))
 
 
 def sequences(family: str, split: str, kind: str, seed: int = 0, n_objects=(2, 3, 4, 5), mapping=None,
-              layouts_per_user: int = 12, per_layout: int = 4, n_users=None, cache=True, n_aug: int = 0):
+              layouts_per_user: int = 12, per_layout: int = 4, n_users=None, cache=True, n_aug: int = 0,
+              tempo=(1.0, 1.0)):
     """Set sequences of one (family, split, kind), cached under datasets/intent_set/:
     each episode as it is, then ``n_aug`` perturbed copies of it
-    (:mod:`tradedctl.intent.augment`, seeded by ``seed``, the family and the episode)."""
+    (:mod:`tradedctl.intent.augment`, seeded by ``seed``, the family and the episode;
+    ``tempo``: the copies' global speed range, :class:`~tradedctl.intent.augment.AugmentConfig`)."""
+    from tradedctl.intent.augment import AugmentConfig
     from tradedctl.intent.setmodel import FEATURES_VERSION
     mapping = mapping or LeapMapping()
     key = f"{family}_{split}_{kind}_s{seed}_n{'-'.join(map(str, np.atleast_1d(n_objects)))}_l{layouts_per_user}" \
-          f"_p{per_layout}_u{n_users}_f{FEATURES_VERSION}" + (f"_a{n_aug}" if n_aug else "") + ".pkl"
+          f"_p{per_layout}_u{n_users}_f{FEATURES_VERSION}" + (f"_a{n_aug}" if n_aug else "") \
+          + (f"_t{tempo[0]:g}-{tempo[1]:g}" if n_aug and tuple(tempo) != (1.0, 1.0) else "") + ".pkl"
+    cfg = AugmentConfig(tempo=tuple(tempo))
     path = CACHE / key
     if cache and path.is_file():
         return pickle.loads(path.read_bytes())
@@ -54,7 +59,7 @@ def sequences(family: str, split: str, kind: str, seed: int = 0, n_objects=(2, 3
         seqs.append(dataset.to_set_sequence(e, mapping, family))
         for c in range(n_aug):
             rng = np.random.default_rng([seed, ord(family), USER_KIND_CODE.get(kind, 9), i, c, 77])
-            seqs.append(dataset.to_set_sequence(e, mapping, family, rng=rng))
+            seqs.append(dataset.to_set_sequence(e, mapping, family, rng=rng, augment_cfg=cfg))
     if cache:
         path.parent.mkdir(parents=True, exist_ok=True)
         path.write_bytes(pickle.dumps(seqs))
@@ -74,18 +79,20 @@ def thinned(seqs, every: int):
                                 travel=s.travel[::every].copy(), index=s.index[::every].copy()) for s in seqs]
 
 
-def split_sequences(families, split, seed=0, layouts_per_user=12, n_aug=0, thin: int = 1):
+def split_sequences(families, split, seed=0, layouts_per_user=12, n_aug=0, thin: int = 1, tempo=(1.0, 1.0)):
     out = []
     for fam in families:
         for kind, share in KIND_MIX:
-            out += thinned(sequences(fam, split, kind, seed, n_aug=n_aug,
+            out += thinned(sequences(fam, split, kind, seed, n_aug=n_aug, tempo=tempo,
                                      layouts_per_user=max(1, int(round(layouts_per_user * share)))), thin)
     return out
 
 
 def _pad(seqs, stride, n_max, rng):
-    """Frames (every ``stride``-th, random phase) of the sequences as padded arrays."""
-    H, O, M, YO, YD = [], [], [], [], []
+    """Frames (every ``stride``-th, random phase) of the sequences as padded arrays, and the
+    objects' grab points per frame (n, n_max, 2, 3) (:func:`setmodel.grab_offsets`)."""
+    from tradedctl.intent.setmodel import AIMS, grab_offsets
+    H, O, M, YO, YD, OFF = [], [], [], [], [], []
     for s in seqs:
         rows = np.arange(int(rng.integers(stride)), len(s.hand), stride)
         n = s.objects.shape[1]
@@ -93,18 +100,27 @@ def _pad(seqs, stride, n_max, rng):
         o[:, :n] = s.objects[rows]
         m = np.zeros((len(rows), n_max), bool)
         m[:, :n] = True
+        off = np.repeat(AIMS[None], n_max, axis=0)
+        off[:n] = grab_offsets(s.names)
+        OFF.append(np.broadcast_to(off, (len(rows),) + off.shape))
         H.append(s.hand[rows]); O.append(o); M.append(m)
         YO.append(np.full(len(rows), s.obj)); YD.append(np.full(len(rows), s.direction))
     return (torch.as_tensor(np.concatenate(H)), torch.as_tensor(np.concatenate(O)),
             torch.as_tensor(np.concatenate(M)), torch.as_tensor(np.concatenate(YO)),
-            torch.as_tensor(np.concatenate(YD)))
+            torch.as_tensor(np.concatenate(YD)), np.concatenate(OFF))
 
 
 def logits(model, s):
     """Per-frame (object logits (n, N), direction logits (n, 2)) of one sequence."""
     with torch.no_grad():
-        lo, ld = model(torch.as_tensor(s.hand), torch.as_tensor(s.objects))
+        lo, ld = model(torch.as_tensor(s.hand), torch.as_tensor(s.objects), offsets=_offsets(model, s))
     return lo.numpy().astype(np.float64), ld.numpy().astype(np.float64)
+
+
+def _offsets(model, s):
+    """The objects' grab points of sequence ``s`` where ``model`` reads geometry inputs (None otherwise)."""
+    from tradedctl.intent.setmodel import grab_offsets
+    return grab_offsets(s.names) if getattr(model, "geometry_inputs", ()) else None
 
 
 def frame_accuracy(model, seqs):
@@ -119,19 +135,26 @@ def frame_accuracy(model, seqs):
 
 
 def train(seqs, val, epochs=14, seed=0, lr=2e-3, batch=512, stride=4, hidden=64, progress=True, ckpt=None,
-          patience=2, object_hand="all"):
+          patience=2, object_hand="all", geometry_inputs=()):
     """Adam + cosine schedule; the epoch with the best validation per-frame
     object + direction accuracy (moving part) is kept; training stops after
     ``patience`` epochs without a better one (the persons of the training
-    split are learnt by heart after a few passes)."""
-    from tradedctl.intent.setmodel import IntentSet
+    split are learnt by heart after a few passes). ``geometry_inputs``: see
+    :class:`~tradedctl.intent.setmodel.IntentSet`."""
+    from tradedctl.intent.setmodel import IntentSet, goal_geometry, grab_offsets
     torch.manual_seed(seed)
     rng = np.random.default_rng(seed)
     n_max = max(s.objects.shape[1] for s in seqs)
-    m = IntentSet(hidden, object_hand)
+    m = IntentSet(hidden, object_hand, geometry_inputs)
     Hc = np.concatenate([s.hand for s in seqs])
     Oc = np.concatenate([s.objects.reshape(-1, s.objects.shape[2]) for s in seqs])
-    m.set_normalisation(Hc.mean(0), Hc.std(0), Oc.mean(0), Oc.std(0))
+    o_mean, o_std = Oc.mean(0), Oc.std(0)
+    if geometry_inputs:     # the terms' statistics, from every 4th frame
+        Gc = np.concatenate([goal_geometry(s.objects[::4], grab_offsets(s.names), geometry_inputs, s.hand[::4])
+                             .reshape(-1, len(geometry_inputs)) for s in seqs])
+        o_mean, o_std = np.concatenate([o_mean, Gc.mean(0)]), np.concatenate([o_std, Gc.std(0)])
+        del Gc
+    m.set_normalisation(Hc.mean(0), Hc.std(0), o_mean, o_std)
     del Hc, Oc
     opt = torch.optim.Adam(m.parameters(), lr=lr)
     sched = torch.optim.lr_scheduler.CosineAnnealingLR(opt, epochs)
@@ -139,12 +162,12 @@ def train(seqs, val, epochs=14, seed=0, lr=2e-3, batch=512, stride=4, hidden=64,
     best, best_state, hist, since = -1.0, None, [], 0
     for ep in range(epochs):
         m.train()
-        H, O, M, YO, YD = _pad(seqs, stride, n_max, rng)
+        H, O, M, YO, YD, OFF = _pad(seqs, stride, n_max, rng)
         perm = torch.as_tensor(rng.permutation(len(H)))
         tot = 0.0
         for i in tqdm(range(0, len(H), batch), desc=f"set epoch {ep}", disable=not progress, leave=False):
             b = perm[i:i + batch]
-            lo, ld = m(H[b], O[b], M[b])
+            lo, ld = m(H[b], O[b], M[b], OFF[b.numpy()] if geometry_inputs else None)
             loss = ce(lo, YO[b]) + ce(ld, YD[b])
             opt.zero_grad()
             loss.backward()
@@ -170,12 +193,13 @@ def train(seqs, val, epochs=14, seed=0, lr=2e-3, batch=512, stride=4, hidden=64,
                                                                              for h in hist]))}
 
 
-def calibrate(model, val, every: int = 4, geometry: bool = True):
+def calibrate(model, val, every: int = 4, geometry: bool = True, terms=None):
     """Temperatures of both heads (fitted on every ``every``-th frame: neighbouring
     frames carry the same information), with ``geometry`` the mixing of the object logits
     with the goal geometry (:func:`calibration.fit_geometry`, on every ``every``-th frame of
     the moving part), and the calibrated rule's thresholds, on ``val``."""
     from tradedctl.intent import setmodel
+    terms = tuple(terms or setmodel.GEOMETRY_TERMS)
     L = [logits(model, s) for s in val]
     T_o = calibration.fit_temperature([l[0][::every] for l in L], [np.full(len(s.hand[::every]), s.obj) for s in val])
     T_d = calibration.fit_temperature([l[1][::every] for l in L],
@@ -184,11 +208,12 @@ def calibrate(model, val, every: int = 4, geometry: bool = True):
     if geometry:
         moving = [np.nonzero(s.index >= s.onset)[0][::every] for s in val]
         a, w = calibration.fit_geometry([l[0][r] for l, r in zip(L, moving)],
-                                        [setmodel.goal_geometry(s.objects[r], setmodel.grab_offsets(s.names))
-                                         for s, r in zip(val, moving)],
+                                        [setmodel.goal_geometry(s.objects[r], setmodel.grab_offsets(s.names),
+                                                                terms, s.hand[r]) for s, r in zip(val, moving)],
                                         [np.full(len(r), s.obj) for s, r in zip(val, moving)], 1.0 / T_o)
-        geo = {"terms": list(setmodel.GEOMETRY_TERMS), "net_scale": a, "weights": w}
-    items = [(calibration.softmax(setmodel.object_logits(lo, s.objects, T_o, geo, setmodel.grab_offsets(s.names))),
+        geo = {"terms": list(terms), "net_scale": a, "weights": w}
+    items = [(calibration.softmax(setmodel.object_logits(lo, s.objects, T_o, geo, setmodel.grab_offsets(s.names),
+                                                         s.hand)),
               calibration.softmax(ld, T_d), s.travel, s.obj, s.direction, s.index, s.n_frames, s.hand, s.objects,
               object_heights(s.names), lo.argmax(1) if geo else None) for (lo, ld), s in zip(L, val)]
     rule, right, decided, frac = calibration.choose_rule(items)
@@ -211,11 +236,16 @@ def main(argv=None):
     ap.add_argument("--object-hand", default="all", choices=("all", "transport"),
                     help="hand features the object scorer reads (setmodel.IntentSet; 'transport': tried in "
                          "session 3, not better)")
+    ap.add_argument("--geometry-inputs", nargs="*", default=[], help="goal-geometry terms appended to each "
+                    "object's features (setmodel.IntentSet; session 8)")
     ap.add_argument("--layouts-per-user", type=int, default=12)
     ap.add_argument("--patience", type=int, default=2, help="stop after this many epochs without a better "
                                                              "validation score")
     ap.add_argument("--augment", type=int, default=2, help="perturbed copies of each training episode "
                                                           "(tradedctl.intent.augment)")
+    ap.add_argument("--augment-tempo", nargs=2, type=float, default=[1.0, 1.0], metavar=("LO", "HI"),
+                    help="the training copies' global reach speed factor range (augment.AugmentConfig.tempo; "
+                         "1 1: off; session 8). The validation copies keep the default")
     ap.add_argument("--augment-validation", type=int, default=1, help="perturbed copies of each validation "
                                                                       "episode (epochs, temperatures, rule)")
     ap.add_argument("--calibrate-every", type=int, default=1, help="calibrate on every n-th validation "
@@ -233,7 +263,7 @@ def main(argv=None):
     if a.stride % a.thin:
         ap.error("--stride must be a multiple of --thin")
     tr = [] if a.recalibrate or a.finish else split_sequences(a.families, "train", a.seed, a.layouts_per_user, a.augment,
-                                                  a.thin)
+                                                  a.thin, tuple(a.augment_tempo))
     val = split_sequences(a.families, "validation", a.seed, 4, a.augment_validation)
     cal_val = val[::a.calibrate_every]
     print(f"data: {len(tr)} training, {len(val)} validation episodes ({time.time() - t0:.0f} s)", flush=True)
@@ -250,7 +280,7 @@ def main(argv=None):
     if a.finish:
         from tradedctl.intent.setmodel import IntentSet
         ck = torch.load(out / "intent_set.ckpt", weights_only=False)
-        m = IntentSet(a.hidden, a.object_hand)
+        m = IntentSet(a.hidden, a.object_hand, tuple(a.geometry_inputs))
         m.load_state_dict(ck["best"])
         m.eval()
         hist = ck["hist"]
@@ -258,12 +288,12 @@ def main(argv=None):
                 "best_epoch": int(np.argmax([h["val_object"] + h["val_direction"] for h in hist]))}
     else:
         m, info = train(tr, val, a.epochs, a.seed, stride=a.stride // a.thin, hidden=a.hidden, ckpt=out / "intent_set.ckpt",
-                        patience=a.patience, object_hand=a.object_hand)
+                        patience=a.patience, object_hand=a.object_hand, geometry_inputs=tuple(a.geometry_inputs))
     cal = calibrate(m, cal_val, geometry=not a.no_geometry)
     print(f"calibration: {cal}", flush=True)
     meta = {"seed": a.seed, "families": a.families, "kinds": [k for k, _ in KIND_MIX], "episodes": len(tr),
             "validation_episodes": len(val), "splits": dataset.SPLITS, "n_objects": [2, 3, 4, 5],
-            "augment": a.augment, "augment_validation": a.augment_validation, "stride": a.stride, "thin": a.thin,
+            "augment": a.augment, "augment_tempo": list(a.augment_tempo), "augment_validation": a.augment_validation, "stride": a.stride, "thin": a.thin,
             "calibrate_every": a.calibrate_every,
             "mapping": LeapMapping().to_dict(), **info, **cal, "train_s": time.time() - t0}
     path = models.save(m, meta, out)
