@@ -191,8 +191,8 @@ def load(kind: str, directory=None):
     if not pt.is_file():
         raise FileNotFoundError(f"no intent weights {pt}; train with python -m tradedctl.intent.train")
     meta = json.loads(js.read_text()) if js.is_file() else {}
-    options = {"object_hand": meta.get("object_hand", "all"), "geometry_inputs": tuple(meta.get("geometry_inputs", ()))} \
-        if kind == "set" else {}
+    options = {"object_hand": meta.get("object_hand", "all"),
+               "geometry_inputs": tuple(meta.get("geometry_inputs", ()))} if kind == "set" else {}
     model = build(kind, int(meta.get("hidden", 64)), **options)
     model.load_state_dict(torch.load(pt, map_location="cpu", weights_only=True))
     model.eval()

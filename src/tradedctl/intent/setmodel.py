@@ -395,10 +395,12 @@ def _approach_cos(d, pts, soft):
 
 
 def goal_geometry(objects, offsets=None, terms=GEOMETRY_TERMS, hand=None) -> np.ndarray:
-    """(..., N, len(terms)) the geometry ``terms`` (of :data:`KNOWN_TERMS`) of object features (..., N, N_OBJECT): computed from the features
-    alone, so streaming and batch give the same numbers. ``offsets``: (..., N, 2, 3) the objects'
-    grab points (:func:`grab_offsets`; None: :data:`AIMS`); ``hand``: the hand features
-    (..., N_HAND) of the same frames (objects' leading shape, without N) (needed by the approach headings over 1/2 s and 1/6 s)."""
+    """(..., N, len(terms)) the geometry ``terms`` (of :data:`KNOWN_TERMS`) of object features
+    (..., N, N_OBJECT): computed from the features alone, so streaming and batch give the same
+    numbers. ``offsets``: (..., N, 2, 3) or (N, 2, 3) the objects' grab points
+    (:func:`grab_offsets`; None: :data:`AIMS`); ``hand``: the hand features (..., N_HAND) of the
+    same frames (the objects' leading shape, without N; needed by the approach headings over
+    1/2 s and 1/6 s)."""
     o = np.asarray(objects, dtype=np.float64)
     r, q = o[..., 0:3] / MAG, o[..., 4:7] / MAG                 # palm -> object, reference -> object (m)
     aims = np.broadcast_to(AIMS, o.shape[:-1] + (2, 3)) if offsets is None else \

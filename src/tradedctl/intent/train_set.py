@@ -288,12 +288,14 @@ def main(argv=None):
                 "best_epoch": int(np.argmax([h["val_object"] + h["val_direction"] for h in hist]))}
     else:
         m, info = train(tr, val, a.epochs, a.seed, stride=a.stride // a.thin, hidden=a.hidden, ckpt=out / "intent_set.ckpt",
-                        patience=a.patience, object_hand=a.object_hand, geometry_inputs=tuple(a.geometry_inputs))
+                        patience=a.patience, object_hand=a.object_hand,
+                        geometry_inputs=tuple(a.geometry_inputs))
     cal = calibrate(m, cal_val, geometry=not a.no_geometry)
     print(f"calibration: {cal}", flush=True)
     meta = {"seed": a.seed, "families": a.families, "kinds": [k for k, _ in KIND_MIX], "episodes": len(tr),
             "validation_episodes": len(val), "splits": dataset.SPLITS, "n_objects": [2, 3, 4, 5],
-            "augment": a.augment, "augment_tempo": list(a.augment_tempo), "augment_validation": a.augment_validation, "stride": a.stride, "thin": a.thin,
+            "augment": a.augment, "augment_tempo": list(a.augment_tempo), "augment_validation": a.augment_validation,
+            "stride": a.stride, "thin": a.thin,
             "calibrate_every": a.calibrate_every,
             "mapping": LeapMapping().to_dict(), **info, **cal, "train_s": time.time() - t0}
     path = models.save(m, meta, out)
