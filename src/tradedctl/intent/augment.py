@@ -16,7 +16,11 @@ posture and grab) and change what is only one generator's habit:
   Why: how fast a person reaches is a habit, not where they reach to (reach durations of one
   distance vary about twofold between people; the two families' mid-reach speeds differ by
   that much: ~0.25 m/s for family A, ~0.45 m/s for family B at a third of the way). A model
-  trained on one family read a slower hand as one about to stop at a nearer object;
+  trained on one family read a slower hand as one about to stop at a nearer object. Tried in
+  session 8 and not taken: 0.5-2 x (families A and B) and 0.7-1.4 x (B) each lowered the
+  per-frame object accuracy on the training family's own validation persons by 0.1-2 points
+  (and Biased reaches decided 94-96 % for B), although B-trained models gained 0.5-0.8 on
+  family A's;
 * **hesitation**: with probability ``p_hesitate`` the hand stops (speed ~3 %)
   for 0.1-0.5 s somewhere in the first 70 % of the reach;
 * **palm-turn and grab timing**: the palm orientation (normal, direction)
