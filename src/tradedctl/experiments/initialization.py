@@ -22,7 +22,10 @@ in hues never rendered in training), ``catalogue_pitch30`` /
 the camera's actual pose, as the node takes it from tf). Beside ADD-S, the
 rotation error modulo each object's declared symmetry
 (``metrics.rotation_error``, degrees; a miss counts as 180) and ADD for
-the asymmetric objects (``metrics.add_or_adds``). Every condition is run
+the asymmetric objects (``metrics.add_or_adds``); the rotation of the cup,
+teapot and jug is also split by whether the true pose shows the handle /
+spout to the camera (``feature_seen``: where it is hidden, no view tells
+the yaw within the run of yaws that keep it hidden). Every condition is run
 with the RGB-D weights (``models/maskrcnn_rgbd.pt``, ``--weights``) and the
 baseline (the first, default weights ``models/maskrcnn_tiny.pt``;
 ``--baseline ''`` skips it).
@@ -85,7 +88,8 @@ def evaluate(n_scenes: int, seed: int, gt_masks: bool = False, weights=None, noi
     world = world or World(seed=seed, noise=noise)
     base_cam = CameraModel()
     init = ObjectInitializer(det, camera=world.camera, mesh_kwargs={"upright": True})
-    errs = {n: {c: [] for c in ("mask_t", "mesh_t", "mesh_R", "mesh_adds", "rot", "add")} for n in OBJECT_NAMES}
+    errs = {n: {c: [] for c in ("mask_t", "mesh_t", "mesh_R", "mesh_adds", "rot", "add", "feature_seen",
+                                "mask_adds", "mask_rot", "mask_add")} for n in OBJECT_NAMES}
     times, det_times, reg_times, cpu_times, missed, wrong = [], [], [], [], 0, 0
     for i in tqdm(range(n_scenes), desc=f"initialization {condition}", disable=not progress):
         rng = np.random.default_rng([seed, i, 17])
@@ -119,6 +123,11 @@ def evaluate(n_scenes: int, seed: int, gt_masks: bool = False, weights=None, noi
             e["mesh_R"].append(M.r_error(pts, o.T_mesh if o else None, T_gt))
             e["mesh_adds"].append(M.add_s(pts, o.T_mesh if o else None, T_gt))
             e["rot"].append(M.rotation_error(name, o.T_mesh, T_gt) if o else MISS_DEG)
+            e["feature_seen"].append(feature_seen(name, T_gt, f.seg, f.depth, f.camera))
+            # the trivial baseline: mask_pose (the centroid + 2 cm, no rotation in the camera frame)
+            e["mask_adds"].append(M.add_s(pts, o.T_mask if o else None, T_gt))
+            e["mask_rot"].append(M.rotation_error(name, o.T_mask, T_gt) if o else MISS_DEG)
+            e["mask_add"].append(M.add_or_adds(name, pts, o.T_mask if o else None, T_gt))
             e["add"].append(M.add_or_adds(name, pts, o.T_mesh if o else None, T_gt))
     world.set_appearance()
     world.camera = base_cam
@@ -133,6 +142,29 @@ def evaluate(n_scenes: int, seed: int, gt_masks: bool = False, weights=None, noi
     return {"rows": rows, "errors": errs, "times": times, "det_times": det_times, "reg_times": reg_times,
             "cpu_times": cpu_times,
             "missed": missed, "wrong": wrong, "world": world}
+
+
+#: A feature (handle, spout) counts as seen in the true pose when this share of its points is visible.
+FEATURE_SEEN_SHARE = 0.03
+
+
+def feature_seen(name, T_gt, seg, depth, camera):
+    """The share of ``name``'s symmetry-breaking feature points (``registration.feature_index``;
+    NaN for an object without) that the camera sees in the true pose: facing it, projecting onto
+    the object's own ground-truth pixels, at the measured depth (1.5 cm). A hidden handle leaves
+    the yaw to the view's ambiguity; the rotation rows are split by it."""
+    fs = registration.feature_surface(name)
+    if fs is None:
+        return float("nan")
+    P = fs[0] @ T_gt[:3, :3].T + T_gt[:3, 3]
+    N = fs[1] @ T_gt[:3, :3].T
+    uv = camera.project(P)
+    u, v = np.round(uv[:, 0]).astype(int), np.round(uv[:, 1]).astype(int)
+    h, w = depth.shape
+    ok = (u >= 0) & (u < w) & (v >= 0) & (v < h) & (np.einsum("ij,ij->i", N, P) < 0)
+    seen = np.zeros(len(P), bool)
+    seen[ok] = (seg[v[ok], u[ok]] == spec(name).class_id) & (np.abs(depth[v[ok], u[ok]] - P[ok, 2]) < 0.015)
+    return float(seen.mean())
 
 
 def rotation_rows(errs) -> dict:
@@ -227,11 +259,34 @@ def main(argv=None):
             csv_rows.append(row)
             print(f"{c:20s}{tag:>9s}{row[2]:9.1f}{row[3]:6d}{row[4]:10.1f}{row[5]:8.1f}{row[6]:9.1f}"
                   f"{row[7]:8.1f}{row[8]:8.1f}")
+            if tag == "new":
+                ms = sum((e[k]["mask_adds"] for k in OBJECT_NAMES), [])
+                ma = sum((e[k]["mask_add"] for k in OBJECT_NAMES), [])
+                mr = np.asarray(sum((e[k]["mask_rot"] for k in ("teapot", "jug", "cup", "lego_toy")), []), float)
+                row = [c, "mask_pose", found, r["wrong"], M.auc(ms), M.lt2cm(ms), M.auc(ma),
+                       float(np.median(mr)) if len(mr) else float("nan"),
+                       float(np.percentile(mr, 90)) if len(mr) else float("nan")]
+                csv_rows.append(row)
+                print(f"{c:20s}{'mask_pose':>9s}{row[2]:9.1f}{row[3]:6d}{row[4]:10.1f}{row[5]:8.1f}{row[6]:9.1f}"
+                      f"{row[7]:8.1f}{row[8]:8.1f}  (trivial baseline: the same masks, no registration)")
     print("rotation error modulo symmetry per object (new model), median / p90 deg (n):")
     print(f"{'':20s}" + "".join(f"{k[:10]:>16s}" for k in OBJECT_NAMES))
     for c in conds:
         rr = rotation_rows(results[(c, "new")]["errors"])
         print(f"{c:20s}" + "".join(f"{rr[k][0]:6.1f}/{rr[k][1]:5.1f} ({rr[k][2]:2d})" for k in OBJECT_NAMES))
+    print("cup, teapot, jug by whether the true pose shows the handle / spout (>= "
+          f"{100 * FEATURE_SEEN_SHARE:.0f} % of its points seen): rotation median / p90 deg (n); found only")
+    for c in conds:
+        e = results[(c, "new")]["errors"]
+        line = []
+        for k in ("cup", "teapot", "jug"):
+            r = np.asarray(e[k]["rot"], float)
+            fs = np.asarray(e[k]["feature_seen"], float)
+            for tag, sel in (("seen", fs >= FEATURE_SEEN_SHARE), ("hidden", fs < FEATURE_SEEN_SHARE)):
+                v = r[sel & (r < MISS_DEG)]
+                line.append(f"{k} {tag} " + (f"{np.median(v):.1f}/{np.percentile(v, 90):.1f} ({len(v)})"
+                                             if len(v) else "- (0)"))
+        print(f"{c:20s}" + "  ".join(line))
     main_c = conds[0]
     r = results[(main_c, "new")]
     rows = r["rows"]

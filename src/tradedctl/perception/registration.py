@@ -233,6 +233,15 @@ def feature_index(name: str):
     return None if f is None else f[0]
 
 
+def feature_surface(name: str):
+    """(points (F, 3), outward normals (F, 3)) of ``name``'s features in the object frame, or None."""
+    idx = feature_index(name)
+    if idx is None:
+        return None
+    pts, nrm, _ = _render_points(name)
+    return pts[idx], nrm[idx]
+
+
 class RenderContext:
     """The measured depth and mask around one detection, on a grid of cells matched to the model's
     point spacing (see the module doc); ``score(R, t)`` for a batch of poses."""
