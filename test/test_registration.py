@@ -196,3 +196,50 @@ def test_mesh_pose_stands_the_object_on_the_table(frame):
         r = R.mesh_pose(pts, n, up_cam=up, depth=f.depth, camera=cam, mask=m, upright=True)
         assert abs(r.T[:3, 3] @ up - gt) < 0.005, n
         assert R.resting_height(pts + 0.10 * up, n, up, f.depth, cam, m) is None, n
+
+
+def test_the_cups_handle_seen_or_hidden_on_renders():
+    """The handle term (issue 17): the cup alone on the table before the head camera, Kinect noise,
+    its ground-truth mask, with the handle's pixels taken out where it sticks out past the body (as
+    the detector's masks often leave a thin handle out; in front of the body they stay). Handle to
+    the side, turned 50 deg from straight away (peeking past the body) or toward the camera: the
+    yaw within 10 deg (the session-7 search: 56-94 deg off with such masks). Handle straight behind the body, or 15 deg
+    off it: no view tells the yaw, and the estimate keeps the handle hidden (within the ~35 deg
+    either side of straight away that the body covers), not on a side the camera would see."""
+    from scipy.ndimage import binary_dilation
+    from tradedctl.perception.initializer import GroundTruthDetector, ObjectInitializer
+    from tradedctl.scene.catalogue import spec
+    from tradedctl.sim.world import World
+    w = World(seed=0, noise=True)
+    det = GroundTruthDetector()
+    init = ObjectInitializer(det, camera=w.camera, mesh_kwargs={"upright": True})
+    T0 = w.set_scene(["cup"], seed=3)["cup"]
+    cam_base = np.asarray(w.camera.T_base_camera)[:3, 3]
+    away = np.degrees(np.arctan2(*(T0[:2, 3] - cam_base[:2])[::-1]))    # handle (+x) pointing away
+    handle = R.feature_surface("cup")[0]
+    assert handle[:, 0].min() > 0.04 and np.hypot(handle[:, 0], handle[:, 1]).min() > 0.045   # the handle
+    errs = {}
+    try:
+        for off in (90, -90, 50, 180, 0, 15):
+            T = make_pose(rot_z(np.radians(away + off)), T0[:3, 3])
+            poses = w.set_object_poses({"cup": T}, settle=0.05)
+            f = w.render()
+            T_gt = invert(f.camera.T_base_camera) @ poses["cup"]
+            uv = np.round(f.camera.project(handle @ T_gt[:3, :3].T + T_gt[:3, 3])).astype(int)
+            hp = np.zeros(f.seg.shape, bool)
+            hp[uv[:, 1], uv[:, 0]] = True
+            seg = f.seg.copy()
+            if abs(off) < 180:
+                seg[binary_dilation(hp, iterations=2) & (seg == spec("cup").class_id)] = 0
+            det.seg = seg
+            o = init.find(f.rgb, f.depth, ["cup"]).by_name()["cup"]
+            est_base = f.camera.T_base_camera @ o.T_mesh
+            yaw = np.degrees(np.arctan2(est_base[1, 0], est_base[0, 0]))
+            errs[off] = (round(M.rotation_error("cup", o.T_mesh, T_gt), 1),
+                         round((yaw - away + 180) % 360 - 180, 1))
+    finally:
+        w.close()
+    for off in (90, -90, 50, 180):
+        assert errs[off][0] < 10, errs
+    for off in (0, 15):
+        assert errs[off][0] <= 40 and abs(errs[off][1]) <= 35, errs
