@@ -203,9 +203,10 @@ def test_the_cups_handle_seen_or_hidden_on_renders():
     its ground-truth mask, with the handle's pixels taken out where it sticks out past the body (as
     the detector's masks often leave a thin handle out; in front of the body they stay). Handle to
     the side, turned 50 deg from straight away (peeking past the body) or toward the camera: the
-    yaw within 10 deg (the session-7 search: 56-94 deg off with such masks). Handle straight behind the body, or 15 deg
-    off it: no view tells the yaw, and the estimate keeps the handle hidden (within the ~35 deg
-    either side of straight away that the body covers), not on a side the camera would see."""
+    yaw within 10 deg (the session-7 search: 56-94 deg off with such masks). Handle straight behind
+    the body, or 15 deg off it: no view tells the yaw, and the estimate keeps the handle hidden
+    (within the ~35 deg either side of straight away that the body covers), not on a side the
+    camera would see."""
     from scipy.ndimage import binary_dilation
     from tradedctl.perception.initializer import GroundTruthDetector, ObjectInitializer
     from tradedctl.scene.catalogue import spec
