@@ -648,7 +648,8 @@ def mesh_pose_rendered(points_cam, name, up_cam, depth, camera, mask, upright=Tr
     plateau = None
     if debug is not None:
         debug.update(yaws=np.degrees(yaws), coarse=sc.copy(), features=ft, R=R.copy(), t=t.copy())
-    if ft is not None and feature_weight and span >= 360.0 and n >= 12:
+    by_feature = ft is not None and bool(feature_weight)
+    if by_feature and span >= 360.0 and n >= 12:
         b = int(np.argmin(sc))
         hidden = ft.exposed < FEATURE_HIDDEN
         # seen: some yaw's feature pixels agree with the depth more than they contradict it
@@ -717,7 +718,7 @@ def mesh_pose_rendered(points_cam, name, up_cam, depth, camera, mask, upright=Tr
     tc = np.concatenate([t[top], tr])
     sc = scores(Rc, tc, obs_f)
     k = int(np.argmin(sc))
-    if plateau is not None and ft is not None:
+    if plateau is not None and by_feature:
         # the feature is unseen: the middle of the hidden run (as found, or refined by CPD when the
         # refinement kept its yaw), unless another candidate shows the feature and scores better
         y0 = _yaw_about(R[plateau], z)
