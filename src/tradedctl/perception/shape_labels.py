@@ -131,8 +131,8 @@ MIN_DEPTH_SHARE = 0.3
 #: DEPTH_JUMP m behind one of its 4-neighbours in the mask is cut (the far side of a depth edge),
 #: and the shape is read on the largest 4-connected piece left (0: off). Chosen by the pipeline
 #: rule (found - 10 x wrong, pooled over the tuning validation sets: seeds 4301, 5301, 8101 and
-#: det_dr 0-99; ``datasets/s8/ev.sh``) of 0 / 0.015 / 0.025 / 0.04 / 0.06 / 0.1 m: 77.4 / 83.0 / 83.0 /
-#: 83.5 / 84.0 / 81.6 (wrong labels 36 -> 22 of 2261 at 0.06, found the same); the held-out
+#: det_dr 0-99; ``datasets/s8/ev.sh``) of 0.015 / 0.025 / 0.04 / 0.06 / 0.1 m (with HEIGHT_LOW 1.5): 83.0 / 83.0 /
+#: 83.5 / 84.0 / 81.6; the session-7 step, without the three changes: 77.4 (wrong labels 36 -> 22 of 2261, found the same); the held-out
 #: validation sets (seeds 6301, 6401, 6501, 8201), beside: wrong 16 -> 7 of 1808.
 DEPTH_JUMP = 0.06
 #: shape_assignment (session 8): such a region (depth on under MIN_DEPTH_SHARE of its mask) gets
