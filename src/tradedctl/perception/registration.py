@@ -627,6 +627,11 @@ def mesh_pose_rendered(points_cam, name, up_cam, depth, camera, mask, upright=Tr
     t = centre[None] - np.einsum("hij,j->hi", R, c_model)
     t = ticp(R, t, obs_c)
 
+    def at_yaws(deg):
+        # extra yaw hypotheses (degrees about the up axis), placed and ICP'd like the coarse ones
+        Re = Rotation.from_rotvec(np.radians(np.asarray(deg, float))[:, None] * z[None]).as_matrix() @ base
+        return Re, ticp(Re, centre[None] - np.einsum("hij,j->hi", Re, c_model), obs_c)
+
     def evals(R, t, obs):
         r, f = ctx.terms(R, t)
         s = _fit(name, obs, R, t) + render_weight * r
@@ -673,9 +678,7 @@ def mesh_pose_rendered(points_cam, name, up_cam, depth, camera, mask, upright=Tr
                 # violation by FEATURE_PEEK) fixes the yaw better than the run's middle
                 q = step / 4.0
                 ends = ((b - lo) * step, (b + hi) * step)
-                extra = np.radians(np.array([e + q * j for e in ends for j in (-3, -2, -1, 1, 2, 3)]))
-                Re = Rotation.from_rotvec(extra[:, None] * z[None]).as_matrix() @ base
-                te = ticp(Re, centre[None] - np.einsum("hij,j->hi", Re, c_model), obs_c)
+                Re, te = at_yaws([e + q * j for e in ends for j in (-3, -2, -1, 1, 2, 3)])
                 se, fe = evals(Re, te, obs_c)
                 R, t = np.concatenate([R, Re]), np.concatenate([t, te])
                 sc = np.concatenate([sc, se])
@@ -700,15 +703,13 @@ def mesh_pose_rendered(points_cam, name, up_cam, depth, camera, mask, upright=Tr
         if lo + hi + 1 >= 3 and lo + hi + 1 < n:
             plateau = (b + (hi - lo) // 2) % n
             top = [plateau] + [k for k in np.argsort(sc) if not good[k]][:2]
-    if plateau is None and ft is not None and feature_weight and FEATURE_HALF > 0 and n >= 12:
+    if plateau is None and by_feature and FEATURE_HALF > 0 and n >= 12:
         # the feature terms are sharp (a spout 12 cm out moves 1 cm per 5 deg): the best few
         # basins of the coarse yaws (local minima) are looked at half a step either side too
         m = sc[:n]
         minima = [k for k in np.argsort(m) if m[k] <= m[(k - 1) % n] and m[k] <= m[(k + 1) % n]]
         base_k = minima[:int(FEATURE_HALF)]
-        extra = np.radians(np.array([(k + h) * step for k in base_k for h in (-0.5, 0.5)]))
-        Re = Rotation.from_rotvec(extra[:, None] * z[None]).as_matrix() @ base
-        te = ticp(Re, centre[None] - np.einsum("hij,j->hi", Re, c_model), obs_c)
+        Re, te = at_yaws([(k + h) * step for k in base_k for h in (-0.5, 0.5)])
         R, t = np.concatenate([R, Re]), np.concatenate([t, te])
         sc = np.concatenate([sc, scores(Re, te, obs_c)])
         top = list(np.argsort(sc)[:3])
