@@ -15,7 +15,8 @@ from tradedctl.ros.intent import TrackedObjects
 torch.set_num_threads(1)
 
 
-@pytest.mark.parametrize("committed,object_hand", [(False, "all"), (False, "transport"), (True, None)])
+@pytest.mark.parametrize("committed,object_hand", [(False, "all"), (False, "transport"), (False, "no_speed"),
+                                                    (True, None)])
 def test_set_model_is_invariant_to_object_order(committed, object_hand):
     m = models.load("set")[0] if committed else IntentSet(16, object_hand).eval()
     rng = np.random.default_rng(0)
@@ -60,6 +61,33 @@ def test_transport_object_head_ignores_the_palm_posture(tmp_path):
     assert meta["object_hand"] == "transport" and m2.object_hand == "transport"
     with torch.no_grad():
         assert torch.allclose(m2(h, o)[0], lo)
+
+
+def test_no_speed_object_head_ignores_the_palm_speed_and_training_noise_is_training_only(tmp_path):
+    """object_hand="no_speed" (session 8b): the object scores do not move when only the
+    palm's lagged displacements do; the direction head does read them; it survives a save /
+    load. Dropout and input noise act in training mode only: in eval mode a model with
+    them gives the same numbers as the same weights without them (nothing to save)."""
+    from tradedctl.intent.setmodel import COL_SPEED
+    torch.manual_seed(0)
+    m = IntentSet(16, "no_speed", dropout=0.3, input_noise=0.5).eval()
+    rng = np.random.default_rng(2)
+    h = torch.as_tensor(rng.normal(size=(6, N_HAND)), dtype=torch.float32)
+    o = torch.as_tensor(rng.normal(size=(6, 4, N_OBJECT)), dtype=torch.float32)
+    h2 = h.clone()
+    h2[:, COL_SPEED] *= 3.0
+    with torch.no_grad():
+        lo, ld = m(h, o)
+        lo2, ld2 = m(h2, o)
+    assert torch.allclose(lo, lo2, atol=1e-6)
+    assert not torch.allclose(ld, ld2, atol=1e-4)
+    models.save(m, {}, tmp_path)
+    m2, meta = models.load("set", tmp_path)
+    assert meta["object_hand"] == "no_speed" and m2.dropout == 0.0 and m2.input_noise == 0.0
+    with torch.no_grad():
+        assert torch.allclose(m2(h, o)[0], lo) and torch.allclose(m2(h, o)[1], ld)
+        m.train()
+        assert not torch.allclose(m(h, o)[0], lo, atol=1e-4)     # noisy in training
 
 
 @pytest.mark.parametrize("n", [2, 7])
@@ -304,3 +332,24 @@ def test_geometry_input_model_streams_as_in_batch(tmp_path):
     po, pd = predict_set(p.model, seq, p.T_object, p.T_direction, p.geometry)
     assert np.allclose(po, [r.object_probabilities for r in got], atol=1e-4)
     assert np.allclose(pd, [r.direction_probabilities for r in got], atol=1e-4)
+
+
+def test_training_regularisers_run_and_the_default_recipe_is_unchanged():
+    """train_set.train with the session-8b options (AdamW weight decay, dropout, input noise,
+    speed scaling of the lagged displacements) trains and returns an eval-mode model; with
+    them off, two runs of the same seed give the same weights (no extra random numbers)."""
+    from tradedctl.intent import train_set
+    mapping = LeapMapping()
+    layout = random_layout(3, n=3)
+    seqs = [dataset.to_set_sequence(SimulatedUserB("normal", 2204).episode(layout, layout.names[i], "top", seed=i),
+                                    mapping) for i in range(3)]
+    kw = dict(epochs=1, hidden=8, stride=8, progress=False, patience=1)
+    m1, _ = train_set.train(seqs, seqs[:1], **kw)
+    m2, _ = train_set.train(seqs, seqs[:1], **kw)
+    assert all(torch.equal(a, b) for a, b in zip(m1.state_dict().values(), m2.state_dict().values()))
+    m3, info = train_set.train(seqs, seqs[:1], weight_decay=0.05, dropout=0.2, input_noise=0.2,
+                               speed_scale=(0.5, 2.0), **kw)
+    assert not m3.training and m3.dropout == 0.2 and len(info["history"]) == 1
+    lo, ld = train_set.logits(m3, seqs[0])
+    assert np.isfinite(lo).all() and np.isfinite(ld).all()
+    assert not all(torch.equal(a, b) for a, b in zip(m1.state_dict().values(), m3.state_dict().values()))

@@ -530,7 +530,10 @@ def travel_of(palm_base, ref) -> np.ndarray:
 #: Hand-feature columns of the palm's posture (normal, direction and their change since the
 #: reference). ``object_hand="transport"`` keeps them out of the object head.
 COL_POSTURE = slice(13, 25)
-OBJECT_HAND = ("all", "transport")
+#: Hand-feature columns of the palm's lagged displacements (1/6, 1/2, 1 s) and the 1 s one's length:
+#: its speed. ``object_hand="no_speed"`` keeps them out of the object head (session 8b).
+COL_SPEED = slice(3, 13)
+OBJECT_HAND = ("all", "transport", "no_speed")
 
 
 class IntentSet(nn.Module):
@@ -539,7 +542,9 @@ class IntentSet(nn.Module):
     ``object_hand``: what of the hand the object scorer reads. ``"all"`` (the
     default, and the committed model): every hand feature. ``"transport"``: the
     palm's displacements and the grab only, not its posture (:data:`COL_POSTURE`);
-    the direction head still reads all of them. The idea: when the palm turns is
+    the direction head still reads all of them. ``"no_speed"`` (session 8b): every hand
+    feature but the palm's lagged displacements (:data:`COL_SPEED`), so the object scorer
+    cannot read the hand's speed (family A reaches about half as fast as family B). The idea: when the palm turns is
     a per-person habit (early with the transport, Desmurget et al. 1996, or late,
     after it, Paulignan et al. 1991), not a property of the target; a B-trained
     scorer switched to a wrong object on family A's reaches near the moment the
@@ -553,11 +558,17 @@ class IntentSet(nn.Module):
     object's features (computed inside :meth:`forward` from the features, the hand's and the
     objects' grab points ``offsets``), so the scorer learns from them rather than only having
     them mixed in after it; () (the default, and every model before session 8): none.
+
+    ``dropout`` / ``input_noise`` (session 8b, training only, not saved: in eval mode they do
+    nothing, so a model loads without them): dropout on the hand and object embeddings, and
+    Gaussian noise (in normalised units) on the hand and object features.
     """
     kind = "set"
 
-    def __init__(self, hidden: int = 64, object_hand: str = "all", geometry_inputs=()):
+    def __init__(self, hidden: int = 64, object_hand: str = "all", geometry_inputs=(), dropout: float = 0.0,
+                 input_noise: float = 0.0):
         super().__init__()
+        self.dropout, self.input_noise = float(dropout), float(input_noise)
         if object_hand not in OBJECT_HAND:
             raise ValueError(f"unknown object_hand {object_hand!r}; known: {OBJECT_HAND}")
         self.geometry_inputs = tuple(geometry_inputs)
@@ -568,6 +579,8 @@ class IntentSet(nn.Module):
         keep = np.ones(N_HAND, bool)
         if object_hand == "transport":
             keep[COL_POSTURE] = False
+        elif object_hand == "no_speed":
+            keep[COL_SPEED] = False
         self.register_buffer("obj_cols", torch.as_tensor(np.nonzero(keep)[0]), persistent=False)
         self.register_buffer("h_mean", torch.zeros(N_HAND))
         self.register_buffer("h_std", torch.ones(N_HAND))
@@ -575,7 +588,7 @@ class IntentSet(nn.Module):
         self.register_buffer("o_std", torch.ones(n_obj))
         self.hand = nn.Sequential(nn.Linear(N_HAND, hidden), nn.ReLU())
         self.hand_obj = nn.Sequential(nn.Linear(int(keep.sum()), hidden), nn.ReLU()) \
-            if object_hand == "transport" else None
+            if object_hand != "all" else None
         self.phi = nn.Sequential(nn.Linear(n_obj + hidden, hidden), nn.ReLU(), nn.Linear(hidden, hidden),
                                  nn.ReLU())
         self.rho = nn.Sequential(nn.Linear(3 * hidden, hidden), nn.ReLU(), nn.Linear(hidden, 1))
@@ -603,10 +616,19 @@ class IntentSet(nn.Module):
         if mask is None:
             mask = torch.ones(o.shape[:-1], dtype=torch.bool)
         hn = (h - self.h_mean) / self.h_std
+        on = (o - self.o_mean) / self.o_std
+        if self.training and self.input_noise > 0:
+            hn = hn + self.input_noise * torch.randn_like(hn)
+            on = on + self.input_noise * torch.randn_like(on)
         eh = self.hand(hn)
         eo = eh if self.hand_obj is None else self.hand_obj(hn[..., self.obj_cols])
+        if self.dropout > 0:
+            eh = nn.functional.dropout(eh, self.dropout, self.training)
+            eo = eh if self.hand_obj is None else nn.functional.dropout(eo, self.dropout, self.training)
         N = o.shape[-2]
-        e = self.phi(torch.cat([(o - self.o_mean) / self.o_std, eo[..., None, :].expand(*eo.shape[:-1], N, -1)], -1))
+        e = self.phi(torch.cat([on, eo[..., None, :].expand(*eo.shape[:-1], N, -1)], -1))
+        if self.dropout > 0:
+            e = nn.functional.dropout(e, self.dropout, self.training)
         m = mask[..., None].to(e.dtype)
         mean = (e * m).sum(-2) / m.sum(-2).clamp(min=1.0)
         mx = torch.where(mask[..., None], e, torch.full_like(e, -1e4)).max(-2).values

@@ -135,17 +135,21 @@ def frame_accuracy(model, seqs):
 
 
 def train(seqs, val, epochs=14, seed=0, lr=2e-3, batch=512, stride=4, hidden=64, progress=True, ckpt=None,
-          patience=2, object_hand="all", geometry_inputs=()):
-    """Adam + cosine schedule; the epoch with the best validation per-frame
+          patience=2, object_hand="all", geometry_inputs=(), weight_decay=0.0, dropout=0.0, input_noise=0.0,
+          speed_scale=(1.0, 1.0)):
+    """Adam (AdamW with ``weight_decay``) + cosine schedule; the epoch with the best validation per-frame
     object + direction accuracy (moving part) is kept; training stops after
     ``patience`` epochs without a better one (the persons of the training
     split are learnt by heart after a few passes). ``geometry_inputs``: see
-    :class:`~tradedctl.intent.setmodel.IntentSet`."""
-    from tradedctl.intent.setmodel import IntentSet, goal_geometry, grab_offsets
+    :class:`~tradedctl.intent.setmodel.IntentSet`, as ``dropout`` and ``input_noise``.
+    ``speed_scale`` (lo, hi): each training frame's lagged palm displacements
+    (:data:`~tradedctl.intent.setmodel.COL_SPEED`) scaled by a log-uniform factor, as if the
+    hand moved that much faster at the same place (session 8b; (1, 1): off, no random number drawn)."""
+    from tradedctl.intent.setmodel import COL_SPEED, IntentSet, goal_geometry, grab_offsets
     torch.manual_seed(seed)
     rng = np.random.default_rng(seed)
     n_max = max(s.objects.shape[1] for s in seqs)
-    m = IntentSet(hidden, object_hand, geometry_inputs)
+    m = IntentSet(hidden, object_hand, geometry_inputs, dropout, input_noise)
     Hc = np.concatenate([s.hand for s in seqs])
     Oc = np.concatenate([s.objects.reshape(-1, s.objects.shape[2]) for s in seqs])
     o_mean, o_std = Oc.mean(0), Oc.std(0)
@@ -156,7 +160,9 @@ def train(seqs, val, epochs=14, seed=0, lr=2e-3, batch=512, stride=4, hidden=64,
         del Gc
     m.set_normalisation(Hc.mean(0), Hc.std(0), o_mean, o_std)
     del Hc, Oc
-    opt = torch.optim.Adam(m.parameters(), lr=lr)
+    opt = torch.optim.AdamW(m.parameters(), lr=lr, weight_decay=weight_decay) if weight_decay > 0 \
+        else torch.optim.Adam(m.parameters(), lr=lr)
+    scaling = tuple(speed_scale) != (1.0, 1.0)
     sched = torch.optim.lr_scheduler.CosineAnnealingLR(opt, epochs)
     ce = nn.CrossEntropyLoss()
     best, best_state, hist, since = -1.0, None, [], 0
@@ -167,7 +173,12 @@ def train(seqs, val, epochs=14, seed=0, lr=2e-3, batch=512, stride=4, hidden=64,
         tot = 0.0
         for i in tqdm(range(0, len(H), batch), desc=f"set epoch {ep}", disable=not progress, leave=False):
             b = perm[i:i + batch]
-            lo, ld = m(H[b], O[b], M[b], OFF[b.numpy()] if geometry_inputs else None)
+            hb = H[b]
+            if scaling:
+                f = np.exp(rng.uniform(np.log(speed_scale[0]), np.log(speed_scale[1]), len(b)))
+                hb = hb.clone()
+                hb[:, COL_SPEED] *= torch.as_tensor(f, dtype=hb.dtype)[:, None]
+            lo, ld = m(hb, O[b], M[b], OFF[b.numpy()] if geometry_inputs else None)
             loss = ce(lo, YO[b]) + ce(ld, YD[b])
             opt.zero_grad()
             loss.backward()
@@ -233,11 +244,18 @@ def main(argv=None):
     ap.add_argument("--stride", type=int, default=4, help="train on every n-th frame (random phase per epoch)")
     ap.add_argument("--thin", type=int, default=1, help="keep every n-th training frame in memory (--stride "
                                                          "counts frames of the episode, a multiple of it)")
-    ap.add_argument("--object-hand", default="all", choices=("all", "transport"),
+    ap.add_argument("--object-hand", default="all", choices=("all", "transport", "no_speed"),
                     help="hand features the object scorer reads (setmodel.IntentSet; 'transport': tried in "
-                         "session 3, not better)")
+                         "session 3, not better; 'no_speed': session 8b)")
     ap.add_argument("--geometry-inputs", nargs="*", default=[], help="goal-geometry terms appended to each "
                     "object's features (setmodel.IntentSet; session 8)")
+    ap.add_argument("--lr", type=float, default=2e-3)
+    ap.add_argument("--weight-decay", type=float, default=0.0, help="AdamW's decoupled weight decay (0: Adam)")
+    ap.add_argument("--dropout", type=float, default=0.0, help="training dropout (setmodel.IntentSet; session 8b)")
+    ap.add_argument("--input-noise", type=float, default=0.0, help="training Gaussian noise on the normalised "
+                    "features (setmodel.IntentSet; session 8b)")
+    ap.add_argument("--speed-scale", nargs=2, type=float, default=[1.0, 1.0], metavar=("LO", "HI"),
+                    help="training factor range of the lagged palm displacements (train(); 1 1: off; session 8b)")
     ap.add_argument("--layouts-per-user", type=int, default=12)
     ap.add_argument("--patience", type=int, default=2, help="stop after this many epochs without a better "
                                                              "validation score")
@@ -289,13 +307,15 @@ def main(argv=None):
     else:
         m, info = train(tr, val, a.epochs, a.seed, stride=a.stride // a.thin, hidden=a.hidden, ckpt=out / "intent_set.ckpt",
                         patience=a.patience, object_hand=a.object_hand,
-                        geometry_inputs=tuple(a.geometry_inputs))
+                        geometry_inputs=tuple(a.geometry_inputs), lr=a.lr, weight_decay=a.weight_decay,
+                        dropout=a.dropout, input_noise=a.input_noise, speed_scale=tuple(a.speed_scale))
     cal = calibrate(m, cal_val, geometry=not a.no_geometry)
     print(f"calibration: {cal}", flush=True)
     meta = {"seed": a.seed, "families": a.families, "kinds": [k for k, _ in KIND_MIX], "episodes": len(tr),
             "validation_episodes": len(val), "splits": dataset.SPLITS, "n_objects": [2, 3, 4, 5],
             "augment": a.augment, "augment_tempo": list(a.augment_tempo), "augment_validation": a.augment_validation,
-            "stride": a.stride, "thin": a.thin,
+            "stride": a.stride, "thin": a.thin, "lr": a.lr, "weight_decay": a.weight_decay, "dropout": a.dropout,
+            "input_noise": a.input_noise, "speed_scale": list(a.speed_scale),
             "calibrate_every": a.calibrate_every,
             "mapping": LeapMapping().to_dict(), **info, **cal, "train_s": time.time() - t0}
     path = models.save(m, meta, out)
