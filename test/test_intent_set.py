@@ -39,6 +39,23 @@ def test_set_model_is_invariant_to_object_order(committed, object_hand):
     assert torch.allclose(lo, lp[:, :3], atol=1e-5) and torch.allclose(ld, ldp, atol=1e-5)
 
 
+def _object_head_ignores(m, perturb, seed):
+    """Random hand (6, N_HAND) and object (6, 4, N_OBJECT) features; ``perturb(h2, rng)`` changes
+    a copy of the hand's in place: the object logits must not move, the direction logits must.
+    Returns h, o and the unperturbed logits."""
+    rng = np.random.default_rng(seed)
+    h = torch.as_tensor(rng.normal(size=(6, N_HAND)), dtype=torch.float32)
+    o = torch.as_tensor(rng.normal(size=(6, 4, N_OBJECT)), dtype=torch.float32)
+    h2 = h.clone()
+    perturb(h2, rng)
+    with torch.no_grad():
+        lo, ld = m(h, o)
+        lo2, ld2 = m(h2, o)
+    assert torch.allclose(lo, lo2, atol=1e-6)
+    assert not torch.allclose(ld, ld2, atol=1e-4)
+    return h, o, lo, ld
+
+
 def test_transport_object_head_ignores_the_palm_posture(tmp_path):
     """object_hand="transport": the object scores do not move when only the palm's posture
     (normal, direction and their change) does; the direction head does read it. It
@@ -46,16 +63,10 @@ def test_transport_object_head_ignores_the_palm_posture(tmp_path):
     from tradedctl.intent.setmodel import COL_POSTURE
     torch.manual_seed(0)
     m = IntentSet(16, "transport").eval()
-    rng = np.random.default_rng(1)
-    h = torch.as_tensor(rng.normal(size=(6, N_HAND)), dtype=torch.float32)
-    o = torch.as_tensor(rng.normal(size=(6, 4, N_OBJECT)), dtype=torch.float32)
-    h2 = h.clone()
-    h2[:, COL_POSTURE] += torch.as_tensor(rng.normal(size=(6, 12)), dtype=torch.float32)
-    with torch.no_grad():
-        lo, ld = m(h, o)
-        lo2, ld2 = m(h2, o)
-    assert torch.allclose(lo, lo2, atol=1e-6)
-    assert not torch.allclose(ld, ld2, atol=1e-4)
+
+    def posture(h2, rng):
+        h2[:, COL_POSTURE] += torch.as_tensor(rng.normal(size=(6, 12)), dtype=torch.float32)
+    h, o, lo, _ = _object_head_ignores(m, posture, seed=1)
     models.save(m, {}, tmp_path)
     m2, meta = models.load("set", tmp_path)
     assert meta["object_hand"] == "transport" and m2.object_hand == "transport"
@@ -71,16 +82,10 @@ def test_no_speed_object_head_ignores_the_palm_speed_and_training_noise_is_train
     from tradedctl.intent.setmodel import COL_SPEED
     torch.manual_seed(0)
     m = IntentSet(16, "no_speed", dropout=0.3, input_noise=0.5).eval()
-    rng = np.random.default_rng(2)
-    h = torch.as_tensor(rng.normal(size=(6, N_HAND)), dtype=torch.float32)
-    o = torch.as_tensor(rng.normal(size=(6, 4, N_OBJECT)), dtype=torch.float32)
-    h2 = h.clone()
-    h2[:, COL_SPEED] *= 3.0
-    with torch.no_grad():
-        lo, ld = m(h, o)
-        lo2, ld2 = m(h2, o)
-    assert torch.allclose(lo, lo2, atol=1e-6)
-    assert not torch.allclose(ld, ld2, atol=1e-4)
+
+    def speed(h2, rng):
+        h2[:, COL_SPEED] *= 3.0
+    h, o, lo, ld = _object_head_ignores(m, speed, seed=2)
     models.save(m, {}, tmp_path)
     m2, meta = models.load("set", tmp_path)
     assert meta["object_hand"] == "no_speed" and m2.dropout == 0.0 and m2.input_noise == 0.0
