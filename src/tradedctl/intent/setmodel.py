@@ -603,7 +603,7 @@ class IntentSet(nn.Module):
         """The object features the scorer reads: ``o`` (..., N, N_OBJECT) and, with
         ``geometry_inputs``, its :func:`goal_geometry` terms (``offsets``: the objects' grab
         points (N, 2, 3) or (..., N, 2, 3), None: :data:`AIMS`) appended."""
-        if not self.geometry_inputs or o.shape[-1] == N_OBJECT + len(self.geometry_inputs):
+        if not self.geometry_inputs:
             return o
         g = goal_geometry(o.detach().cpu().numpy(), offsets, self.geometry_inputs, h.detach().cpu().numpy())
         return torch.cat([o, torch.as_tensor(g, dtype=o.dtype)], -1)

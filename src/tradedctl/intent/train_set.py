@@ -88,9 +88,10 @@ def split_sequences(families, split, seed=0, layouts_per_user=12, n_aug=0, thin:
     return out
 
 
-def _pad(seqs, stride, n_max, rng):
-    """Frames (every ``stride``-th, random phase) of the sequences as padded arrays, and the
-    objects' grab points per frame (n, n_max, 2, 3) (:func:`setmodel.grab_offsets`)."""
+def _pad(seqs, stride, n_max, rng, offsets: bool = False):
+    """Frames (every ``stride``-th, random phase) of the sequences as padded arrays, and with
+    ``offsets`` the objects' grab points per frame (n, n_max, 2, 3) (:func:`setmodel.grab_offsets`;
+    only a model with geometry inputs reads them; None otherwise)."""
     from tradedctl.intent.setmodel import AIMS, grab_offsets
     H, O, M, YO, YD, OFF = [], [], [], [], [], []
     for s in seqs:
@@ -100,14 +101,15 @@ def _pad(seqs, stride, n_max, rng):
         o[:, :n] = s.objects[rows]
         m = np.zeros((len(rows), n_max), bool)
         m[:, :n] = True
-        off = np.repeat(AIMS[None], n_max, axis=0)
-        off[:n] = grab_offsets(s.names)
-        OFF.append(np.broadcast_to(off, (len(rows),) + off.shape))
+        if offsets:
+            off = np.repeat(AIMS[None], n_max, axis=0)
+            off[:n] = grab_offsets(s.names)
+            OFF.append(np.broadcast_to(off, (len(rows),) + off.shape))
         H.append(s.hand[rows]); O.append(o); M.append(m)
         YO.append(np.full(len(rows), s.obj)); YD.append(np.full(len(rows), s.direction))
     return (torch.as_tensor(np.concatenate(H)), torch.as_tensor(np.concatenate(O)),
             torch.as_tensor(np.concatenate(M)), torch.as_tensor(np.concatenate(YO)),
-            torch.as_tensor(np.concatenate(YD)), np.concatenate(OFF))
+            torch.as_tensor(np.concatenate(YD)), np.concatenate(OFF) if offsets else None)
 
 
 def logits(model, s):
@@ -168,7 +170,7 @@ def train(seqs, val, epochs=14, seed=0, lr=2e-3, batch=512, stride=4, hidden=64,
     best, best_state, hist, since = -1.0, None, [], 0
     for ep in range(epochs):
         m.train()
-        H, O, M, YO, YD, OFF = _pad(seqs, stride, n_max, rng)
+        H, O, M, YO, YD, OFF = _pad(seqs, stride, n_max, rng, offsets=bool(geometry_inputs))
         perm = torch.as_tensor(rng.permutation(len(H)))
         tot = 0.0
         for i in tqdm(range(0, len(H), batch), desc=f"set epoch {ep}", disable=not progress, leave=False):
@@ -178,7 +180,7 @@ def train(seqs, val, epochs=14, seed=0, lr=2e-3, batch=512, stride=4, hidden=64,
                 f = np.exp(rng.uniform(np.log(speed_scale[0]), np.log(speed_scale[1]), len(b)))
                 hb = hb.clone()
                 hb[:, COL_SPEED] *= torch.as_tensor(f, dtype=hb.dtype)[:, None]
-            lo, ld = m(hb, O[b], M[b], OFF[b.numpy()] if geometry_inputs else None)
+            lo, ld = m(hb, O[b], M[b], None if OFF is None else OFF[b.numpy()])
             loss = ce(lo, YO[b]) + ce(ld, YD[b])
             opt.zero_grad()
             loss.backward()
