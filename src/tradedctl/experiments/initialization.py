@@ -167,14 +167,34 @@ def feature_seen(name, T_gt, seg, depth, camera):
     return float(seen.mean())
 
 
+def median_p90(values) -> tuple:
+    """(median, 90th percentile) of ``values``, NaN for none."""
+    v = np.asarray(values, float)
+    return (float(np.median(v)), float(np.percentile(v, 90))) if len(v) else (float("nan"), float("nan"))
+
+
 def rotation_rows(errs) -> dict:
     """{name: (median, p90, n)} of the rotation error modulo symmetry (degrees)."""
-    out = {}
-    for name in OBJECT_NAMES:
-        r = np.asarray(errs[name]["rot"], float)
-        out[name] = (float(np.median(r)), float(np.percentile(r, 90)), len(r)) if len(r) else \
-            (float("nan"), float("nan"), 0)
-    return out
+    return {name: median_p90(errs[name]["rot"]) + (len(errs[name]["rot"]),) for name in OBJECT_NAMES}
+
+
+#: The objects the pooled rotation columns cover (those without a symmetry that hides the yaw).
+ROTATION_POOL = ("teapot", "jug", "cup", "lego_toy")
+
+
+def condition_row(condition, label, found, wrong, errs, adds="mesh_adds", add="add", rot="rot") -> list:
+    """One row of the condition table: found %, wrong labels, ADD-S AUC and < 2 cm over every
+    object, ADD AUC, and the pooled rotation median / p90 (:data:`ROTATION_POOL`), from the
+    ``errs`` columns named ``adds`` / ``add`` / ``rot``."""
+    alls = sum((errs[k][adds] for k in OBJECT_NAMES), [])
+    alla = sum((errs[k][add] for k in OBJECT_NAMES), [])
+    rot4 = sum((errs[k][rot] for k in ROTATION_POOL), [])
+    return [condition, label, found, wrong, M.auc(alls), M.lt2cm(alls), M.auc(alla), *median_p90(rot4)]
+
+
+def print_condition_row(row, note: str = ""):
+    print(f"{row[0]:20s}{row[1]:>9s}{row[2]:9.1f}{row[3]:6d}{row[4]:10.1f}{row[5]:8.1f}{row[6]:9.1f}"
+          f"{row[7]:8.1f}{row[8]:8.1f}" + note)
 
 
 def print_table(rows):
@@ -248,27 +268,15 @@ def main(argv=None):
         for tag, _ in models:
             r = results[(c, tag)]
             e = r["errors"]
-            alls = sum((e[k]["mesh_adds"] for k in OBJECT_NAMES), [])
-            alla = sum((e[k]["add"] for k in OBJECT_NAMES), [])
-            rot4 = np.asarray(sum((e[k]["rot"] for k in ("teapot", "jug", "cup", "lego_toy")), []), float)
-            nvis = len(alls)
+            nvis = len(sum((e[k]["mesh_adds"] for k in OBJECT_NAMES), []))
             found = 100.0 * (nvis - r["missed"]) / nvis if nvis else float("nan")
-            row = [c, tag, found, r["wrong"], M.auc(alls), M.lt2cm(alls), M.auc(alla),
-                   float(np.median(rot4)) if len(rot4) else float("nan"),
-                   float(np.percentile(rot4, 90)) if len(rot4) else float("nan")]
-            csv_rows.append(row)
-            print(f"{c:20s}{tag:>9s}{row[2]:9.1f}{row[3]:6d}{row[4]:10.1f}{row[5]:8.1f}{row[6]:9.1f}"
-                  f"{row[7]:8.1f}{row[8]:8.1f}")
+            rows_c = [(condition_row(c, tag, found, r["wrong"], e), "")]
             if tag == "new":
-                ms = sum((e[k]["mask_adds"] for k in OBJECT_NAMES), [])
-                ma = sum((e[k]["mask_add"] for k in OBJECT_NAMES), [])
-                mr = np.asarray(sum((e[k]["mask_rot"] for k in ("teapot", "jug", "cup", "lego_toy")), []), float)
-                row = [c, "mask_pose", found, r["wrong"], M.auc(ms), M.lt2cm(ms), M.auc(ma),
-                       float(np.median(mr)) if len(mr) else float("nan"),
-                       float(np.percentile(mr, 90)) if len(mr) else float("nan")]
+                rows_c.append((condition_row(c, "mask_pose", found, r["wrong"], e, "mask_adds", "mask_add",
+                                             "mask_rot"), "  (trivial baseline: the same masks, no registration)"))
+            for row, note in rows_c:
                 csv_rows.append(row)
-                print(f"{c:20s}{'mask_pose':>9s}{row[2]:9.1f}{row[3]:6d}{row[4]:10.1f}{row[5]:8.1f}{row[6]:9.1f}"
-                      f"{row[7]:8.1f}{row[8]:8.1f}  (trivial baseline: the same masks, no registration)")
+                print_condition_row(row, note)
     print("rotation error modulo symmetry per object (new model), median / p90 deg (n):")
     print(f"{'':20s}" + "".join(f"{k[:10]:>16s}" for k in OBJECT_NAMES))
     for c in conds:
@@ -284,7 +292,7 @@ def main(argv=None):
             fs = np.asarray(e[k]["feature_seen"], float)
             for tag, sel in (("seen", fs >= FEATURE_SEEN_SHARE), ("hidden", fs < FEATURE_SEEN_SHARE)):
                 v = r[sel & (r < MISS_DEG)]
-                line.append(f"{k} {tag} " + (f"{np.median(v):.1f}/{np.percentile(v, 90):.1f} ({len(v)})"
+                line.append(f"{k} {tag} " + ("{:.1f}/{:.1f}".format(*median_p90(v)) + f" ({len(v)})"
                                              if len(v) else "- (0)"))
         print(f"{c:20s}" + "  ".join(line))
     main_c = conds[0]
