@@ -281,8 +281,8 @@ class RenderContext:
             self.fm = np.asarray(mask[v0:v1, u0:u1], bool)
 
     def _project(self, R, t):
-        """Posed dense points of a batch of poses: depth z (H, n), grid cells (iu, iv) and the mask
-        ``ok`` of the points that face the camera and fall on the grid."""
+        """Posed dense points of a batch of poses: depth z (H, n), grid cells (iu, iv), the mask
+        ``ok`` of the points that face the camera and fall on the grid, and the points P (H, n, 3)."""
         cam, s = self.camera, self.s
         Rt = R.transpose(0, 2, 1).astype(np.float32)
         P = self.pts[None] @ Rt + t[:, None, :].astype(np.float32)           # (H, n, 3)
@@ -296,11 +296,11 @@ class RenderContext:
         iv = np.floor((P[..., 1] * np.float32(cam.fy / s) / zc + np.float32((cam.cy - self.v0 + 0.5) / s))
                       ).astype(np.int64)
         ok = front & (iu >= 0) & (iu < self.gw) & (iv >= 0) & (iv < self.gh) & (z > 0.05)
-        return z, iu, iv, ok
+        return z, iu, iv, ok, P
 
     def zbuffer(self, R, t, projected=None):
         """(H, gh, gw) nearest model depth per cell (inf = no model)."""
-        z, iu, iv, ok = self._project(R, t) if projected is None else projected
+        z, iu, iv, ok, _ = self._project(R, t) if projected is None else projected
         H = R.shape[0]
         zb = np.full(H * self.gh * self.gw, np.inf, np.float32)
         hidx = np.broadcast_to(np.arange(H)[:, None], z.shape)
@@ -344,14 +344,12 @@ class RenderContext:
         FEATURE_FREE: the table, the floor). Counts as shares of the object's feature points."""
         if self.fidx is None:
             return None
-        z, iu, iv, ok = (a[:, self.fidx] for a in proj)
+        z, iu, iv, ok, P = (a[:, self.fidx] for a in proj)
         H = z.shape[0]
         iu_c, iv_c = np.clip(iu, 0, self.gw - 1), np.clip(iv, 0, self.gh - 1)
         hidx = np.broadcast_to(np.arange(H)[:, None], z.shape)
         zb_at = zb[hidx, iv_c, iu_c]
         front = ok & (z <= zb_at + FEATURE_SELF)
-        Rt = R.transpose(0, 2, 1).astype(np.float32)
-        P = self.pts[self.fidx][None] @ Rt + t[:, None, :].astype(np.float32)
         zc = np.maximum(P[..., 2], np.float32(1e-3))
         cam = self.camera
         pu = np.round(P[..., 0] * np.float32(cam.fx) / zc + np.float32(cam.cx - self.u0)).astype(np.int64)
