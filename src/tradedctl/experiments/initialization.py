@@ -48,7 +48,7 @@ from tradedctl.geometry import invert
 from tradedctl.perception import metrics as M
 from tradedctl.perception import registration
 from tradedctl.perception.initializer import GroundTruthDetector, ObjectInitializer
-from tradedctl.scene.catalogue import OBJECT_NAMES, spec
+from tradedctl.scene.catalogue import ASYMMETRIC, OBJECT_NAMES, spec
 
 #: Table I of the paper: mask t, mesh t, mesh R, mesh ADD-S AUC, mesh <2cm.
 PAPER = {
@@ -178,17 +178,13 @@ def rotation_rows(errs) -> dict:
     return {name: median_p90(errs[name]["rot"]) + (len(errs[name]["rot"]),) for name in OBJECT_NAMES}
 
 
-#: The objects the pooled rotation columns cover (those without a symmetry that hides the yaw).
-ROTATION_POOL = ("teapot", "jug", "cup", "lego_toy")
-
-
 def condition_row(condition, label, found, wrong, errs, adds="mesh_adds", add="add", rot="rot") -> list:
     """One row of the condition table: found %, wrong labels, ADD-S AUC and < 2 cm over every
-    object, ADD AUC, and the pooled rotation median / p90 (:data:`ROTATION_POOL`), from the
+    object, ADD AUC, and the pooled rotation median / p90 (``catalogue.ASYMMETRIC``), from the
     ``errs`` columns named ``adds`` / ``add`` / ``rot``."""
     alls = sum((errs[k][adds] for k in OBJECT_NAMES), [])
     alla = sum((errs[k][add] for k in OBJECT_NAMES), [])
-    rot4 = sum((errs[k][rot] for k in ROTATION_POOL), [])
+    rot4 = sum((errs[k][rot] for k in ASYMMETRIC), [])
     return [condition, label, found, wrong, M.auc(alls), M.lt2cm(alls), M.auc(alla), *median_p90(rot4)]
 
 

@@ -43,7 +43,7 @@ from tradedctl.geometry import invert, look_at, make_pose, rot_x
 from tradedctl.perception import metrics
 from tradedctl.perception.tracking import MultiObjectTracker, TrackRequest
 from tradedctl.scene.camera import CameraModel
-from tradedctl.scene.catalogue import OBJECT_NAMES, spec
+from tradedctl.scene.catalogue import ASYMMETRIC, OBJECT_NAMES, spec
 
 TUNE_SEEDS = 10000
 REPORT_SEEDS = 20000
@@ -211,12 +211,11 @@ def robustness(a, configs):
               f"{v['rot_med']:8.1f} {v['farther']:8.1f} {v['lost']:6.1f} {v['lost_ok']:7.1f}")
         key = f"{kind}_{int(d * 100)}cm_{noise}"
         res[f"{key}_auc"], res[f"{key}_lt2cm"], res[f"{key}_farther"] = v["auc"], v["lt2cm"], v["farther"]
-    asym = ("teapot", "jug", "cup", "lego_toy")
     print("\nRotation error of the asymmetric objects (teapot, jug, cup, lego_toy), degrees, both noise models")
     print(f"{'start':>10s} {'tracker':>9s} {'median':>7s} {'p95':>7s} {'n':>4s}")
     for ei, (d, g) in enumerate(START_ERRORS):
         for kind in ["none"] + kinds:
-            r = [x["rot"] for x in rows if x["start"] == ei and x["tracker"] == kind and x["name"] in asym]
+            r = [x["rot"] for x in rows if x["start"] == ei and x["tracker"] == kind and x["name"] in ASYMMETRIC]
             if r:
                 print(f"{f'{d * 100:.0f}cm/{g:.0f}deg':>10s} {kind:>9s} {np.median(r):7.1f} "
                       f"{np.percentile(r, 95):7.1f} {len(r):4d}")
@@ -355,7 +354,6 @@ def _pts(name):
 
 
 # ---------------------------------------------------------------- orientation over teleop episodes
-ASYMMETRIC = ("teapot", "jug", "cup", "lego_toy")
 
 
 def _track_while_stepping(world, adapters, kind):

@@ -59,6 +59,9 @@ CATALOGUE = {s.name: s for s in _SPECS}
 #   cube  the 24 rotations of a cube about its centre
 #   full  every rotation: the sphere
 SYMMETRIES = ("none", "z2", "z", "cube", "full")
+#: The objects whose yaw about their own vertical axis the declared symmetry does not hide
+#: (none: teapot, cup, jug; z2: the lego brick): those the pooled rotation figures cover.
+ASYMMETRIC = tuple(n for n in OBJECT_NAMES if CATALOGUE[n].symmetry in ("none", "z2"))
 
 
 def spec(name: str) -> ObjectSpec:
