@@ -472,6 +472,7 @@ def shape_assignment(raw_dets: Sequence, depth, camera, up_cam, score_threshold:
     # confident region (then it is a part of that object seen twice)
     # a region with little depth has no shape evidence to stand on: it is named like an unsure one
     has_depth = [_depth_share(r.mask, depth) >= MIN_DEPTH_SHARE for r in regs]
+    depth_ok = {id(r): ok for r, ok in zip(regs, has_depth)}
     sure = [r for r, ok in zip(regs, has_depth) if r.best >= score_threshold and ok]
     weak = [r for r, ok in zip(regs, has_depth) if (r.best < score_threshold or not ok)
             and not any(np.count_nonzero(r.mask & q.mask) > WEAK_OVERLAP * np.count_nonzero(r.mask) for q in sure)]
@@ -489,8 +490,7 @@ def shape_assignment(raw_dets: Sequence, depth, camera, up_cam, score_threshold:
     lls = [shape_loglik(e) for e in evs]
     if NO_DEPTH_NO_SHAPE:
         # a region with depth on under MIN_DEPTH_SHARE of its mask has too little of it to say a shape
-        ok = [True] * len(sure) + [_depth_share(r.mask, depth) >= MIN_DEPTH_SHARE for r in weak]
-        lls = [ll if k else np.zeros_like(ll) for ll, k in zip(lls, ok)]
+        lls = [ll if depth_ok[id(r)] else np.zeros_like(ll) for ll, r in zip(lls, regs)]
     # a confident region whose own best total is the detector's own best class, by LOCK_MARGIN,
     # keeps that class when no other such region claims it: another region's needs (a false
     # detection's above all) do not displace it; the rest are matched with the unnamed option
