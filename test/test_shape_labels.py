@@ -197,3 +197,30 @@ def test_a_top_lower_than_a_class_counts_less_than_a_higher_one():
     hi = S.shape_loglik(S.ShapeEvidence(500, H + 2 * sig, 0.10, float("nan"), 0.002))[jug]
     assert hi == pytest.approx(-2.0)
     assert lo == pytest.approx(-2.0 / S.HEIGHT_LOW ** 2)
+
+
+def _det(c, score, mask):
+    ys, xs = np.nonzero(mask)
+    return Detection(c, OBJECT_NAMES[c - 1], score, np.array([xs.min(), ys.min(), xs.max() + 1, ys.max() + 1], float),
+                     mask)
+
+
+def test_a_region_under_the_threshold_is_named_where_its_shape_confirms_it(monkeypatch):
+    """Session 9 (issue 17), seen on pitch-25-35 validation renders: half-hidden objects the detector
+    proposes only under the score threshold. With the low-score path on (LOW_OBJECTNESS), a region of
+    objectness 0.35 is named when it lies on no kept region, its class is free and its shape fits that
+    class (the jug, 18 cm tall); not when the shape says otherwise (a "cube" 0.35 on the cup, 10 cm),
+    nor when it lies on a kept region (a "teapot" 0.35 on the confident sphere)."""
+    cam, depth, seg, up = _scene(35.0, noise_seed=5)
+    ids = {n: OBJECT_NAMES.index(n) + 1 for n in OBJECT_NAMES}
+    dets = [_det(ids["sphere"], 0.9, seg == ids["sphere"]),
+            _det(ids["jug"], 0.35, seg == ids["jug"]),
+            _det(ids["cube"], 0.35, seg == ids["cup"]),
+            _det(ids["teapot"], 0.35, seg == ids["sphere"])]
+    with monkeypatch.context() as mp:
+        mp.setattr(S, "LOW_OBJECTNESS", 1.0)
+        assert [d.name for d in S.label_by_shape(dets, depth, cam, up, 0.5)] == ["sphere"]
+    assert S.LOW_OBJECTNESS <= 0.35 < 0.5 and S.LOW_PROPOSED
+    out = {d.name: d for d in S.label_by_shape(dets, depth, cam, up, 0.5)}
+    assert sorted(out) == ["jug", "sphere"], sorted(out)
+    assert S._iou(out["jug"].mask, seg == ids["jug"]) > 0.99

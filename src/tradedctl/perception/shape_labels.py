@@ -62,6 +62,10 @@ round. This module combines the two.
    region claims it; (b) the other confident regions may stay unnamed, at
    min(best - :data:`DROP`, :data:`DROP_ABS`); (c) a region with depth on
    under :data:`MIN_DEPTH_SHARE` of its mask is named like an unsure one.
+   Session 9: a region *under* the threshold (objectness >= :data:`LOW_OBJECTNESS`)
+   is named last, with a class left free that the detector proposed for it, when
+   its shape confirms that class and it lies on no kept region (a half-hidden
+   object the detector is unsure of; see :data:`LOW_OBJECTNESS`).
 
 Written here because it is a few lines of geometry on the catalogue's own
 dimensions and meshes; no library classifies point clouds by them.
@@ -144,6 +148,33 @@ NO_DEPTH_NO_SHAPE = 1
 #: renders), a top higher than the class's is not: below, the height sigma is HEIGHT_LOW times wider.
 #: By the same rule (at DEPTH_JUMP 0.025) of 1 / 1.5 / 2 / 3: 82.0 / 83.0 / 81.6 / 79.2.
 HEIGHT_LOW = 1.5
+#: shape_assignment (session 9, issue 17: half-hidden objects at a low camera pitch that the detector
+#: proposes only under the score threshold): a region whose objectness is under the threshold but at
+#: least LOW_OBJECTNESS (1 or more: off) is still named, after the confident and the unsure regions,
+#: when it has depth (MIN_DEPTH_SHARE), lies on no region already kept (WEAK_OVERLAP, measured on the
+#: kept regions' surface pieces, :func:`surface_piece`, with LOW_SURFACE: their whole masks spill onto
+#: the neighbours they hide), takes a class nobody took that the detector proposed for it
+#: (LOW_PROPOSED), and its shape confirms that class: the top and the extent both measured, the top
+#: within HEIGHT_NONE sigmas of the class's height, the class's shape log-likelihood at least -LOW_LL
+#: and at least LOW_MARGIN above every other class's. With LOW_DROPPED the unsure regions dropped as
+#: lying on a confident one (by their whole masks) are candidates too. Chosen by the pipeline rule
+#: (found - 10 x wrong, pooled over the tuning validation sets: seeds 4301, 5301, 8101 and det_dr
+#: 0-99; ``datasets/s9/ev9.sh``), session-8 weights: off 85.0 (94.83 / 0.98 %, 21 wrong);
+#: LOW_OBJECTNESS 0.05 / 0.1 / 0.2 without LOW_PROPOSED 84.8 / 84.8 / 85.2; with it 0.1 / 0.2 / 0.3 / 0.4
+#: 85.2 / 85.2 / **85.6** (95.31 / 0.97 %, 21) / 85.4; at 0.1 without it: LOW_LL 0.5 / 1 / 2 85.1 / 84.8 / 84.8,
+#: LOW_MARGIN 0.5 84.9, without LOW_SURFACE 84.5, without LOW_DROPPED 84.7; at 0.2 with LOW_PROPOSED:
+#: LOW_MARGIN 1 84.9, LOW_LL 0.5 85.1. Beside (no choice made there): the held-out validation sets
+#: (seeds 6301, 6401, 6501, 8201) 95.63 / 0.46 (8) -> 95.85 / 0.46 (8), two session-9 sets of the
+#: occlusion test set's generator (seeds 9306, 9316; 2125 objects) 93.22 / 0.66 (13) -> 93.79 / 0.70 (14).
+LOW_OBJECTNESS = 0.3
+LOW_LL = 1.0
+LOW_MARGIN = 0.0
+LOW_SURFACE = 1
+LOW_DROPPED = 1
+LOW_PROPOSED = 1
+#: (session 9) the unsure regions' overlap test on the confident regions' surface pieces (0: whole masks;
+#: 1 gave 84.9 by the same rule, not taken)
+WEAK_SURFACE = 0
 
 
 @dataclass
@@ -458,7 +489,10 @@ def shape_assignment(raw_dets: Sequence, depth, camera, up_cam, score_threshold:
     """The steps of :func:`label_by_shape`, for it and for diagnosis: (regions, their shape
     evidence, their class log-likelihoods, {region index: class id}). Without an up axis the
     evidence and log-likelihoods are None and each region takes its best class not yet taken."""
-    regs = regions(raw_dets, score_threshold)
+    low_thr = min(score_threshold, LOW_OBJECTNESS)
+    regs_all = regions(raw_dets, low_thr)
+    regs = [r for r in regs_all if r.objectness >= score_threshold]
+    low = [r for r in regs_all if r.objectness < score_threshold]
     if up_cam is None or not regs:
         seen, lab = set(), {}
         for i, r in enumerate(regs):
@@ -474,8 +508,11 @@ def shape_assignment(raw_dets: Sequence, depth, camera, up_cam, score_threshold:
     has_depth = [_depth_share(r.mask, depth) >= MIN_DEPTH_SHARE for r in regs]
     depth_ok = {id(r): ok for r, ok in zip(regs, has_depth)}
     sure = [r for r, ok in zip(regs, has_depth) if r.best >= score_threshold and ok]
+    sure_m = [surface_piece(q.mask, depth) if WEAK_SURFACE else q.mask for q in sure]
     weak = [r for r, ok in zip(regs, has_depth) if (r.best < score_threshold or not ok)
-            and not any(np.count_nonzero(r.mask & q.mask) > WEAK_OVERLAP * np.count_nonzero(r.mask) for q in sure)]
+            and not any(np.count_nonzero(r.mask & q) > WEAK_OVERLAP * np.count_nonzero(r.mask) for q in sure_m)]
+    if LOW_DROPPED and low_thr < score_threshold:
+        low = low + [r for r in regs if not any(r is q for q in sure) and not any(r is q for q in weak)]
     regs = sure + weak
     # the confident regions' evidence is what it would be without the unsure ones (their
     # table rings exclude the confident masks only), so that adding them changes nothing there
@@ -508,4 +545,54 @@ def shape_assignment(raw_dets: Sequence, depth, camera, up_cam, score_threshold:
     lab.update({rest[i]: c for i, c in lab_r.items()})
     lab2 = assign(weak, lls[len(sure):], floor=floor, min_total=min_total, taken=lab.values())
     lab.update({len(sure) + i: c for i, c in lab2.items()})
+    if low and len(set(lab.values())) < len(OBJECT_NAMES):
+        regs, evs, lls, lab = _name_low(regs, evs, lls, lab, low, depth, camera, up_cam, floor, min_total)
+    return regs, evs, lls, lab
+
+
+def _height_fits(top: float, name: str) -> bool:
+    """Whether a measured top lies within HEIGHT_NONE sigmas of a resting height of ``name``
+    (the sigmas of :func:`shape_loglik`)."""
+    return any(abs(top - H) <= HEIGHT_NONE * (HEIGHT_SIGMA + HEIGHT_REL * H) * (HEIGHT_LOW if top < H else 1.0)
+               for H in _resting_heights(name))
+
+
+def _name_low(regs, evs, lls, lab, low, depth, camera, up_cam, floor, min_total):
+    """Session 9: the regions under the score threshold (objectness >= LOW_OBJECTNESS) that the
+    shape confirms (see :data:`LOW_OBJECTNESS`), named with the classes left; appended to the
+    regions, the evidence and the log-likelihoods."""
+    kept = np.zeros(depth.shape, bool)
+    for r in regs:
+        kept |= surface_piece(r.mask, depth) if LOW_SURFACE else r.mask
+    cand = []
+    for r in low:
+        n = np.count_nonzero(r.mask)
+        if not n or _depth_share(r.mask, depth) < MIN_DEPTH_SHARE:
+            continue
+        if np.count_nonzero(r.mask & kept) > WEAK_OVERLAP * n:
+            continue
+        if any(np.count_nonzero(r.mask & q.mask) > WEAK_OVERLAP * n for q in cand):
+            continue
+        cand.append(r)
+    if not cand:
+        return regs, evs, lls, lab
+    union = kept.copy()
+    for r in cand:
+        union |= r.mask
+    cev = [describe(r.mask, depth, camera, up_cam, others=union & ~r.mask) for r in cand]
+    cll = [shape_loglik(e) for e in cev]
+    # with LOW_PROPOSED, only the classes the detector proposed for a region are open to it
+    lab3 = assign(cand, [np.where(r.scores > 0, ll, -1e6) if LOW_PROPOSED else ll for r, ll in zip(cand, cll)],
+                  floor=floor, min_total=min_total, taken=lab.values())
+    base = len(regs)
+    regs, evs, lls, lab = list(regs) + cand, list(evs) + cev, list(lls) + cll, dict(lab)
+    for i, c in lab3.items():
+        e, ll = cev[i], cll[i]
+        if not (np.isfinite(e.top) and np.isfinite(e.extent)) or not _height_fits(e.top, OBJECT_NAMES[c - 1]):
+            continue
+        if ll[c - 1] < -LOW_LL or ll[c - 1] - np.max(np.delete(ll, c - 1)) < LOW_MARGIN:
+            continue
+        if LOW_PROPOSED and cand[i].scores[c - 1] <= 0:
+            continue
+        lab[base + i] = c
     return regs, evs, lls, lab
