@@ -175,14 +175,14 @@ LOW_PROPOSED = 1
 #: (session 9) the unsure regions' overlap test on the confident regions' surface pieces (0: whole masks;
 #: 1 gave 84.9 by the same rule, not taken)
 WEAK_SURFACE = 0
-#: (session 9) a confident region lying by more than this share of its (whole) mask on a better confident
-#: one is treated as an unsure one, i.e. as that object seen twice (1: off). Seen on an occlusion-generator
-#: validation render (seed 9316): a second mask of a lego (lego 0.77, IoU 0.43 with the first) locked
-#: "lego", and the lego itself (0.88) was called a cup. By the rule on the tuning sets 0.5 / 0.3 / 0.2:
-#: 85.3 / 86.4 (94.83 / 0.84 %, 18 wrong) / 86.4 against 85.6 off; NOT taken: at 0.3 it finds less on both
-#: pitch-25-35 sets (seed 8101 96.73 -> 96.17 %, 8201 96.00 -> 95.30) and on the occlusion sets (6301, 9306,
-#: 9316), and the held-out sets' rule falls 91.2 -> 90.7; its gain is 3 wrong labels fewer on seed 4301
-SURE_DUP = 1.0
+#: Tried in session 9 and not kept: a confident region lying by more than a share of its (whole) mask
+#: on a better confident one treated as an unsure one, i.e. as that object seen twice. Seen on an
+#: occlusion-generator validation render (seed 9316): a second mask of a lego (lego 0.77, IoU 0.43 with
+#: the first) locked "lego", and the lego itself (0.88) was called a cup. By the rule on the tuning sets,
+#: shares 0.5 / 0.3 / 0.2: 85.3 / 86.4 (94.83 / 0.84 %, 18 wrong) / 86.4 against 85.6 without; not taken:
+#: at 0.3 it finds less on both pitch-25-35 sets (seed 8101 96.73 -> 96.17 %, 8201 96.00 -> 95.30) and on
+#: the occlusion sets (6301, 9306, 9316), and the held-out sets' rule falls 91.2 -> 90.7; its gain is
+#: 3 wrong labels fewer on seed 4301 (the code: commit bd01597, ``SURE_DUP``).
 
 
 @dataclass
@@ -516,15 +516,6 @@ def shape_assignment(raw_dets: Sequence, depth, camera, up_cam, score_threshold:
     has_depth = [_depth_share(r.mask, depth) >= MIN_DEPTH_SHARE for r in regs]
     depth_ok = {id(r): ok for r, ok in zip(regs, has_depth)}
     sure = [r for r, ok in zip(regs, has_depth) if r.best >= score_threshold and ok]
-    if SURE_DUP < 1:
-        # a confident region lying mostly on a better one is that object seen twice: unsure
-        keep = []
-        for r in sure:
-            n = max(1, np.count_nonzero(r.mask))
-            if any(np.count_nonzero(r.mask & q.mask) > SURE_DUP * n for q in keep):
-                continue
-            keep.append(r)
-        sure = keep
     sure_m = [surface_piece(q.mask, depth) if WEAK_SURFACE else q.mask for q in sure]
     weak = [r for r, ok in zip(regs, has_depth) if not any(r is q for q in sure)
             and not any(np.count_nonzero(r.mask & q) > WEAK_OVERLAP * np.count_nonzero(r.mask) for q in sure_m)]
