@@ -358,3 +358,99 @@ def test_training_regularisers_run_and_the_default_recipe_is_unchanged():
     lo, ld = train_set.logits(m3, seqs[0])
     assert np.isfinite(lo).all() and np.isfinite(ld).all()
     assert not all(torch.equal(a, b) for a, b in zip(m1.state_dict().values(), m3.state_dict().values()))
+
+
+def _members(k, hidden=16):
+    out = []
+    for s in range(k):
+        torch.manual_seed(10 + s)
+        out.append(IntentSet(hidden).eval())
+    return out
+
+
+@pytest.mark.parametrize("pool", ["logit", "prob"])
+def test_ensemble_pools_its_members_is_order_invariant_and_survives_save_load(tmp_path, pool):
+    """IntentSetEnsemble (session 9): the pooled logits are the members' mean log-softmax
+    (``logit``) or the log of their mean probabilities (``prob``); the pool keeps the order
+    invariance and the masking; saved and loaded as one model, while metadata without
+    ``ensemble`` (the committed model's) still loads one IntentSet."""
+    from tradedctl.intent.setmodel import IntentSetEnsemble
+    mem = _members(3)
+    e = IntentSetEnsemble(mem, pool).eval()
+    rng = np.random.default_rng(3)
+    h = torch.as_tensor(rng.normal(size=(4, N_HAND)), dtype=torch.float32)
+    for n in (1, 2, 5, 7):
+        o = torch.as_tensor(rng.normal(size=(4, n, N_OBJECT)), dtype=torch.float32)
+        perm = torch.as_tensor(rng.permutation(n))
+        with torch.no_grad():
+            lo, ld = e(h, o)
+            lo2, ld2 = e(h, o[:, perm])
+            outs = [m(h, o) for m in mem]
+        assert torch.allclose(lo[:, perm], lo2, atol=1e-5) and torch.allclose(ld, ld2, atol=1e-5)
+        for head, got in ((0, lo), (1, ld)):
+            p = torch.stack([torch.softmax(x[head], -1) for x in outs])
+            want = torch.log(p).mean(0) if pool == "logit" else torch.log(p.mean(0))
+            assert torch.allclose(torch.softmax(got, -1), torch.softmax(want, -1), atol=1e-5)
+    o = torch.as_tensor(rng.normal(size=(4, 3, N_OBJECT)), dtype=torch.float32)
+    pad = torch.cat([o, torch.zeros(4, 2, N_OBJECT)], 1)
+    mask = torch.tensor([[True] * 3 + [False] * 2] * 4)
+    with torch.no_grad():
+        lo, ld = e(h, o)
+        lp, ldp = e(h, pad, mask)
+    assert torch.allclose(torch.softmax(lo, -1), torch.softmax(lp, -1)[:, :3], atol=1e-5)
+    assert torch.allclose(ld, ldp, atol=1e-5) and (lp[:, 3:] < -1e8).all()
+    models.save(e, {"ensemble": {"init_seeds": [10, 11, 12]}}, tmp_path)
+    e2, meta = models.load("set", tmp_path)
+    assert isinstance(e2, IntentSetEnsemble) and len(e2.members) == 3 and e2.pool == pool and not e2.training
+    assert meta["ensemble"] == {"init_seeds": [10, 11, 12], "members": 3, "pool": pool}
+    with torch.no_grad():
+        assert all(torch.equal(a, b) for a, b in zip(e(h, o), e2(h, o)))
+    single = models.load("set")[0]
+    assert isinstance(single, IntentSet) and not hasattr(single, "members")
+    with pytest.raises(ValueError):
+        IntentSetEnsemble([IntentSet(16), IntentSet(8)])
+    with pytest.raises(ValueError):
+        IntentSetEnsemble(mem, "median")
+
+
+def test_ensemble_streams_as_in_batch(tmp_path):
+    """The streaming predictor gives an ensemble's batch numbers (3 and 5 objects)."""
+    from tradedctl.intent.setmodel import IntentSetEnsemble
+    base = models.load("set")[1]
+    models.save(IntentSetEnsemble(_members(2)), {k: base[k] for k in ("temperature_object", "temperature_direction",
+                                                                       "rule", "geometry", "mapping")}, tmp_path)
+    for n in (3, 5):
+        layout = random_layout(5, n=n)
+        ep = SimulatedUserB("normal", 2205).episode(layout, layout.names[0], "right", seed=3)
+        p = IntentPredictor("set", goal_rule="calibrated", model_dir=tmp_path)
+        assert len(p.model.members) == 2
+        got = [r for r in (p.update(f, layout.as_dict()) for f in ep.frames) if r is not None]
+        seq = dataset.to_set_sequence(ep, p.mapping)
+        po, pd = predict_set(p.model, seq, p.T_object, p.T_direction, p.geometry)
+        assert np.allclose(po, [r.object_probabilities for r in got], atol=1e-4)
+        assert np.allclose(pd, [r.direction_probabilities for r in got], atol=1e-4)
+
+
+def test_ensemble_from_trained_members_checks_their_data_and_recipe(tmp_path):
+    """train_set._pooled (``--ensemble-from``): members of the same families, data seed and
+    recipe pool into one ensemble carrying their recipe and seeds; a member trained on other
+    data or with another recipe is refused."""
+    from tradedctl.intent import train_set
+    from tradedctl.intent.setmodel import IntentSetEnsemble
+    recipe = {"epochs": 3, "lr": 1e-3, "dropout": 0.0}
+    dirs = []
+    for i, m in enumerate(_members(2)):
+        d = tmp_path / f"m{i}"
+        models.save(m, dict(recipe, families=["b"], seed=0, init_seed=i, episodes=10, best_epoch=0), d)
+        dirs.append(d)
+    e, info, n = train_set._pooled(dirs, ["b"], 0, "logit")
+    assert isinstance(e, IntentSetEnsemble) and len(e.members) == 2 and n == 10
+    assert info["ensemble"]["init_seeds"] == [0, 1] and info["lr"] == 1e-3
+    with pytest.raises(SystemExit):
+        train_set._pooled(dirs, ["a"], 0, "logit")
+    with pytest.raises(SystemExit):
+        train_set._pooled(dirs, ["b"], 1, "logit")
+    models.save(_members(1)[0], dict(recipe, families=["b"], seed=0, init_seed=5, episodes=10, lr=2e-3),
+                tmp_path / "m2")
+    with pytest.raises(SystemExit):
+        train_set._pooled(dirs + [tmp_path / "m2"], ["b"], 0, "logit")

@@ -7,7 +7,8 @@ normalisation inside.
 
 Weights live in ``models/intent_<kind>.pt`` (a torch state dict) with
 ``models/intent_<kind>.json`` beside it (architecture, normalisation, the
-data and seeds it was trained on, the Leap mapping it assumes).
+data and seeds it was trained on, the Leap mapping it assumes). A ``set`` model may be an
+ensemble of several (``ensemble`` in the metadata, :class:`~tradedctl.intent.setmodel.IntentSetEnsemble`).
 """
 from __future__ import annotations
 
@@ -159,13 +160,17 @@ class IntentGRU(_Normalised):
         return self.obj(z), self.dir(z), (h, hist, first, ref_sum, ref_n)
 
 
-def build(kind: str, hidden: int = 64, **options) -> nn.Module:
+def build(kind: str, hidden: int = 64, members: int = 0, pool: str = "logit", **options) -> nn.Module:
+    """A fresh model; for ``set`` with ``members`` > 0 an ensemble of that many IntentSets
+    pooled by ``pool`` (:class:`~tradedctl.intent.setmodel.IntentSetEnsemble`)."""
     if kind == "mlp":
         return IntentMLP(hidden)
     if kind == "gru":
         return IntentGRU(hidden)
     if kind == "set":
-        from tradedctl.intent.setmodel import IntentSet
+        from tradedctl.intent.setmodel import IntentSet, IntentSetEnsemble
+        if members:
+            return IntentSetEnsemble([IntentSet(hidden, **options) for _ in range(int(members))], pool)
         return IntentSet(hidden, **options)
     raise ValueError(f"unknown intent model {kind!r}; known: {MODEL_KINDS}")
 
@@ -181,6 +186,8 @@ def save(model: nn.Module, meta: dict, directory=None):
     torch.save(model.state_dict(), pt)
     extra = {"object_hand": model.object_hand, "geometry_inputs": list(model.geometry_inputs)} \
         if model.kind == "set" else {}
+    if hasattr(model, "members"):     # an ensemble: how many members, how pooled (and the caller's details)
+        extra["ensemble"] = dict(meta.get("ensemble") or {}, members=len(model.members), pool=model.pool)
     js.write_text(json.dumps(dict(meta, kind=model.kind, hidden=model.hidden, **extra), indent=1, default=float))
     return pt
 
@@ -193,6 +200,8 @@ def load(kind: str, directory=None):
     meta = json.loads(js.read_text()) if js.is_file() else {}
     options = {"object_hand": meta.get("object_hand", "all"),
                "geometry_inputs": tuple(meta.get("geometry_inputs", ()))} if kind == "set" else {}
+    if kind == "set" and meta.get("ensemble"):      # session 9: K members in one state dict
+        options.update(members=int(meta["ensemble"]["members"]), pool=meta["ensemble"].get("pool", "logit"))
     model = build(kind, int(meta.get("hidden", 64)), **options)
     model.load_state_dict(torch.load(pt, map_location="cpu", weights_only=True))
     model.eval()

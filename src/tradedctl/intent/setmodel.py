@@ -639,3 +639,65 @@ class IntentSet(nn.Module):
         z = (a * e).sum(-2)
         ld = self.dir(torch.cat([eh, z, ctx], -1))
         return lo, ld
+
+
+#: How :class:`IntentSetEnsemble` pools its members: ``logit``, the mean of their log-softmax
+#: outputs (a geometric mean of the probabilities; under the softmax the same as the mean of
+#: their logits), or ``prob``, the log of the mean of their probabilities.
+POOLS = ("logit", "prob")
+
+
+class IntentSetEnsemble(nn.Module):
+    """K :class:`IntentSet` members of one architecture trained on the same data with
+    different seeds (initial weights, frame phase and order; ``train_set --ensemble K``),
+    pooled (:data:`POOLS`) into one pair of logits per frame, which the calibration then
+    treats as one model's (temperatures, goal-geometry mixing and rule fitted to the pooled
+    logits on the validation split). Session 9: the network learns the 16 training persons by
+    heart within one pass (best at epoch 0), and averaging members of different seeds is the
+    standard cure for that variance that does not depend on the generator of the users
+    (Lakshminarayanan et al., 2017, deep ensembles). Written here rather than taken from a
+    library: the members are this module's own ``IntentSet`` and the pooling is two lines.
+
+    ``forward`` has :class:`IntentSet`'s signature and result, so the batch evaluation, the
+    calibration and the streaming predictor take it unchanged; each member reads each frame
+    alone (no recurrence), so streaming still equals batch, and each is order invariant, so
+    the pool is too. Saved as one state dict (``members.<i>.<key>``) with ``ensemble`` in the
+    metadata (:func:`tradedctl.intent.models.load`); metadata without it loads one IntentSet.
+    """
+    kind = "set"
+
+    def __init__(self, members, pool: str = "logit"):
+        super().__init__()
+        if pool not in POOLS:
+            raise ValueError(f"unknown pool {pool!r}; known: {POOLS}")
+        members = list(members)
+        if not members:
+            raise ValueError("an ensemble needs at least one member")
+        spec = {(m.hidden, m.object_hand, tuple(m.geometry_inputs)) for m in members}
+        if len(spec) != 1:
+            raise ValueError(f"ensemble members must share hidden, object_hand and geometry_inputs, got {spec}")
+        self.members = nn.ModuleList(members)
+        self.pool = pool
+
+    @property
+    def hidden(self):
+        return self.members[0].hidden
+
+    @property
+    def object_hand(self):
+        return self.members[0].object_hand
+
+    @property
+    def geometry_inputs(self):
+        return self.members[0].geometry_inputs
+
+    def forward(self, h, o, mask=None, offsets=None):
+        """As :meth:`IntentSet.forward`: object logits (..., N) (about -1e9 where masked),
+        direction logits (..., 2), pooled over the members."""
+        outs = [m(h, o, mask, offsets) for m in self.members]
+        pooled = []
+        for head in range(2):
+            ls = torch.stack([torch.log_softmax(out[head], -1) for out in outs])
+            pooled.append(ls.mean(0) if self.pool == "logit" else torch.logsumexp(ls, 0) - np.log(len(outs)))
+        lo = pooled[0] if mask is None else torch.where(mask, pooled[0], torch.full_like(pooled[0], -1e9))
+        return lo, pooled[1]

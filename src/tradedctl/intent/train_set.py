@@ -3,6 +3,8 @@ its goal rule, all without the test split (CPU, one thread).
 
     python -m tradedctl.intent.train_set --families a b --seed 0            # -> models/intent_set.{pt,json}
     python -m tradedctl.intent.train_set --families a --out datasets/intent_models/train_a --seed 0
+    python -m tradedctl.intent.train_set --families b --hidden 32 --ensemble 3 --out DIR   # 3 seeds, pooled
+    python -m tradedctl.intent.train_set --families b --ensemble-from DIR0 DIR1 DIR2 --out DIR  # pool trained ones
 
 Data (:func:`tradedctl.intent.dataset.scene_episodes`): per family, the
 ``train`` persons (16) in layouts of 2-5 objects (12 layouts each, 4 reaches
@@ -11,6 +13,12 @@ per layout), as ``normal`` users and half as many again of each of the
 target and direction. Epochs, temperatures and the rule's thresholds are
 chosen on the ``validation`` persons of the *training* families only; a
 model trained on family A never sees family B before it is tested on it.
+
+An ensemble (session 9, :class:`~tradedctl.intent.setmodel.IntentSetEnsemble`): K members
+trained on the same data (``--seed``) with init seeds ``--init-seed`` + 0..K-1, pooled, and
+then calibrated as one model on the same validation split (``--ensemble K``); or members
+trained one by one (``--init-seed``) pooled afterwards (``--ensemble-from``, the same result:
+each member's training depends only on the data and its init seed).
 """
 from __future__ import annotations
 
@@ -237,10 +245,45 @@ def calibrate(model, val, every: int = 4, geometry: bool = True, terms=None):
     return out
 
 
+def _pooled(dirs, families, seed, pool):
+    """(ensemble, info, training episodes) of the trained set models in ``dirs``: each must have
+    been trained on ``families`` with data seed ``seed`` (so that the validation split the
+    ensemble is calibrated on is one none of them trained on)."""
+    from tradedctl.intent.setmodel import IntentSet, IntentSetEnsemble
+    members, infos, n_train, recipe = [], [], set(), None
+    for d in dirs:
+        m, meta = models.load("set", d)
+        if not isinstance(m, IntentSet):
+            raise SystemExit(f"{d}: an ensemble's members must be single set models")
+        if sorted(meta.get("families", [])) != sorted(families) or int(meta.get("seed", -1)) != seed:
+            raise SystemExit(f"{d}: trained on families {meta.get('families')} with data seed {meta.get('seed')}, "
+                             f"not {families} / {seed}")
+        members.append(m)
+        n_train.add(meta.get("episodes"))
+        r = {k: meta.get(k) for k in RECIPE_KEYS}
+        if recipe is not None and r != recipe:
+            raise SystemExit(f"{d}: recipe {r} differs from the first member's {recipe}")
+        recipe = r
+        infos.append({"from": str(d), "init_seed": meta.get("init_seed", meta.get("seed")),
+                      "lr": meta.get("lr"), "dropout": meta.get("dropout"), "best_epoch": meta.get("best_epoch"),
+                      "history": meta.get("history")})
+    ens = IntentSetEnsemble(members, pool).eval()
+    return ens, {"ensemble": {"init_seeds": [i["init_seed"] for i in infos], "members_info": infos}, **recipe}, \
+        n_train.pop() if len(n_train) == 1 else sorted(n_train, key=str)
+
+
+#: The training settings an ensemble's members must share (``--ensemble-from``).
+RECIPE_KEYS = ("epochs", "augment", "augment_tempo", "augment_validation", "stride", "thin", "lr", "weight_decay",
+               "dropout", "input_noise", "speed_scale")
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--families", nargs="+", default=["a", "b"], choices=("a", "b"))
-    ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--seed", type=int, default=0, help="the data's seed (episodes, augmentation) and, unless "
+                    "--init-seed is given, the network's")
+    ap.add_argument("--init-seed", type=int, default=None, help="the network's seed (initial weights, frame phase "
+                    "and order; default: --seed), so that models of different seeds see the same data (session 9)")
     ap.add_argument("--epochs", type=int, default=14)
     ap.add_argument("--hidden", type=int, default=64)
     ap.add_argument("--stride", type=int, default=4, help="train on every n-th frame (random phase per epoch)")
@@ -274,6 +317,14 @@ def main(argv=None):
                                                                "model in --out")
     ap.add_argument("--finish", action="store_true", help="calibrate and save the best state of the checkpoint "
                                                           "in --out (an interrupted run)")
+    ap.add_argument("--ensemble", type=int, default=1, help="train this many members with init seeds "
+                    "init-seed, init-seed + 1, ... on the same data and save them, pooled, as one model "
+                    "(setmodel.IntentSetEnsemble; session 9); 1: one model")
+    ap.add_argument("--ensemble-from", nargs="+", default=None, metavar="DIR", help="pool these trained set "
+                    "models (the same families, data seed and architecture) into one ensemble and calibrate it; "
+                    "no training")
+    ap.add_argument("--pool", default="logit", choices=("logit", "prob"), help="how an ensemble pools its "
+                    "members (setmodel.POOLS)")
     ap.add_argument("--out", default=None, help="weights directory (default: the package's models/)")
     ap.add_argument("--no-geometry", action="store_true", help="calibrate without the goal geometry "
                                                                "(setmodel.GEOMETRY_TERMS)")
@@ -282,8 +333,11 @@ def main(argv=None):
     t0 = time.time()
     if a.stride % a.thin:
         ap.error("--stride must be a multiple of --thin")
-    tr = [] if a.recalibrate or a.finish else split_sequences(a.families, "train", a.seed, a.layouts_per_user, a.augment,
-                                                  a.thin, tuple(a.augment_tempo))
+    init_seed = a.seed if a.init_seed is None else a.init_seed
+    if a.ensemble < 1:
+        ap.error("--ensemble must be at least 1")
+    tr = [] if a.recalibrate or a.finish or a.ensemble_from else \
+        split_sequences(a.families, "train", a.seed, a.layouts_per_user, a.augment, a.thin, tuple(a.augment_tempo))
     val = split_sequences(a.families, "validation", a.seed, 4, a.augment_validation)
     cal_val = val[::a.calibrate_every]
     print(f"data: {len(tr)} training, {len(val)} validation episodes ({time.time() - t0:.0f} s)", flush=True)
@@ -306,20 +360,35 @@ def main(argv=None):
         hist = ck["hist"]
         info = {"epochs": len(hist), "history": hist, "stopped": "interrupted; best state kept",
                 "best_epoch": int(np.argmax([h["val_object"] + h["val_direction"] for h in hist]))}
+    elif a.ensemble_from:
+        m, info, n_train = _pooled(a.ensemble_from, a.families, a.seed, a.pool)
     else:
-        m, info = train(tr, val, a.epochs, a.seed, stride=a.stride // a.thin, hidden=a.hidden, ckpt=out / "intent_set.ckpt",
-                        patience=a.patience, object_hand=a.object_hand,
-                        geometry_inputs=tuple(a.geometry_inputs), lr=a.lr, weight_decay=a.weight_decay,
-                        dropout=a.dropout, input_noise=a.input_noise, speed_scale=tuple(a.speed_scale))
+        runs = [train(tr, val, a.epochs, init_seed + i, stride=a.stride // a.thin, hidden=a.hidden,
+                      ckpt=out / "intent_set.ckpt", patience=a.patience, object_hand=a.object_hand,
+                      geometry_inputs=tuple(a.geometry_inputs), lr=a.lr, weight_decay=a.weight_decay,
+                      dropout=a.dropout, input_noise=a.input_noise, speed_scale=tuple(a.speed_scale))
+                for i in range(a.ensemble)]
+        if a.ensemble == 1:
+            m, info = runs[0]
+        else:
+            from tradedctl.intent.setmodel import IntentSetEnsemble
+            m = IntentSetEnsemble([r[0] for r in runs], a.pool).eval()
+            info = {"epochs": a.epochs, "ensemble": {"init_seeds": [init_seed + i for i in range(a.ensemble)],
+                                                     "members_info": [r[1] for r in runs]}}
+    if a.ensemble_from:
+        init_seed = None
     cal = calibrate(m, cal_val, geometry=not a.no_geometry)
     print(f"calibration: {cal}", flush=True)
-    meta = {"seed": a.seed, "families": a.families, "kinds": [k for k, _ in KIND_MIX], "episodes": len(tr),
+    meta = {"seed": a.seed, "init_seed": init_seed, "families": a.families, "kinds": [k for k, _ in KIND_MIX],
+            "episodes": n_train if a.ensemble_from else len(tr),
             "validation_episodes": len(val), "splits": dataset.SPLITS, "n_objects": [2, 3, 4, 5],
             "augment": a.augment, "augment_tempo": list(a.augment_tempo), "augment_validation": a.augment_validation,
             "stride": a.stride, "thin": a.thin, "lr": a.lr, "weight_decay": a.weight_decay, "dropout": a.dropout,
             "input_noise": a.input_noise, "speed_scale": list(a.speed_scale),
             "calibrate_every": a.calibrate_every,
             "mapping": LeapMapping().to_dict(), **info, **cal, "train_s": time.time() - t0}
+    if a.ensemble_from:     # the members' own recipe, not this command line's (it trained nothing)
+        meta.update({k: v for k, v in info.items() if k in RECIPE_KEYS})
     path = models.save(m, meta, out)
     (out / "intent_set.ckpt").unlink(missing_ok=True)
     print(f"set: -> {path} ({time.time() - t0:.0f} s)\n" + json.dumps({k: meta[k] for k in cal}, default=float))
