@@ -454,3 +454,18 @@ def test_ensemble_from_trained_members_checks_their_data_and_recipe(tmp_path):
                 tmp_path / "m2")
     with pytest.raises(SystemExit):
         train_set._pooled(dirs + [tmp_path / "m2"], ["b"], 0, "logit")
+
+
+def test_the_checkpoint_keeps_the_training_recipe(tmp_path):
+    """train_set.train(ckpt=, ckpt_args=) saves the recipe with the checkpoint, which
+    ``--finish`` then records (session 9: the shipped cross-family models' metadata said
+    stride 4 for a --stride 8 run finished with --finish)."""
+    from tradedctl.intent import train_set
+    layout = random_layout(3, n=3)
+    seqs = [dataset.to_set_sequence(SimulatedUserB("normal", 2204).episode(layout, layout.names[i], "top", seed=i),
+                                    LeapMapping()) for i in range(2)]
+    recipe = {"stride": 8, "epochs": 5, "init_seed": 3}
+    train_set.train(seqs, seqs[:1], epochs=1, hidden=8, stride=8, progress=False, patience=1,
+                    ckpt=tmp_path / "intent_set.ckpt", ckpt_args=recipe)
+    ck = torch.load(tmp_path / "intent_set.ckpt", weights_only=False)
+    assert ck["args"] == recipe and ck["best"] is not None and len(ck["hist"]) == 1

@@ -146,7 +146,7 @@ def frame_accuracy(model, seqs):
 
 def train(seqs, val, epochs=14, seed=0, lr=2e-3, batch=512, stride=4, hidden=64, progress=True, ckpt=None,
           patience=2, object_hand="all", geometry_inputs=(), weight_decay=0.0, dropout=0.0, input_noise=0.0,
-          speed_scale=(1.0, 1.0)):
+          speed_scale=(1.0, 1.0), ckpt_args=None):
     """Adam (AdamW with ``weight_decay``) + cosine schedule; the epoch with the best validation per-frame
     object + direction accuracy (moving part) is kept; training stops after
     ``patience`` epochs without a better one (the persons of the training
@@ -154,7 +154,9 @@ def train(seqs, val, epochs=14, seed=0, lr=2e-3, batch=512, stride=4, hidden=64,
     :class:`~tradedctl.intent.setmodel.IntentSet`, as ``dropout`` and ``input_noise``.
     ``speed_scale`` (lo, hi): each training frame's lagged palm displacements
     (:data:`~tradedctl.intent.setmodel.COL_SPEED`) scaled by a log-uniform factor, as if the
-    hand moved that much faster at the same place (session 8b; (1, 1): off, no random number drawn)."""
+    hand moved that much faster at the same place (session 8b; (1, 1): off, no random number drawn).
+    ``ckpt_args``: the command line's recipe, saved in the checkpoint ``ckpt`` so that ``--finish``
+    records the recipe the weights were trained with (session 9)."""
     from tradedctl.intent.setmodel import COL_SPEED, IntentSet, goal_geometry, grab_offsets
     torch.manual_seed(seed)
     rng = np.random.default_rng(seed)
@@ -205,7 +207,7 @@ def train(seqs, val, epochs=14, seed=0, lr=2e-3, batch=512, stride=4, hidden=64,
         else:
             since += 1
         if ckpt:
-            torch.save({"state": m.state_dict(), "best": best_state, "hist": hist}, ckpt)
+            torch.save({"state": m.state_dict(), "best": best_state, "hist": hist, "args": ckpt_args}, ckpt)
         if since >= patience:
             break
     m.load_state_dict(best_state)
@@ -272,6 +274,14 @@ def _pooled(dirs, families, seed, pool):
         n_train.pop() if len(n_train) == 1 else sorted(n_train, key=str)
 
 
+#: The command-line settings a checkpoint records, so that ``--finish`` writes the recipe the
+#: weights were trained with (session 9: session 2's cross-family models were trained with
+#: ``--epochs 5 --stride 8`` and finished with ``--finish``, whose metadata recorded the
+#: defaults, ``stride`` 4; today's code with ``--stride 8 --epochs 5`` gives their weights
+#: bit for bit).
+CKPT_ARGS = ("epochs", "hidden", "stride", "thin", "patience", "layouts_per_user", "augment", "augment_tempo",
+             "augment_validation", "lr", "weight_decay", "dropout", "input_noise", "speed_scale", "object_hand",
+             "geometry_inputs")
 #: The training settings an ensemble's members must share (``--ensemble-from``).
 RECIPE_KEYS = ("epochs", "augment", "augment_tempo", "augment_validation", "stride", "thin", "lr", "weight_decay",
                "dropout", "input_noise", "speed_scale")
@@ -354,17 +364,23 @@ def main(argv=None):
     if a.finish:
         from tradedctl.intent.setmodel import IntentSet
         ck = torch.load(out / "intent_set.ckpt", weights_only=False)
+        args = dict(ck.get("args") or {})     # the training run's recipe (session 9; older checkpoints: none)
+        init_seed = args.pop("init_seed", init_seed)
+        vars(a).update(args)
         m = IntentSet(a.hidden, a.object_hand, tuple(a.geometry_inputs))
         m.load_state_dict(ck["best"])
         m.eval()
         hist = ck["hist"]
-        info = {"epochs": len(hist), "history": hist, "stopped": "interrupted; best state kept",
+        info = {"epochs": len(hist), "history": hist, "stopped": "interrupted; best state kept" + (
+                    "" if args else "; recipe from the --finish command line, not the checkpoint"),
                 "best_epoch": int(np.argmax([h["val_object"] + h["val_direction"] for h in hist]))}
     elif a.ensemble_from:
         m, info, n_train = _pooled(a.ensemble_from, a.families, a.seed, a.pool)
     else:
+        recipe = {k: getattr(a, k) for k in CKPT_ARGS}
         runs = [train(tr, val, a.epochs, init_seed + i, stride=a.stride // a.thin, hidden=a.hidden,
-                      ckpt=out / "intent_set.ckpt", patience=a.patience, object_hand=a.object_hand,
+                      ckpt=out / "intent_set.ckpt", ckpt_args=dict(recipe, init_seed=init_seed + i),
+                      patience=a.patience, object_hand=a.object_hand,
                       geometry_inputs=tuple(a.geometry_inputs), lr=a.lr, weight_decay=a.weight_decay,
                       dropout=a.dropout, input_noise=a.input_noise, speed_scale=tuple(a.speed_scale))
                 for i in range(a.ensemble)]
