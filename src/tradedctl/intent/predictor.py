@@ -38,7 +38,8 @@ from tradedctl.intent.goal import make_rule
 from tradedctl.intent.hand import HandFrame, LeapMapping
 from tradedctl.intent.layout import DIRECTIONS
 from tradedctl.intent.calibration import softmax
-from tradedctl.intent.setmodel import SetFeaturizer, goal_evidence, grab_offsets, object_heights, object_logits
+from tradedctl.intent.setmodel import (SetFeaturizer, goal_evidence, grab_offsets, needs_reach, object_heights,
+                                       object_logits, reach_state)
 
 #: The keys of config/intent.yaml that configure the predictor and its goal rule.
 CALIBRATED_KEYS = ("stable_frames", "p_object", "p_direction", "min_frames", "min_travel", "direction_gate")
@@ -78,7 +79,8 @@ def predict_set(model, seq, T_object: float = 1.0, T_direction: float = 1.0, geo
         off = grab_offsets(seq.names) if geometry or getattr(model, "geometry_inputs", ()) else None
         lo, ld = model(torch.as_tensor(seq.hand), torch.as_tensor(seq.objects), offsets=off)
         lo = lo.double().numpy()
-        zo = object_logits(lo, seq.objects, T_object, geometry, off, seq.hand)
+        zo = object_logits(lo, seq.objects, T_object, geometry, off, seq.hand,
+                           reach_state(seq.hand) if needs_reach(geometry) else None)
         out = (softmax(zo), torch.softmax(ld.double() / T_direction, -1).numpy())
         return out + ((lo.argmax(-1) if geometry else None),) if net_obj else out
 
@@ -212,7 +214,7 @@ class IntentPredictor:
                     lo, ld = self.model(xt)
             if self.kind == "set":
                 z = lo.double().numpy()[0]
-                po = softmax(object_logits(z, o, self.T_object, self.geometry, self._heights[2], h))
+                po = softmax(object_logits(z, o, self.T_object, self.geometry, self._heights[2], h, self._feat.reach))
                 if self.geometry:             # the network's own first object among the candidates
                     net_obj = [int(np.argmax(np.where(keep, z, -np.inf)))]
             else:

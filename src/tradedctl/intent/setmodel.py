@@ -31,7 +31,18 @@ objects anywhere in the placement region look alike):
 
 No recurrence: the windows are the memory (1 s), so streaming gives exactly
 the batch result and a change of the object set needs no reset of the hand
-history. Written here rather than taken from a library: nothing packages a
+history. One optional goal-geometry term (session 9, ``extent``, not read by
+the network) keeps a running state instead: the reach's extent read from
+where the palm's speed peaked (:func:`reach_state`, :class:`ReachTracker`).
+It rests on the minimum-jerk model of a point-to-point reach (Flash & Hogan
+1985; ``shared/reference/baxter-planning-intent.md`` section 4.3): a
+bell-shaped speed profile whose peak lies half way, so the extent is about
+twice the distance covered when the speed peaked; a reach-to-grasp skews the
+profile the other way, with a long low-velocity phase (Jeannerod 1984), which
+puts the peak earlier, so twice that distance is a lower bound more than an
+estimate. Under a change of tempo t -> s t the distances are unchanged and
+the speeds only scale, so the distance at the peak, unlike the speed, is the
+same for a slow and a fast person. Written here rather than taken from a library: nothing packages a
 deep-sets classifier with these streaming hand features.
 """
 from __future__ import annotations
@@ -40,7 +51,7 @@ import numpy as np
 import torch
 from torch import nn
 
-from tradedctl.intent.hand import HandArrays, HandFrame, LeapMapping, stack_frames
+from tradedctl.intent.hand import FRAME_RATE, HandArrays, HandFrame, LeapMapping, stack_frames
 
 SMOOTH = 9                   # frames averaged for every quantity (50 ms)
 LAGS = (30, 90, 180)         # frames: 1/6, 1/2, 1 s
@@ -354,7 +365,7 @@ APPROACH_TERMS = ("approach_rest", "approach_half", "approach_sixth", "grab_dist
 APPROACH_OUT = np.array([[0.0, 0.0, 0.045], [0.0, -0.045, 0.02]])
 #: The hand-feature column (x MAG) of the palm's displacement over the last 1/6 s.
 COL_DISP_SIXTH = slice(3, 6)
-#: Every term :func:`goal_geometry` knows.
+#: Every term :func:`goal_geometry` knows but the reach terms (:data:`REACH_TERMS`, defined below).
 KNOWN_TERMS = GEOMETRY_TERMS_S7 + APPROACH_TERMS
 #: The terms a calibration mixes (session 8): the progress and the three headings, each toward
 #: the best of the object's approach points instead of the features' two fixed aim points.
@@ -369,8 +380,36 @@ KNOWN_TERMS = GEOMETRY_TERMS_S7 + APPROACH_TERMS
 #: points as a term, and a penalty on objects nearer than twice the distance covered while the
 #: hand still accelerates (a bell-shaped speed profile peaks half way).
 GEOMETRY_TERMS = ("progress", "approach_rest", "approach_half", "approach_sixth")
+#: Session 9: the reach's extent, tempo-invariant (see the module docstring: minimum jerk, Flash &
+#: Hogan 1985). A model trained on one family of users took, on the other family's slower reaches, a
+#: nearer object for the goal a third of the way out: it reads the hand's speed, and family A's hand
+#: moves about half as fast as family B's at the same share of the way. Distances and ratios of
+#: speeds do not depend on the tempo: :func:`reach_state` keeps, causally over the sequence's hand
+#: features, the running peak v_peak of the palm's speed v (its 1/6 s displacement,
+#: :data:`COL_DISP_SIXTH`). Once the speed has fallen to REACH_PAST_PEAK of a peak of at least
+#: REACH_VMIN with the palm at least REACH_XMIN out (a still or drifting hand, a 1-2 cm false start
+#: shows none), the reach is past its peak, and from then on its extent is estimated from the
+#: minimum-jerk phase that has that share of the peak speed: E = x / s(tau) (2 x at the peak, x where
+#: the hand stops; x where the speed was measured, :func:`_reach_estimate`). A ratio of speeds, not
+#: a time: the same at any tempo (but for the fixed 1/6 s over which the speed is measured); the
+#: phase is read from the speed's share, not from where the peak was, so a noisy, flat peak moves
+#: it little (first tried: twice the way covered at the speed's arg-max, 5-7 % short on a
+#: minimum-jerk reach with 1 mm jitter). Before the peak the extent is unknown (NaN) and the term
+#: is 0 for every object (no evidence: a hand a third of the way to a far object is also a third of
+#: the way to a nearer one).
+#: A later sub-movement that speeds up again reads as an earlier phase (E nearer 2 x). The term is
+#: -min_k log(E / d_k)^2 over the distances d_k from the reference to the object's grab and
+#: pre-grasp points (:data:`APPROACH_OUT`): a Gaussian in the log of the extent, the same width for
+#: a near and a far object. It needs ``reach`` (the state per frame) in :func:`goal_geometry`; a
+#: model whose metadata do not name it ignores it. Not a network input (:class:`IntentSet` rejects
+#: it): the state is not in the features.
+REACH_TERMS = ("extent",)
+REACH_VMIN, REACH_XMIN, REACH_PAST_PEAK = 0.12, 0.04, 0.9     # m/s, m, share of the peak speed
+#: Columns of :func:`reach_state`: the extent estimate E (m; NaN: unknown yet), the speed's share of its peak.
+REACH_STATE = 2
 #: The terms of a model calibrated before session 7 (metadata without ``heading_sixth``).
 GEOMETRY_TERMS_S6 = GEOMETRY_TERMS_S7[:3]
+KNOWN_TERMS = KNOWN_TERMS + REACH_TERMS
 #: The heading terms' per-object feature columns.
 _HEADING_COLUMNS = {"heading_rest": COL_COS_REST, "heading_sixth": COL_COS_SIXTH, "heading_half": COL_COS_LAG}
 
@@ -388,19 +427,79 @@ def grab_offsets(names) -> np.ndarray:
     return out
 
 
+def _reach_kinematics(hand):
+    """Per row of hand features (T, N_HAND): the distance from the reference, the same at the middle of
+    the last 1/6 s (where the speed is measured: a slow reach does not read it later than a fast one),
+    and the speed over the last 1/6 s (m, m, m/s). Elementwise only, so a single row gives the same
+    numbers as a sequence's."""
+    h = np.asarray(hand, dtype=np.float64)
+    d, d6 = h[:, 0:3] / MAG, h[:, COL_DISP_SIXTH] / MAG
+
+    def norm(a):
+        return np.sqrt(a[:, 0] * a[:, 0] + a[:, 1] * a[:, 1] + a[:, 2] * a[:, 2])
+    return norm(d), norm(d - 0.5 * d6), norm(d6) * (FRAME_RATE / LAGS[0])
+
+
+def _past_peak(x, v, v_peak):
+    """Per row: has the reach's speed peaked here (see :data:`REACH_TERMS`)?"""
+    return (v_peak >= REACH_VMIN) & (x >= REACH_XMIN) & (v <= REACH_PAST_PEAK * v_peak)
+
+
+def _reach_estimate(x, mid, v, v_peak, known):
+    """The state columns (E, v / v_peak) of :func:`reach_state`: the minimum-jerk phase tau >= 1/2 whose
+    speed is v / v_peak of the peak's (16 tau^2 (1 - tau)^2 = v / v_peak), and E = mid / s(tau) (``mid``:
+    the distance where the speed was measured), s the minimum-jerk share of the way (10 tau^3 -
+    15 tau^4 + 6 tau^5): 2 mid at the peak, x where the hand stops, never less than x."""
+    rho = np.clip(v / np.maximum(v_peak, 1e-9), 0.0, 1.0)
+    tau = 0.5 * (1.0 + np.sqrt(1.0 - np.sqrt(rho)))
+    share = tau * tau * tau * (10.0 - 15.0 * tau + 6.0 * tau * tau)
+    return np.stack([np.where(known, np.maximum(mid / share, x), np.nan), rho], -1)
+
+
+def reach_state(hand) -> np.ndarray:
+    """(T, REACH_STATE) the reach state (see :data:`REACH_TERMS`) of a whole sequence's hand features
+    (T, N_HAND), rows in order from its first frame; row t reads rows 0..t only, as
+    :class:`ReachTracker` fed the same rows one at a time."""
+    x, mid, v = _reach_kinematics(np.atleast_2d(hand))
+    if not len(x):
+        return np.zeros((0, REACH_STATE))
+    v_peak = np.maximum.accumulate(v)
+    return _reach_estimate(x, mid, v, v_peak, np.logical_or.accumulate(_past_peak(x, v, v_peak)))
+
+
+class ReachTracker:
+    """Streaming :func:`reach_state`: one row of hand features at a time, the same numbers."""
+
+    def __init__(self):
+        self.reset()
+
+    def reset(self):
+        self.v_peak, self.known = -np.inf, False
+
+    def update(self, hand_row) -> np.ndarray:
+        """(REACH_STATE,) the state after one more row of hand features (N_HAND,)."""
+        x, mid, v = _reach_kinematics(np.asarray(hand_row).reshape(1, -1))
+        self.v_peak = max(self.v_peak, float(v[0]))
+        vp = np.array([self.v_peak])
+        self.known = self.known or bool(_past_peak(x, v, vp)[0])
+        return _reach_estimate(x, mid, v, vp, np.array([self.known]))[0]
+
+
 def _approach_cos(d, pts, soft):
     """The best softened cosine of displacements d (..., N or 1, 3) toward points pts (..., N, K, 3)."""
     dn = np.linalg.norm(d, axis=-1)[..., None]
     return ((pts * d[..., None, :]).sum(-1) / ((dn + soft) * (np.linalg.norm(pts, axis=-1) + 1e-6))).max(-1)
 
 
-def goal_geometry(objects, offsets=None, terms=GEOMETRY_TERMS, hand=None) -> np.ndarray:
+def goal_geometry(objects, offsets=None, terms=GEOMETRY_TERMS, hand=None, reach=None) -> np.ndarray:
     """(..., N, len(terms)) the geometry ``terms`` (of :data:`KNOWN_TERMS`) of object features
     (..., N, N_OBJECT): computed from the features alone, so streaming and batch give the same
     numbers. ``offsets``: (..., N, 2, 3) or (N, 2, 3) the objects' grab points
     (:func:`grab_offsets`; None: :data:`AIMS`); ``hand``: the hand features (..., N_HAND) of the
     same frames (the objects' leading shape, without N; needed by the approach headings over
-    1/2 s and 1/6 s)."""
+    1/2 s and 1/6 s); ``reach``: the reach state (..., REACH_STATE) of the same frames
+    (:func:`reach_state` of the whole sequence, or :class:`ReachTracker`; needed by
+    :data:`REACH_TERMS`)."""
     o = np.asarray(objects, dtype=np.float64)
     r, q = o[..., 0:3] / MAG, o[..., 4:7] / MAG                 # palm -> object, reference -> object (m)
     aims = np.broadcast_to(AIMS, o.shape[:-1] + (2, 3)) if offsets is None else \
@@ -430,23 +529,37 @@ def goal_geometry(objects, offsets=None, terms=GEOMETRY_TERMS, hand=None) -> np.
             else:
                 base = r if name == "grab_distance" else q
                 out.append(MAG * np.linalg.norm(base[..., None, :] + aims, axis=-1).min(-1))
+        elif name == "extent":
+            if reach is None:
+                raise ValueError(f"geometry term {name!r} needs the reach state (setmodel.reach_state)")
+            E = np.asarray(reach, dtype=np.float64)[..., 0]
+            d = np.linalg.norm(q[..., None, :] + np.concatenate([aims, aims + APPROACH_OUT], -2), axis=-1)
+            known = np.isfinite(E)[..., None]
+            u = np.log(np.where(known, E[..., None], 1.0)[..., None] / np.maximum(d, 1e-3))   # (..., N, 4)
+            out.append(np.where(known, -(u * u).min(-1), 0.0))
         else:
             raise ValueError(f"unknown geometry term {name!r}; known: {KNOWN_TERMS}")
     return np.stack(out, -1)
 
 
-def object_logits(lo, objects, T_object: float = 1.0, geometry=None, offsets=None, hand=None) -> np.ndarray:
+def needs_reach(geometry) -> bool:
+    """Does the goal-geometry mixing ``geometry`` (a model's metadata, or None) read the reach state?"""
+    return bool(geometry) and bool(set(geometry.get("terms", ())) & set(REACH_TERMS))
+
+
+def object_logits(lo, objects, T_object: float = 1.0, geometry=None, offsets=None, hand=None,
+                  reach=None) -> np.ndarray:
     """Calibrated object logits (..., N) from the network's ``lo`` (..., N): ``lo / T_object``,
     or with ``geometry`` (the model's metadata: ``terms`` (default :data:`GEOMETRY_TERMS_S6`),
     ``net_scale``, ``weights`` of the terms) ``net_scale * lo + weights . goal_geometry(objects,
-    offsets, terms, hand)``."""
+    offsets, terms, hand, reach)``."""
     lo = np.asarray(lo, dtype=np.float64)
     if not geometry:
         return lo / T_object
     terms = tuple(geometry.get("terms", GEOMETRY_TERMS_S6))
     if not set(terms) <= set(KNOWN_TERMS) or len(terms) != len(geometry["weights"]):
         raise ValueError(f"geometry terms {terms} must be of {KNOWN_TERMS}, one weight each")
-    return float(geometry["net_scale"]) * lo + goal_geometry(objects, offsets, terms, hand) @ np.asarray(
+    return float(geometry["net_scale"]) * lo + goal_geometry(objects, offsets, terms, hand, reach) @ np.asarray(
         geometry["weights"], float)
 
 
@@ -482,6 +595,8 @@ class SetFeaturizer:
     def reset(self):
         self.buf = np.zeros((0, 10))
         self.ref_sum, self.ref_n = np.zeros(10), 0
+        self._reach = ReachTracker()
+        self.reach = np.full(REACH_STATE, np.nan)    # the reach state after the last step()
 
     @property
     def travel(self) -> float:
@@ -492,9 +607,12 @@ class SetFeaturizer:
         return float(np.linalg.norm(p - self.ref_sum[:3] / max(self.ref_n, 1)))
 
     def step(self, frame: HandFrame, objects):
-        """Features (hand (N_HAND,), objects (N, N_OBJECT)) of one more present frame."""
+        """Features (hand (N_HAND,), objects (N, N_OBJECT)) of one more present frame; also
+        updates :attr:`reach` (:func:`reach_state`'s row of that frame)."""
         self.push(frame)
-        return self.features(objects)
+        h, o = self.features(objects)
+        self.reach = self._reach.update(h)
+        return h, o
 
     def push(self, frame: HandFrame):
         arr = stack_frames([frame])
@@ -572,8 +690,9 @@ class IntentSet(nn.Module):
         if object_hand not in OBJECT_HAND:
             raise ValueError(f"unknown object_hand {object_hand!r}; known: {OBJECT_HAND}")
         self.geometry_inputs = tuple(geometry_inputs)
-        if not set(self.geometry_inputs) <= set(KNOWN_TERMS):
-            raise ValueError(f"unknown geometry inputs {self.geometry_inputs}; known: {KNOWN_TERMS}")
+        if not set(self.geometry_inputs) <= set(KNOWN_TERMS) - set(REACH_TERMS):
+            raise ValueError(f"unknown geometry inputs {self.geometry_inputs}; known: "
+                             f"{tuple(t for t in KNOWN_TERMS if t not in REACH_TERMS)}")
         self.hidden, self.object_hand = hidden, object_hand
         n_obj = N_OBJECT + len(self.geometry_inputs)
         keep = np.ones(N_HAND, bool)

@@ -220,13 +220,16 @@ def calibrate(model, val, every: int = 4, geometry: bool = True, terms=None):
     geo = None
     if geometry:
         moving = [np.nonzero(s.index >= s.onset)[0][::every] for s in val]
+        R = [setmodel.reach_state(s.hand) if set(terms) & set(setmodel.REACH_TERMS) else None for s in val]
         a, w = calibration.fit_geometry([l[0][r] for l, r in zip(L, moving)],
                                         [setmodel.goal_geometry(s.objects[r], setmodel.grab_offsets(s.names),
-                                                                terms, s.hand[r]) for s, r in zip(val, moving)],
+                                                                terms, s.hand[r], None if R_ is None else R_[r])
+                                         for s, r, R_ in zip(val, moving, R)],
                                         [np.full(len(r), s.obj) for s, r in zip(val, moving)], 1.0 / T_o)
         geo = {"terms": list(terms), "net_scale": a, "weights": w}
     items = [(calibration.softmax(setmodel.object_logits(lo, s.objects, T_o, geo, setmodel.grab_offsets(s.names),
-                                                         s.hand)),
+                                                         s.hand, setmodel.reach_state(s.hand)
+                                                         if setmodel.needs_reach(geo) else None)),
               calibration.softmax(ld, T_d), s.travel, s.obj, s.direction, s.index, s.n_frames, s.hand, s.objects,
               object_heights(s.names), lo.argmax(1) if geo else None) for (lo, ld), s in zip(L, val)]
     rule, right, decided, frac = calibration.choose_rule(items)
