@@ -402,7 +402,14 @@ GEOMETRY_TERMS = ("progress", "approach_rest", "approach_half", "approach_sixth"
 #: pre-grasp points (:data:`APPROACH_OUT`): a Gaussian in the log of the extent, the same width for
 #: a near and a far object. It needs ``reach`` (the state per frame) in :func:`goal_geometry`; a
 #: model whose metadata do not name it ignores it. Not a network input (:class:`IntentSet` rejects
-#: it): the state is not in the features.
+#: it): the state is not in the features. Not used by a shipped model: mixed by the calibration
+#: (:func:`tradedctl.intent.train_set.calibrate`, the training family's validation persons) into
+#: the s8b cross-family models, its weight came out 0.03 (B) and -0.07 (A) and no figure moved by
+#: more than 0.1 point, there or on the other family's validation persons; as a network input
+#: (scratch, ``logs/s9``) it lost a Biased goal in 48 on the training family with either of two
+#: seeds. Why: on the other family the B-trained model errs while the palm is 0.15-0.55 of the way
+#: out, mostly before its speed peaks (the extent unknown), and where it is known it favours the
+#: true object over the model's wrong one in only 26-40 % of those frames (README, Grasp intent).
 REACH_TERMS = ("extent",)
 REACH_VMIN, REACH_XMIN, REACH_PAST_PEAK = 0.12, 0.04, 0.9     # m/s, m, share of the peak speed
 #: Columns of :func:`reach_state`: the extent estimate E (m; NaN: unknown yet), the speed's share of its peak.
