@@ -224,3 +224,54 @@ def test_a_region_under_the_threshold_is_named_where_its_shape_confirms_it(monke
     out = {d.name: d for d in S.label_by_shape(dets, depth, cam, up, 0.5)}
     assert sorted(out) == ["jug", "sphere"], sorted(out)
     assert S._iou(out["jug"].mask, seg == ids["jug"]) > 0.99
+
+
+def test_a_region_named_with_a_class_not_asked_for_takes_a_requested_one_the_detector_and_shape_support():
+    """for_the_request: a cube-named region becomes the requested, missing lego when the detector
+    proposed the lego there (score >= REQUEST_SCORE) and its shape fits; a requested name found
+    elsewhere, a weak score or a poor shape leaves the labels as they were."""
+    m = np.zeros((8, 8), bool)
+    m[2:5, 2:5] = True
+
+    def reg(scores):
+        s = np.zeros(len(OBJECT_NAMES))
+        for n, v in scores.items():
+            s[OBJECT_NAMES.index(n)] = v
+        return S.Region(m, np.array([2, 2, 5, 5], float), s, float(s.max()))
+
+    cube, lego, jug = (OBJECT_NAMES.index(n) + 1 for n in ("cube", "lego_toy", "jug"))
+    regs = [reg({"jug": 1.0}), reg({"cube": 0.7, "lego_toy": 0.36})]
+    ll = np.full(len(OBJECT_NAMES), -5.0)
+    good = [ll, np.where(np.arange(len(OBJECT_NAMES)) == lego - 1, 0.0, -0.5)]
+    lab = {0: jug, 1: cube}
+    assert S.for_the_request(regs, good, lab, [jug, lego]) == {0: jug, 1: lego}
+    assert lab == {0: jug, 1: cube}                                       # the input is not changed
+    assert S.for_the_request(regs, good, lab, [jug, cube]) == lab         # the cube was asked for
+    poor = [ll, np.where(np.arange(len(OBJECT_NAMES)) == lego - 1, -3.0, -0.5)]
+    assert S.for_the_request(regs, poor, lab, [jug, lego]) == lab         # the lego's shape does not fit
+    weak = [reg({"jug": 1.0}), reg({"cube": 0.7, "lego_toy": 0.2})]
+    assert S.for_the_request(weak, good, lab, [jug, lego]) == lab         # the lego's score is too weak
+
+
+def test_an_episode_scene_finds_the_requested_lego_behind_the_jug():
+    """Table III's episode seed 3 (jug, lego_toy, sphere): the lego, partly behind the jug, is read
+    as a cube by the detector (0.70 against 0.36); asked for the scene's three objects, the
+    initializer finds all three, the lego within 3 cm."""
+    from tradedctl.control.episode import episode_objects
+    from tradedctl.perception.detector import Detector
+    from tradedctl.perception.initializer import ObjectInitializer
+    from tradedctl.sim.world import World
+    names = episode_objects(3)
+    w = World(seed=3, noise=True)
+    try:
+        w.reset_robot("right")
+        w.set_scene(names, seed=3)
+        fr = w.render()
+        res = ObjectInitializer(Detector.load(None)).find(fr.rgb, fr.depth, names, camera=w.camera)
+        truth = w.object_poses()
+        T_bc = w.camera.T_base_camera
+        assert not res.missing, res.missing
+        err = {f.name: float(np.linalg.norm((T_bc @ f.T_mesh)[:3, 3] - truth[f.name][:3, 3])) for f in res.found}
+        assert set(err) == set(names) and max(err.values()) < 0.03, err
+    finally:
+        w.close()

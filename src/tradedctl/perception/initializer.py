@@ -126,7 +126,8 @@ class ObjectInitializer:
         up = self.up_cam(cam)
         if self.shape_labels and up is not None and hasattr(self.detector, "raw"):
             dets = shape_labels.label_by_shape(self.detector.raw(rgb, depth), depth, cam, up,
-                                               self.detector.score_threshold)
+                                               self.detector.score_threshold,
+                                               wanted=None if len(wanted) == len(OBJECT_NAMES) else wanted)
         else:
             dets = self.detector.detect(rgb, depth)
         t1 = time.perf_counter()

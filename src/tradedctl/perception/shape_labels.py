@@ -475,16 +475,47 @@ def assign(regs: Sequence[Region], logliks: Sequence[np.ndarray], floor: float =
 
 
 def label_by_shape(raw_dets: Sequence, depth, camera, up_cam, score_threshold: float = 0.5,
-                   floor: float = SCORE_FLOOR, min_total: float = -np.inf) -> list:
+                   floor: float = SCORE_FLOOR, min_total: float = -np.inf, wanted=None) -> list:
     """The detector's raw output relabelled by shape (module doc): one detection per region
     that keeps a class, as ``Detection`` records (``score``: the region's best detector score),
     best first. Without a known up axis (``up_cam`` None) the detector's own best-per-class
-    labels are returned."""
+    labels are returned. ``wanted``: the names a caller asks for (None: all); see
+    :func:`for_the_request`."""
     from tradedctl.perception.detector import Detection
     from tradedctl.scene.catalogue import name_of_class
-    regs, _, _, lab = shape_assignment(raw_dets, depth, camera, up_cam, score_threshold, floor, min_total)
+    regs, _, lls, lab = shape_assignment(raw_dets, depth, camera, up_cam, score_threshold, floor, min_total)
+    if wanted is not None and lls is not None:
+        lab = for_the_request(regs, lls, lab, [OBJECT_NAMES.index(n) + 1 for n in wanted])
     out = [Detection(c, name_of_class(c), regs[i].best, regs[i].box, regs[i].mask) for i, c in lab.items()]
     return sorted(out, key=lambda d: -d.score)
+
+
+#: :func:`for_the_request`: the least detector score of the requested class in the region renamed.
+REQUEST_SCORE = 0.3
+
+
+def for_the_request(regs, lls, lab, wanted_ids) -> Dict[int, int]:
+    """``lab`` ({region index: class id}) with, where a requested class (``wanted_ids``) was
+    left unnamed, a region named with a class nobody asked for renamed to it, when the
+    detector proposed the requested class there with a score of at least REQUEST_SCORE and
+    its shape log-likelihood is at least -LOW_LL (the best such class; regions in the order
+    of their best score). Regions already named with a requested class are kept as they are.
+    Session 9, found on Table III's episode seed 3 (jug, lego_toy, sphere; a look-alike pair):
+    the lego behind the jug scored cube 0.70 / lego 0.36 with the lego's shape the best fit
+    (log-likelihood 0.0 against -0.5), was named cube and, as no cube was asked for, the lego
+    was "not detected". The initializer's benchmarks ask for every object, so they do not
+    pass through here."""
+    missing = [c for c in wanted_ids if c not in lab.values()]
+    if not missing:
+        return lab
+    lab = dict(lab)
+    for i in sorted((i for i, c in lab.items() if c not in wanted_ids), key=lambda i: -regs[i].best):
+        ok = [c for c in missing if regs[i].scores[c - 1] >= REQUEST_SCORE and lls[i][c - 1] >= -LOW_LL]
+        if ok:
+            c = max(ok, key=lambda c: np.log(regs[i].scores[c - 1]) + lls[i][c - 1])
+            lab[i] = c
+            missing.remove(c)
+    return lab
 
 
 def _depth_share(mask, depth) -> float:
