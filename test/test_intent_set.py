@@ -21,6 +21,15 @@ def test_set_model_is_invariant_to_object_order(committed, object_hand):
     m = models.load("set")[0] if committed else IntentSet(16, object_hand).eval()
     rng = np.random.default_rng(0)
     h = torch.as_tensor(rng.normal(size=(4, N_HAND)), dtype=torch.float32)
+    _assert_order_invariant(m, h, rng)
+    # padding with masked objects changes nothing
+    o, lo, ld, lp, ldp = _padded(m, h, rng)
+    assert torch.allclose(lo, lp[:, :3], atol=1e-5) and torch.allclose(ld, ldp, atol=1e-5)
+
+
+def _assert_order_invariant(m, h, rng, check=None):
+    """m's logits for 1, 2, 5 and 7 random objects follow a permutation of the objects (the
+    direction's do not move); ``check(o, lo, ld)`` looks further at each."""
     for n in (1, 2, 5, 7):
         o = torch.as_tensor(rng.normal(size=(4, n, N_OBJECT)), dtype=torch.float32)
         perm = torch.as_tensor(rng.permutation(n))
@@ -29,14 +38,19 @@ def test_set_model_is_invariant_to_object_order(committed, object_hand):
             lo2, ld2 = m(h, o[:, perm])
         assert lo.shape == (4, n)
         assert torch.allclose(lo[:, perm], lo2, atol=1e-5) and torch.allclose(ld, ld2, atol=1e-5)
-    # padding with masked objects changes nothing
+        if check is not None:
+            check(o, lo, ld)
+
+
+def _padded(m, h, rng):
+    """3 random objects o, m's logits for them, and for them padded with 2 masked ones."""
     o = torch.as_tensor(rng.normal(size=(4, 3, N_OBJECT)), dtype=torch.float32)
     pad = torch.cat([o, torch.zeros(4, 2, N_OBJECT)], 1)
     mask = torch.tensor([[True] * 3 + [False] * 2] * 4)
     with torch.no_grad():
         lo, ld = m(h, o)
         lp, ldp = m(h, pad, mask)
-    assert torch.allclose(lo, lp[:, :3], atol=1e-5) and torch.allclose(ld, ldp, atol=1e-5)
+    return o, lo, ld, lp, ldp
 
 
 def _object_head_ignores(m, perturb, seed):
@@ -379,24 +393,16 @@ def test_ensemble_pools_its_members_is_order_invariant_and_survives_save_load(tm
     e = IntentSetEnsemble(mem, pool).eval()
     rng = np.random.default_rng(3)
     h = torch.as_tensor(rng.normal(size=(4, N_HAND)), dtype=torch.float32)
-    for n in (1, 2, 5, 7):
-        o = torch.as_tensor(rng.normal(size=(4, n, N_OBJECT)), dtype=torch.float32)
-        perm = torch.as_tensor(rng.permutation(n))
+
+    def pooled(o, lo, ld):
         with torch.no_grad():
-            lo, ld = e(h, o)
-            lo2, ld2 = e(h, o[:, perm])
             outs = [m(h, o) for m in mem]
-        assert torch.allclose(lo[:, perm], lo2, atol=1e-5) and torch.allclose(ld, ld2, atol=1e-5)
         for head, got in ((0, lo), (1, ld)):
             p = torch.stack([torch.softmax(x[head], -1) for x in outs])
             want = torch.log(p).mean(0) if pool == "logit" else torch.log(p.mean(0))
             assert torch.allclose(torch.softmax(got, -1), torch.softmax(want, -1), atol=1e-5)
-    o = torch.as_tensor(rng.normal(size=(4, 3, N_OBJECT)), dtype=torch.float32)
-    pad = torch.cat([o, torch.zeros(4, 2, N_OBJECT)], 1)
-    mask = torch.tensor([[True] * 3 + [False] * 2] * 4)
-    with torch.no_grad():
-        lo, ld = e(h, o)
-        lp, ldp = e(h, pad, mask)
+    _assert_order_invariant(e, h, rng, pooled)
+    o, lo, ld, lp, ldp = _padded(e, h, rng)
     assert torch.allclose(torch.softmax(lo, -1), torch.softmax(lp, -1)[:, :3], atol=1e-5)
     assert torch.allclose(ld, ldp, atol=1e-5) and (lp[:, 3:] < -1e8).all()
     models.save(e, {"ensemble": {"init_seeds": [10, 11, 12]}}, tmp_path)
