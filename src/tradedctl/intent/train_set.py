@@ -228,9 +228,11 @@ def calibrate(model, val, every: int = 4, geometry: bool = True, terms=None):
     T_d = calibration.fit_temperature([l[1][::every] for l in L],
                                       [np.full(len(s.hand[::every]), s.direction) for s in val])
     geo = None
+    # each sequence's reach state, once, where the terms read it (setmodel.REACH_TERMS)
+    R = [setmodel.reach_state(s.hand) for s in val] if geometry and set(terms) & set(setmodel.REACH_TERMS) \
+        else [None] * len(val)
     if geometry:
         moving = [np.nonzero(s.index >= s.onset)[0][::every] for s in val]
-        R = [setmodel.reach_state(s.hand) if set(terms) & set(setmodel.REACH_TERMS) else None for s in val]
         a, w = calibration.fit_geometry([l[0][r] for l, r in zip(L, moving)],
                                         [setmodel.goal_geometry(s.objects[r], setmodel.grab_offsets(s.names),
                                                                 terms, s.hand[r], None if R_ is None else R_[r])
@@ -238,10 +240,9 @@ def calibrate(model, val, every: int = 4, geometry: bool = True, terms=None):
                                         [np.full(len(r), s.obj) for s, r in zip(val, moving)], 1.0 / T_o)
         geo = {"terms": list(terms), "net_scale": a, "weights": w}
     items = [(calibration.softmax(setmodel.object_logits(lo, s.objects, T_o, geo, setmodel.grab_offsets(s.names),
-                                                         s.hand, setmodel.reach_state(s.hand)
-                                                         if setmodel.needs_reach(geo) else None)),
+                                                         s.hand, R_)),
               calibration.softmax(ld, T_d), s.travel, s.obj, s.direction, s.index, s.n_frames, s.hand, s.objects,
-              object_heights(s.names), lo.argmax(1) if geo else None) for (lo, ld), s in zip(L, val)]
+              object_heights(s.names), lo.argmax(1) if geo else None) for (lo, ld), s, R_ in zip(L, val, R)]
     rule, right, decided, frac = calibration.choose_rule(items)
     out = {"temperature_object": T_o, "temperature_direction": T_d, "rule": rule,
            "validation_both_right": right, "validation_decided": decided, "validation_decision_fraction": frac}
