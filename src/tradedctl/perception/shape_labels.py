@@ -333,14 +333,18 @@ def surface_piece(mask, depth, jump: Optional[float] = None) -> np.ndarray:
 
 
 def describe(region_mask, depth, camera, up_cam, others: Optional[np.ndarray] = None,
-             points=None) -> ShapeEvidence:
+             points=None, piece: Optional[np.ndarray] = None) -> ShapeEvidence:
     """Shape evidence of one region (see module doc). ``others``: a bool image of the other
     regions' masks (kept out of the ring); ``points``: the region's depth points in the camera
-    frame if the caller has them (else back-projected from the mask)."""
+    frame if the caller has them (else back-projected from the mask); ``piece``: the mask's
+    :func:`surface_piece` if the caller has it."""
     up = np.asarray(up_cam, float)
     up = up / np.linalg.norm(up)
     if points is None:
-        m = surface_piece(region_mask, depth) if DEPTH_JUMP > 0 else region_mask
+        if DEPTH_JUMP > 0:
+            m = surface_piece(region_mask, depth) if piece is None else piece
+        else:
+            m = region_mask
         core = binary_erosion(m)
         pts = camera.backproject(depth, core if core.sum() >= 20 else m)
     else:
@@ -561,8 +565,12 @@ def shape_assignment(raw_dets: Sequence, depth, camera, up_cam, score_threshold:
     union = union_sure.copy()
     for r in weak:
         union |= r.mask
-    evs = [describe(r.mask, depth, camera, up_cam, others=union_sure & ~r.mask) for r in sure]
-    evs += [describe(r.mask, depth, camera, up_cam, others=union & ~r.mask) for r in weak]
+    # each region's surface piece once: its shape evidence and the low-score path's overlap test read it
+    pieces = [surface_piece(r.mask, depth) for r in regs]
+    evs = [describe(r.mask, depth, camera, up_cam, others=union_sure & ~r.mask, piece=pc)
+           for r, pc in zip(sure, pieces)]
+    evs += [describe(r.mask, depth, camera, up_cam, others=union & ~r.mask, piece=pc)
+            for r, pc in zip(weak, pieces[len(sure):])]
     lls = [shape_loglik(e) for e in evs]
     if NO_DEPTH_NO_SHAPE:
         # a region with depth on under MIN_DEPTH_SHARE of its mask has too little of it to say a shape
@@ -585,7 +593,7 @@ def shape_assignment(raw_dets: Sequence, depth, camera, up_cam, score_threshold:
     lab2 = assign(weak, lls[len(sure):], floor=floor, min_total=min_total, taken=lab.values())
     lab.update({len(sure) + i: c for i, c in lab2.items()})
     if low and len(set(lab.values())) < len(OBJECT_NAMES):
-        regs, evs, lls, lab = _name_low(regs, evs, lls, lab, low, depth, camera, up_cam, floor, min_total)
+        regs, evs, lls, lab = _name_low(regs, evs, lls, lab, low, depth, camera, up_cam, floor, min_total, pieces)
     return regs, evs, lls, lab
 
 
@@ -596,13 +604,13 @@ def _height_fits(top: float, name: str) -> bool:
                for H in _resting_heights(name))
 
 
-def _name_low(regs, evs, lls, lab, low, depth, camera, up_cam, floor, min_total):
+def _name_low(regs, evs, lls, lab, low, depth, camera, up_cam, floor, min_total, pieces):
     """Session 9: the regions under the score threshold (objectness >= LOW_OBJECTNESS) that the
     shape confirms (see :data:`LOW_OBJECTNESS`), named with the classes left; appended to the
-    regions, the evidence and the log-likelihoods."""
+    regions, the evidence and the log-likelihoods. ``pieces``: the regions' surface pieces."""
     kept = np.zeros(depth.shape, bool)
-    for r in regs:
-        kept |= surface_piece(r.mask, depth) if LOW_SURFACE else r.mask
+    for r, pc in zip(regs, pieces):
+        kept |= pc if LOW_SURFACE else r.mask
     cand = []
     for r in low:
         n = np.count_nonzero(r.mask)
