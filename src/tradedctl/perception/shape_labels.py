@@ -416,13 +416,18 @@ def expected_roundness(name: str, n: int, sigma: float, view, up_cam, seed: int 
     return float(min(out)) if out else float("nan")
 
 
+def _height_z2(top: float, name: str) -> float:
+    """The squared distance, in sigmas (HEIGHT_SIGMA + HEIGHT_REL * H, HEIGHT_LOW times wider
+    below H), of a measured top from the nearest resting height H of ``name``."""
+    return min(((top - H) / ((HEIGHT_SIGMA + HEIGHT_REL * H) * (HEIGHT_LOW if top < H else 1.0))) ** 2
+               for H in _resting_heights(name))
+
+
 def shape_loglik(ev: ShapeEvidence) -> np.ndarray:
     """(7,) log-likelihood of each catalogue class given the shape evidence; 0 where the
     evidence is missing."""
     ll = np.zeros(len(OBJECT_NAMES))
-    z2 = np.array([min(((ev.top - H) / ((HEIGHT_SIGMA + HEIGHT_REL * H) * (HEIGHT_LOW if ev.top < H else 1.0))) ** 2
-                       for H in _resting_heights(n))
-                   for n in OBJECT_NAMES]) if np.isfinite(ev.top) else None
+    z2 = np.array([_height_z2(ev.top, n) for n in OBJECT_NAMES]) if np.isfinite(ev.top) else None
     if z2 is not None and z2.min() > HEIGHT_NONE ** 2:
         z2 = None            # no object stands this high: the table under it was misread
     for i, name in enumerate(OBJECT_NAMES):
@@ -600,8 +605,7 @@ def shape_assignment(raw_dets: Sequence, depth, camera, up_cam, score_threshold:
 def _height_fits(top: float, name: str) -> bool:
     """Whether a measured top lies within HEIGHT_NONE sigmas of a resting height of ``name``
     (the sigmas of :func:`shape_loglik`)."""
-    return any(abs(top - H) <= HEIGHT_NONE * (HEIGHT_SIGMA + HEIGHT_REL * H) * (HEIGHT_LOW if top < H else 1.0)
-               for H in _resting_heights(name))
+    return _height_z2(top, name) <= HEIGHT_NONE ** 2
 
 
 def _name_low(regs, evs, lls, lab, low, depth, camera, up_cam, floor, min_total, pieces):
