@@ -2,7 +2,8 @@
 test condition, against the visible share, with the first weights beside.
 
 Test renders (``perception.dataset``; their own seeds, never used in
-training; cached under ``datasets/det_test_<condition>/``, rendered on first
+training; cached under ``datasets/det_test_<condition>_n<renders>/`` (a set of
+another size is another set: the renders depend on the count), rendered on first
 use: random subsets of the seven objects, half of them with Baxter's arms at
 random joint positions, 320x240):
 
@@ -225,12 +226,13 @@ def main(argv=None):
             data = dirs[c]
         else:
             app, cam, seed = CONDITIONS[c]
-            data = Path(f"datasets/det_test_{c}")
+            # keyed by the count: a render depends on the size of the set it was drawn in
+            data = Path(f"datasets/det_test_{c}_n{n}")
         if not (data / "meta.json").is_file() and c not in dirs:
             if c in OCCLUDED:
-                generate(data, max(n, a.n), seed, p_arms=OCCLUDED[c], appearance=app, camera=cam, occlude=True)
+                generate(data, n, seed, p_arms=OCCLUDED[c], appearance=app, camera=cam, occlude=True)
             else:
-                generate(data, max(n, a.n), seed, appearance=app, camera=cam, region=REGION.get(c, "placement"))
+                generate(data, n, seed, appearance=app, camera=cam, region=REGION.get(c, "placement"))
         for tag, wpath, shape in models:
             if isinstance(wpath, tuple):
                 det = Ensemble([Detector.load(w) for w in wpath], score_threshold=a.score)
