@@ -15,20 +15,32 @@ SPOTS = [(-0.20, -0.18), (0.0, -0.18), (0.20, -0.18), (-0.22, 0.10), (0.02, 0.12
          (0.0, 0.36)]
 
 
-def _scene(pitch_deg, yaw_seed=0, noise_seed=None):
+def _scene(pitch_deg, yaw_seed=0, noise_seed=None, names=OBJECT_NAMES, extra=(), table_size=(1.6, 1.6),
+           spots=None, floor=False):
+    """A raycast RGB-D scene: ``names`` upright on a table around the head camera's target (at
+    ``spots``, default SPOTS), ``extra`` meshes (base frame, segmented as background), with
+    ``floor`` a floor 0.7 m below the table. Returns (camera, depth, class-id segmentation, up axis
+    in the camera frame)."""
     cam = CameraModel().scaled(2)
     T_bc = camera_pose(pitch_deg, 1.1)
     cam = cam.with_pose(T_bc)
     rng = np.random.default_rng(yaw_seed)
     scene = o3d.t.geometry.RaycastingScene()
     tgt = np.asarray(HEAD_CAMERA_TARGET, float)
-    table = trimesh.creation.box((1.6, 1.6, 0.02))
+    table = trimesh.creation.box((table_size[0], table_size[1], 0.02))
     table.apply_translation([tgt[0], tgt[1], tgt[2] - 0.01])
-    ids = {scene.add_triangles(np.asarray(table.vertices, np.float32), np.asarray(table.faces, np.uint32)): 0}
+    ground = trimesh.creation.box((6.0, 6.0, 0.02))
+    ground.apply_translation([tgt[0], tgt[1], tgt[2] - 0.71])
+    ids = {}
+    for g in [table] + ([ground] if floor else []) + list(extra):
+        ids[scene.add_triangles(np.asarray(g.vertices, np.float32), np.asarray(g.faces, np.uint32))] = 0
+    spots = SPOTS if spots is None else spots
     for k, name in enumerate(OBJECT_NAMES):
+        if name not in names:
+            continue
         m = load_mesh(name).copy()
         m.apply_transform(G.make_pose(G.rot_z(rng.uniform(0, 2 * np.pi))))
-        m.apply_translation([tgt[0] + SPOTS[k][0], tgt[1] + SPOTS[k][1], tgt[2] - m.bounds[0, 2]])
+        m.apply_translation([tgt[0] + spots[k][0], tgt[1] + spots[k][1], tgt[2] - m.bounds[0, 2]])
         ids[scene.add_triangles(np.asarray(m.vertices, np.float32), np.asarray(m.faces, np.uint32))] = k + 1
     d = cam.rays().reshape(-1, 3)
     d_base = d @ T_bc[:3, :3].T
@@ -275,3 +287,71 @@ def test_an_episode_scene_finds_the_requested_lego_behind_the_jug():
         assert set(err) == set(names) and max(err.values()) < 0.03, err
     finally:
         w.close()
+
+
+def _toward_camera():
+    """Unit vectors in the table plane (base x, y): toward the head camera's eye from its target,
+    and sideways."""
+    from tradedctl.scene.camera import HEAD_CAMERA_EYE
+    d = (np.asarray(HEAD_CAMERA_EYE, float) - np.asarray(HEAD_CAMERA_TARGET, float))[:2]
+    d /= np.linalg.norm(d)
+    return d, np.array([-d[1], d[0]])
+
+
+def test_a_hidden_object_the_detector_does_not_propose_is_found_in_the_depth_residual():
+    """Session 10 (issue 17): the jug stands behind the cup, partly hidden, and the detector
+    proposes nothing there; the cup's mask spills 3 pixels onto it. The depth points above the
+    table that no named region's surface piece explains make a cluster whose shape is the jug's
+    (18 cm tall): it is named jug, its mask the jug's visible part, its score under the detector's
+    threshold. Without the residual step (RESIDUAL 0) only the three detected objects are named."""
+    from scipy.ndimage import binary_dilation
+    from tradedctl.perception import residual as R
+    d, side = _toward_camera()
+    ids = {n: OBJECT_NAMES.index(n) + 1 for n in OBJECT_NAMES}
+    spots = list(SPOTS)
+    spots[ids["jug"] - 1] = (0.0, 0.0)
+    spots[ids["cup"] - 1] = tuple(0.14 * d + 0.01 * side)
+    spots[ids["cube"] - 1] = tuple(-0.2 * side + 0.1 * d)
+    spots[ids["bowl"] - 1] = tuple(0.25 * side + 0.05 * d)
+    names = ["cube", "cup", "jug", "bowl"]
+    cam, depth, seg, up = _scene(35.0, noise_seed=5, names=names, spots=spots)
+    alone = _scene(35.0, noise_seed=5, names=["jug"], spots=spots)[2]
+    shown = np.count_nonzero(seg == ids["jug"]) / np.count_nonzero(alone == ids["jug"])
+    assert 0.5 < shown < 0.9, shown                            # the cup hides a part of it
+    dets = [_det(ids["cube"], 0.9, seg == ids["cube"]), _det(ids["bowl"], 0.9, seg == ids["bowl"]),
+            _det(ids["cup"], 0.95, binary_dilation(seg == ids["cup"], iterations=3))]
+    out = {x.name: x for x in S.label_by_shape(dets, depth, cam, up, 0.5)}
+    assert sorted(out) == ["bowl", "cube", "cup", "jug"], sorted(out)
+    assert S._iou(out["jug"].mask, seg == ids["jug"]) > 0.8
+    assert 0 < out["jug"].score < 0.5                          # trusted less than any detection
+    assert not (out["jug"].mask & (seg == ids["cup"])).any()
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setattr(R, "RESIDUAL", 0)
+        assert sorted(x.name for x in S.label_by_shape(dets, depth, cam, up, 0.5)) == ["bowl", "cube", "cup"]
+
+
+def test_the_depth_residual_names_no_gripper_over_the_table_no_pillar_beside_it_and_no_table_edge():
+    """Session 10: a gripper-like box hovering 3-10 cm over the table (a cup's height and width),
+    a pillar beside the table (the robot's body; it rises from the floor to 45 cm above the
+    table and leaves the image), and the table's edge and the floor in view. The detector
+    proposes the cube and the sphere; the residual step names nothing else. The hovering box is
+    kept out by the standing test (the table seen *behind* its lower outline): without it
+    (RES_STAND 0) it would be named cup."""
+    from tradedctl.perception import residual as R
+    d, side = _toward_camera()
+    tgt = np.asarray(HEAD_CAMERA_TARGET, float)
+    grip = trimesh.creation.box((0.09, 0.07, 0.07))
+    grip.apply_transform(G.make_pose(G.rot_z(np.arctan2(side[1], side[0]))))
+    grip.apply_translation([*(tgt[:2] + 0.15 * d + 0.15 * side), tgt[2] + 0.065])
+    pillar = trimesh.creation.box((0.08, 0.08, 1.15))
+    pillar.apply_translation([*(tgt[:2] + 0.40 * side - 0.25 * d), tgt[2] - 0.71 + 0.6])
+    cam, depth, seg, up = _scene(35.0, noise_seed=7, names=["cube", "sphere"], extra=[grip, pillar],
+                                 table_size=(0.7, 0.7), floor=True)
+    ids = {n: OBJECT_NAMES.index(n) + 1 for n in ("cube", "sphere")}
+    hh = R.heights(depth, cam, up)
+    assert np.count_nonzero(hh < np.nanmin(hh[seg == ids["cube"]]) - 0.5) > 1000   # the floor beyond the edge
+    dets = [_det(ids["cube"], 0.9, seg == ids["cube"]), _det(ids["sphere"], 0.9, seg == ids["sphere"])]
+    assert sorted(x.name for x in S.label_by_shape(dets, depth, cam, up, 0.5)) == ["cube", "sphere"]
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setattr(R, "RES_STAND", 0)
+        assert sorted(x.name for x in S.label_by_shape(dets, depth, cam, up, 0.5)) == ["cube", "cup", "sphere"]

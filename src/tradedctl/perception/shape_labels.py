@@ -66,6 +66,9 @@ round. This module combines the two.
    is named last, with a class left free that the detector proposed for it, when
    its shape confirms that class and it lies on no kept region (a half-hidden
    object the detector is unsure of; see :data:`LOW_OBJECTNESS`).
+   Session 10: where a class is still free, the depth points above the table that no named
+   region explains are grouped into clusters and named where their shape fits a free class
+   (``perception.residual``: an object the detector proposed nothing for).
 
 Written here because it is a few lines of geometry on the catalogue's own
 dimensions and meshes; no library classifies point clouds by them.
@@ -80,6 +83,7 @@ import numpy as np
 from scipy.ndimage import binary_dilation, binary_erosion
 from scipy.optimize import linear_sum_assignment
 
+from tradedctl.perception import residual
 from tradedctl.scene.catalogue import CATALOGUE, OBJECT_NAMES
 
 #: detections of different classes with at least this mask IoU are one object
@@ -541,7 +545,10 @@ def shape_assignment(raw_dets: Sequence, depth, camera, up_cam, score_threshold:
     regs_all = regions(raw_dets, low_thr)
     regs = [r for r in regs_all if r.objectness >= score_threshold]
     low = [r for r in regs_all if r.objectness < score_threshold]
-    if up_cam is None or not regs:
+    if up_cam is not None and not regs:
+        # nothing proposed at the threshold: the depth residual may still hold objects
+        return _add_residual([], [], [], {}, [], raw_dets, depth, camera, up_cam, floor)
+    if up_cam is None:
         seen, lab = set(), {}
         for i, r in enumerate(regs):
             c = int(np.argmax(r.scores)) + 1
@@ -599,6 +606,24 @@ def shape_assignment(raw_dets: Sequence, depth, camera, up_cam, score_threshold:
     lab.update({len(sure) + i: c for i, c in lab2.items()})
     if low and len(set(lab.values())) < len(OBJECT_NAMES):
         regs, evs, lls, lab = _name_low(regs, evs, lls, lab, low, depth, camera, up_cam, floor, min_total, pieces)
+    return _add_residual(regs, evs, lls, lab, pieces, raw_dets, depth, camera, up_cam, floor)
+
+
+def _add_residual(regs, evs, lls, lab, pieces, raw_dets, depth, camera, up_cam, floor):
+    """Session 10: the depth-residual proposals (``perception.residual``) appended to the named
+    regions, their evidence and log-likelihoods, where a class is still free. ``pieces``: the
+    surface pieces of the first regions (the rest are computed here)."""
+    if not residual.RESIDUAL or len(set(lab.values())) >= len(OBJECT_NAMES):
+        return regs, evs, lls, lab
+    pieces = list(pieces) + [surface_piece(r.mask, depth) for r in regs[len(pieces):]]
+    base = len(regs)
+    add = residual.residual_regions(regs, pieces, lab, raw_dets, depth, camera, up_cam, floor)
+    regs, evs, lls, lab = list(regs), list(evs), list(lls), dict(lab)
+    for k, (r, e, ll, c) in enumerate(add):
+        regs.append(r)
+        evs.append(e)
+        lls.append(ll)
+        lab[base + k] = c
     return regs, evs, lls, lab
 
 
