@@ -136,7 +136,12 @@ def test_an_unsure_region_takes_only_a_name_left_free():
     ys, xs = np.nonzero(part)
     dets += [Detection(4, "teapot", 0.3, np.array([xs.min(), ys.min(), xs.max() + 1, ys.max() + 1], float), part),
              Detection(5, "cup", 0.3, np.array([xs.min(), ys.min(), xs.max() + 1, ys.max() + 1], float), part)]
-    out = S.label_by_shape(dets, depth, cam, up, 0.5)
+    # the scene holds all seven objects: the depth residual (session 10) would find the four nobody
+    # detected; this test is about the unsure regions, so it is off here
+    from tradedctl.perception import residual as R
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setattr(R, "RESIDUAL", 0)
+        out = S.label_by_shape(dets, depth, cam, up, 0.5)
     names = sorted(d.name for d in out)
     assert names == ["cube", "lego_toy", "sphere"], names
 
@@ -223,6 +228,8 @@ def test_a_region_under_the_threshold_is_named_where_its_shape_confirms_it(monke
     objectness 0.35 is named when it lies on no kept region, its class is free and its shape fits that
     class (the jug, 18 cm tall); not when the shape says otherwise (a "cube" 0.35 on the cup, 10 cm),
     nor when it lies on a kept region (a "teapot" 0.35 on the confident sphere)."""
+    from tradedctl.perception import residual as R
+    monkeypatch.setattr(R, "RESIDUAL", 0)       # all seven stand there: the depth residual would add the rest
     cam, depth, seg, up = _scene(35.0, noise_seed=5)
     ids = {n: OBJECT_NAMES.index(n) + 1 for n in OBJECT_NAMES}
     dets = [_det(ids["sphere"], 0.9, seg == ids["sphere"]),
