@@ -250,6 +250,7 @@ class RenderContext:
         self.name = name
         pts, nrm, spacing = _render_points(name)
         self.pts, self.nrm = pts.astype(np.float32), nrm.astype(np.float32)   # float32: ~2x faster
+        self.pts_t, self.nrm_t = np.ascontiguousarray(self.pts.T), np.ascontiguousarray(self.nrm.T)
         z = max(float(centroid[2]), 0.2)
         self.s = s = max(1, int(np.ceil(1.25 * spacing * camera.fx / z)))
         h, w = depth.shape
@@ -282,21 +283,23 @@ class RenderContext:
 
     def _project(self, R, t):
         """Posed dense points of a batch of poses: depth z (H, n), grid cells (iu, iv), the mask
-        ``ok`` of the points that face the camera and fall on the grid, and the points P (H, n, 3)."""
+        ``ok`` of the points that face the camera and fall on the grid, and their x, y (H, n)."""
         cam, s = self.camera, self.s
-        Rt = R.transpose(0, 2, 1).astype(np.float32)
-        P = self.pts[None] @ Rt + t[:, None, :].astype(np.float32)           # (H, n, 3)
-        Nn = self.nrm[None] @ Rt
+        H = R.shape[0]
+        # one matrix product for every pose and coordinate: rows c * H + h of (3H, 3) @ (3, n) are
+        # coordinate c of pose h (a batched (H, n, 3) @ (3, 3) product is several times slower)
+        Rs = np.ascontiguousarray(R.transpose(1, 0, 2).reshape(3 * H, 3), dtype=np.float32)
+        P = (Rs @ self.pts_t).reshape(3, H, -1)
+        P += t.T.astype(np.float32)[:, :, None]
+        Nn = (Rs @ self.nrm_t).reshape(3, H, -1)
+        x, y, z = P[0], P[1], P[2]
         # back faces cannot be nearest: culled (with a tolerance for thin parts and bad normals)
-        front = np.sum(Nn * P, axis=2) < 0.2 * P[..., 2]
-        z = P[..., 2]
+        front = Nn[0] * x + Nn[1] * y + Nn[2] * z < 0.2 * z
         zc = np.maximum(z, np.float32(1e-3))
-        iu = np.floor((P[..., 0] * np.float32(cam.fx / s) / zc + np.float32((cam.cx - self.u0 + 0.5) / s))
-                      ).astype(np.int64)
-        iv = np.floor((P[..., 1] * np.float32(cam.fy / s) / zc + np.float32((cam.cy - self.v0 + 0.5) / s))
-                      ).astype(np.int64)
+        iu = np.floor(x * np.float32(cam.fx / s) / zc + np.float32((cam.cx - self.u0 + 0.5) / s)).astype(np.int64)
+        iv = np.floor(y * np.float32(cam.fy / s) / zc + np.float32((cam.cy - self.v0 + 0.5) / s)).astype(np.int64)
         ok = front & (iu >= 0) & (iu < self.gw) & (iv >= 0) & (iv < self.gh) & (z > 0.05)
-        return z, iu, iv, ok, P
+        return z, iu, iv, ok, (x, y)
 
     def zbuffer(self, R, t, projected=None):
         """(H, gh, gw) nearest model depth per cell (inf = no model)."""
@@ -307,8 +310,10 @@ class RenderContext:
         flat = ((hidx * self.gh + iv) * self.gw + iu)[ok]
         zz = z[ok]
         # z-buffer: write far to near, so that the nearest point of a cell is written last
-        # (numpy's fancy assignment keeps the last of repeated indices; minimum.at is ~10x slower)
-        order = np.argsort(-zz, kind="stable")
+        # (numpy's fancy assignment keeps the last of repeated indices; minimum.at is ~10x slower).
+        # Points of equal depth write the same value, so the sort need not be stable (quicksort:
+        # ~3.5x faster than the stable sort, the same buffer)
+        order = np.argsort(zz)[::-1]
         zb[flat[order]] = zz[order]
         return zb.reshape(H, self.gh, self.gw)
 
@@ -344,16 +349,17 @@ class RenderContext:
         FEATURE_FREE: the table, the floor). Counts as shares of the object's feature points."""
         if self.fidx is None:
             return None
-        z, iu, iv, ok, P = (a[:, self.fidx] for a in proj)
+        z, iu, iv, ok = (a[:, self.fidx] for a in proj[:4])
+        x, y = (a[:, self.fidx] for a in proj[4])
         H = z.shape[0]
         iu_c, iv_c = np.clip(iu, 0, self.gw - 1), np.clip(iv, 0, self.gh - 1)
         hidx = np.broadcast_to(np.arange(H)[:, None], z.shape)
         zb_at = zb[hidx, iv_c, iu_c]
         front = ok & (z <= zb_at + FEATURE_SELF)
-        zc = np.maximum(P[..., 2], np.float32(1e-3))
+        zc = np.maximum(z, np.float32(1e-3))
         cam = self.camera
-        pu = np.round(P[..., 0] * np.float32(cam.fx) / zc + np.float32(cam.cx - self.u0)).astype(np.int64)
-        pv = np.round(P[..., 1] * np.float32(cam.fy) / zc + np.float32(cam.cy - self.v0)).astype(np.int64)
+        pu = np.round(x * np.float32(cam.fx) / zc + np.float32(cam.cx - self.u0)).astype(np.int64)
+        pv = np.round(y * np.float32(cam.fy) / zc + np.float32(cam.cy - self.v0)).astype(np.int64)
         pu = np.clip(pu, 0, self.fd.shape[1] - 1)
         pv = np.clip(pv, 0, self.fd.shape[0] - 1)
         d = self.fd[pv, pu]
