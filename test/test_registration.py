@@ -244,3 +244,37 @@ def test_the_cups_handle_seen_or_hidden_on_renders():
         assert errs[off][0] < 10, errs
     for off in (0, 15):
         assert errs[off][0] <= 40 and abs(errs[off][1]) <= 35, errs
+
+
+def test_a_partial_mask_of_the_brick_is_put_where_its_silhouette_fits():
+    """The silhouette alignment (issue 17, session 10): the lego brick alone before the head camera,
+    Kinect noise, its ground-truth mask cut in half (the left or right half of its pixels, as a
+    detector's mask that leaves part of a small object out; the depth outside the mask still shows
+    the rest). The translation-only ICP slides along such a partial view (1.1-1.7 cm off in half of
+    these views with ``ALIGN_ROUNDS`` 0); with the yaws moved so that their silhouette lies on the
+    mask, every pose is within 5 mm and 10 deg. At the true pose the silhouette's move is under 3 mm."""
+    from scipy.ndimage import binary_erosion
+    from tradedctl.scene.catalogue import spec
+    from tradedctl.sim.world import World
+    w = World(seed=0, noise=True)
+    out = []
+    try:
+        T0 = w.set_scene(["lego_toy"], seed=3)["lego_toy"]
+        for yaw in (30, 60, 90):
+            poses = w.set_object_poses({"lego_toy": make_pose(rot_z(np.radians(yaw)), T0[:3, 3])}, settle=0.05)
+            f = w.render()
+            cam = f.camera
+            T_gt = invert(cam.T_base_camera) @ poses["lego_toy"]
+            up = np.asarray(cam.T_base_camera)[:3, :3].T @ np.array([0.0, 0.0, 1.0])
+            seg = f.seg == spec("lego_toy").class_id
+            cut = np.median(np.nonzero(seg)[1])
+            cols = np.arange(seg.shape[1])[None, :]
+            for m in (seg & (cols < cut), seg & (cols >= cut)):
+                pts = cam.backproject(f.depth, binary_erosion(m))
+                ctx = R.RenderContext("lego_toy", f.depth, cam, m, R.clean_cloud(pts, "lego_toy").mean(axis=0))
+                assert np.linalg.norm(ctx.visible_shift(T_gt[None, :3, :3], T_gt[None, :3, 3])) < 0.003
+                r = R.mesh_pose(pts, "lego_toy", up_cam=up, depth=f.depth, camera=cam, mask=m, upright=True)
+                out.append((yaw, round(100 * M.t_error(r.T, T_gt), 2), round(M.rotation_error("lego_toy", r.T, T_gt), 1)))
+    finally:
+        w.close()
+    assert all(t < 0.5 and rot < 10 for _, t, rot in out), out

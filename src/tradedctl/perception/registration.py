@@ -66,6 +66,14 @@ that keep it hidden (judged with the camera's actual pose and the measured depth
 view equally well: the middle of their run is taken, the choice that bounds the error by half the
 run, after a finer look at the run's ends, where a handle that just peeks out past the body fixes
 the yaw.
+
+Silhouette alignment (issue 17, session 10). The coarse yaws are placed by translation-only ICP,
+which slides along a partial view (a brick half hidden or half masked, a cup cut by a neighbour):
+the nearest-point fit hardly changes while the model moves 1-3 cm, and the best coarse yaw then
+explains the mask badly. Where even the best one leaves the render term above ``ALIGN_GATE``, every
+yaw is moved, round by round, by :meth:`RenderContext.visible_shift` (the mask's cells' centroid
+minus that of the cells where the posed model is seen and not hidden by a nearer surface; both
+pixel-uniform on the same grid) and keeps the best-scoring translation it has had.
 """
 from __future__ import annotations
 
@@ -268,6 +276,17 @@ class RenderContext:
         self.n_mask = max(1, int(self.m.sum()))
         d = np.where(np.isfinite(self.d), self.d, np.inf)   # no return: seen "infinitely far"
         self.d_inf = d
+        # the cells' viewing rays (x / z, y / z at the sampled pixel), and the mask's cells that
+        # clean_cloud keeps (within the object's half diagonal + 1 cm of the cleaned cloud's mean
+        # ``centroid``: a mask that spills onto a nearer occluder does not pull the silhouette)
+        self._cell_x = (u0 + s * np.arange(self.gw) - camera.cx) / camera.fx
+        self._cell_y = (v0 + s * np.arange(self.gh) - camera.cy) / camera.fy
+        dm = np.where(np.isfinite(self.d), self.d, 0.0)
+        cells = np.stack([self._cell_x[None, :] * dm, self._cell_y[:, None] * dm, dm], axis=2)
+        near = np.linalg.norm(cells - np.asarray(centroid, float), axis=2) < 0.5 * float(np.linalg.norm(spec(name).extents)) + 0.01
+        self._mc = self.m & np.isfinite(self.d) & near
+        self._mc_sum = cells[self._mc].sum(axis=0)
+        self._mc_n = int(self._mc.sum())
         f = _feature_points(name)
         self.fidx, self.fbody = (None, None) if f is None else f
         if self.fidx is not None:
@@ -280,6 +299,36 @@ class RenderContext:
             self.fd = full
             self.fd_near = minimum_filter(full, size=int(FEATURE_WINDOW), mode="nearest")
             self.fm = np.asarray(mask[v0:v1, u0:u1], bool)
+
+    def visible_shift(self, R, t) -> np.ndarray:
+        """(H, 3) the move that puts each pose's visible silhouette on the mask: the centroid of the
+        mask's cells (back-projected at the measured depth) minus the centroid of the cells where
+        the posed model would be seen (at the model's depth; cells where a nearer measured surface
+        hides the model are left out, so an occluder does not pull). Both are pixel-uniform on the
+        same grid, which the observed cloud's nearest-point fit (sliding along a partial view of a
+        long brick or a cut body) is not."""
+        R = np.asarray(R, float).reshape(-1, 3, 3)
+        t = np.asarray(t, float).reshape(-1, 3)
+        return self._shift(self.zbuffer(R, t))
+
+    def _shift(self, zb):
+        seen = np.isfinite(zb) & ~(self.d_inf[None] < zb - RENDER_TRUNC)
+        cnt = seen.sum(axis=(1, 2))
+        zs = np.where(seen, zb, np.float32(0.0))
+        model = np.stack([np.einsum("hij,j->h", zs, self._cell_x), np.einsum("hij,i->h", zs, self._cell_y),
+                          zs.sum(axis=(1, 2))], axis=1) / np.maximum(cnt, 1)[:, None]
+        # the observed side: the mask's kept cells, and the cells outside the mask where the model
+        # is seen and the depth agrees (a mask that leaves part of the object out)
+        with np.errstate(invalid="ignore"):      # inf - inf where neither sees anything
+            extra = seen & ~self._mc[None] & (np.abs(self.d_inf[None] - zb) < RENDER_TRUNC)
+        de = np.where(extra, self.d_inf[None], 0.0)
+        ne = extra.sum(axis=(1, 2)) + self._mc_n
+        obs = (self._mc_sum[None] + np.stack([np.einsum("hij,j->h", de, self._cell_x),
+                                              np.einsum("hij,i->h", de, self._cell_y), de.sum(axis=(1, 2))],
+                                             axis=1)) / np.maximum(ne, 1)[:, None]
+        out = obs - model
+        out[(cnt == 0) | (ne == 0)] = 0.0
+        return out
 
     def _project(self, R, t):
         """Posed dense points of a batch of poses: depth z (H, n), grid cells (iu, iv), the mask
@@ -317,9 +366,10 @@ class RenderContext:
         zb[flat[order]] = zz[order]
         return zb.reshape(H, self.gh, self.gw)
 
-    def terms(self, R, t):
+    def terms(self, R, t, shift: bool = False):
         """The render score (H,) of :meth:`score` and the feature evidence (:class:`FeatureTerms`,
-        None for an object without features) of a batch of poses, from one projection."""
+        None for an object without features) of a batch of poses, from one projection; with
+        ``shift``, also :meth:`visible_shift` (H, 3) from the same z-buffer."""
         R = np.asarray(R, float).reshape(-1, 3, 3)
         t = np.asarray(t, float).reshape(-1, 3)
         proj = self._project(R, t)
@@ -333,7 +383,8 @@ class RenderContext:
         unexplained = m & ~sil
         violation = sil & ~m & (d > zb + RENDER_MARGIN)
         tot = err.sum(axis=(1, 2)) + unexplained.sum(axis=(1, 2)) + violation.sum(axis=(1, 2))
-        return tot / self.n_mask, self._features(zb, proj, R, t)
+        out = (tot / self.n_mask, self._features(zb, proj, R, t))
+        return out + (self._shift(zb),) if shift else out
 
     def score(self, R, t) -> np.ndarray:
         """(H,) render score: mean per mask cell of the depth disagreement (truncated, 0..1),
@@ -496,6 +547,22 @@ POLISH_DEG = (8.0, 4.0, 2.0, 1.0)
 POLISH_MOVES = 3
 
 
+#: Silhouette alignment of the coarse yaws (mesh_pose_rendered, session 10): where even the best
+#: coarse yaw leaves the render term above ALIGN_GATE (a partial view the ICP slid along), ALIGN_ROUNDS
+#: rounds of RenderContext.visible_shift, each followed by ALIGN_ICP translation-ICP steps, and each
+#: yaw keeps its best-scoring translation. Chosen on the cached pitch-30 detections of
+#: ``initialization`` development seeds 120-127 (527 objects; seeds 130-137 held out): rounds 0 ->
+#: 3 took the lego's rotation p90 81.3 -> 14.5 deg (teapot 1.7, cup 34.4 -> 23.0, jug 4.1 the same);
+#: 2 rounds 17.4; gate 0.3 cup 27.6 (a hidden-handle cup moved) at more CPU, gate 0.6 lego 14.7 but
+#: cup 34.4 and teapot 1.9 (a spilled teapot and a cup not reached). Tried first, on seeds 122-123
+#: with an earlier form of the shift (the whole mask, no cells outside it): unconditional alignment
+#: replacing the ICP's translation, 2 rounds: two teapots 87-101 deg off (masks spilling onto a
+#: neighbour) and ~0.3 s more CPU for 7 objects.
+ALIGN_ROUNDS = 3
+ALIGN_ICP = 1
+ALIGN_GATE = 0.4
+
+
 def _yaw_about(R, z) -> float:
     """Yaw (deg) of the object's x axis about the unit axis ``z`` (against a fixed reference)."""
     x = R[:, 0] - z * (R[:, 0] @ z)
@@ -636,12 +703,12 @@ def mesh_pose_rendered(points_cam, name, up_cam, depth, camera, mask, upright=Tr
         Re = Rotation.from_rotvec(np.radians(np.asarray(deg, float))[:, None] * z[None]).as_matrix() @ base
         return Re, ticp(Re, centre[None] - np.einsum("hij,j->hi", Re, c_model), obs_c)
 
-    def evals(R, t, obs):
-        r, f = ctx.terms(R, t)
+    def evals(R, t, obs, shift=False):
+        r, f, *sh = ctx.terms(R, t, shift=shift)
         s = _fit(name, obs, R, t) + render_weight * r
         if f is not None and feature_weight:
             s = s + feature_weight * f.cost()
-        return s, f
+        return (s, (f, sh[0], r)) if shift else (s, f)
 
     def scores(R, t, obs):
         return evals(R, t, obs)[0]
@@ -652,7 +719,20 @@ def mesh_pose_rendered(points_cam, name, up_cam, depth, camera, mask, upright=Tr
         Ts = [upright_projection(make_pose(R[k], t[k]), z, c_model) for k in range(len(R))]
         return np.array([T[:3, :3] for T in Ts]), snap(np.array([T[:3, 3] for T in Ts]))
 
-    sc, ft = evals(R, t, obs_c)
+    sc, (ft, sh, rc) = evals(R, t, obs_c, shift=True)
+    rounds = int(ALIGN_ROUNDS) if rc.min() > ALIGN_GATE else 0
+    ta, sha = t, sh
+    for _ in range(rounds):
+        # no yaw explains the mask well (a partial view: the ICP above slides along it): the yaws
+        # again, moved round by round so that their silhouette lies on the mask; each yaw keeps
+        # the best translation it has had
+        ta = ticp(R, snap(ta + sha), obs_c, iterations=ALIGN_ICP)
+        sa, (fa, sha, ra) = evals(R, ta, obs_c, shift=True)
+        b = sa < sc
+        t, sc = np.where(b[:, None], ta, t), np.where(b, sa, sc)
+        if ft is not None:
+            ft = FeatureTerms(*(np.where(b, u, v) for u, v in zip((fa.exposed, fa.support, fa.viol),
+                                                                  (ft.exposed, ft.support, ft.viol))))
     top = list(np.argsort(sc)[:3])
     plateau = None
     if debug is not None:
