@@ -278,3 +278,42 @@ def test_a_partial_mask_of_the_brick_is_put_where_its_silhouette_fits():
     finally:
         w.close()
     assert all(t < 0.5 and rot < 10 for _, t, rot in out), out
+
+
+def test_a_hidden_handle_says_how_far_the_yaw_can_be_trusted():
+    """``MeshPoseResult.yaw_spread`` (issue 17, session 10): the cup alone, the camera pitched 30 deg
+    (``initialization``'s pitch-30 condition; from the head camera's 58 deg the handle shows over the
+    body), Kinect noise, its ground-truth mask. Handle straight away from the camera (behind the body): the
+    yaws that keep it hidden explain the view equally, the spread is at least 20 deg and bounds the
+    error; handle to the side (seen): spread 0 and the yaw within 10 deg. The symmetric bowl: 0."""
+    from tradedctl.scene.catalogue import spec
+    from tradedctl.sim.world import World
+    from tradedctl.perception.dataset import random_camera_pose
+    w = World(seed=0, noise=True)
+    w.camera = w.camera.with_pose(random_camera_pose(np.random.default_rng(0), "pitch30"))
+    out = {}
+    try:
+        T0 = w.set_scene(["cup"], seed=3)["cup"]
+        cam_base = np.asarray(w.camera.T_base_camera)[:3, 3]
+        away = np.degrees(np.arctan2(*(T0[:2, 3] - cam_base[:2])[::-1]))    # handle (+x) pointing away
+        for off in (0, 90):
+            poses = w.set_object_poses({"cup": make_pose(rot_z(np.radians(away + off)), T0[:3, 3])}, settle=0.05)
+            f = w.render()
+            cam = f.camera
+            T_gt = invert(cam.T_base_camera) @ poses["cup"]
+            up = np.asarray(cam.T_base_camera)[:3, :3].T @ np.array([0.0, 0.0, 1.0])
+            m = f.seg == spec("cup").class_id
+            r = R.mesh_pose(cam.backproject(f.depth, m), "cup", up_cam=up, depth=f.depth, camera=cam, mask=m,
+                            upright=True)
+            out[off] = (round(M.rotation_error("cup", r.T, T_gt), 1), r.yaw_spread)
+        poses = w.set_scene(["bowl"], seed=3)
+        f = w.render()
+        m = f.seg == spec("bowl").class_id
+        up = np.asarray(f.camera.T_base_camera)[:3, :3].T @ np.array([0.0, 0.0, 1.0])
+        bowl = R.mesh_pose(f.camera.backproject(f.depth, m), "bowl", up_cam=up, depth=f.depth, camera=f.camera,
+                           mask=m, upright=True).yaw_spread
+    finally:
+        w.close()
+    assert out[0][1] >= 20 and out[0][0] <= out[0][1] + 5, out
+    assert out[90][1] == 0 and out[90][0] < 10, out
+    assert bowl == 0

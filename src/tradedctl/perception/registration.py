@@ -506,6 +506,11 @@ class MeshPoseResult:
     score: float           # lower is better (m)
     fit: float             # mean observed-to-model distance (m)
     hypotheses: int
+    #: how far the yaw can be trusted (deg): where the symmetry-breaking feature (the cup's handle) is
+    #: not seen and a run of yaws that keep it hidden explain the view equally well, half that run's
+    #: width (the middle is returned, so the yaw error is at most this); 0 where the view fixes the
+    #: yaw (up to the object's declared symmetry)
+    yaw_spread: float = 0.0
 
 
 def _score(T, name, obs, obs_tree_unused, depth, camera, n_model=400, margin=0.01):
@@ -735,6 +740,7 @@ def mesh_pose_rendered(points_cam, name, up_cam, depth, camera, mask, upright=Tr
                                                                   (ft.exposed, ft.support, ft.viol))))
     top = list(np.argsort(sc)[:3])
     plateau = None
+    run_half = 0.0
     if debug is not None:
         debug.update(yaws=np.degrees(yaws), coarse=sc.copy(), features=ft, R=R.copy(), t=t.copy())
     by_feature = ft is not None and bool(feature_weight)
@@ -755,6 +761,7 @@ def mesh_pose_rendered(points_cam, name, up_cam, depth, camera, mask, upright=Tr
                 hi += 1
             if lo + hi + 1 >= FEATURE_RUN:
                 plateau = int(round(b + (hi - lo) / 2.0)) % n
+                run_half = (lo + hi + 1) * step / 2.0
                 top = [plateau] + [k for k in np.argsort(sc) if not hidden[k]][:2]
             if plateau is not None and FEATURE_PEEK > 0 and lo + hi + 1 < n:
                 # at the run's ends the handle starts to peek out past the body: a finer look
@@ -771,6 +778,7 @@ def mesh_pose_rendered(points_cam, name, up_cam, depth, camera, mask, upright=Tr
                 peek = np.nonzero((net >= FEATURE_PEEK) & hid_all)[0]
                 if len(peek):
                     plateau = int(peek[np.argmin(sc[peek])])
+                    run_half = 0.0     # the peeking feature fixes the yaw
                     top = [plateau] + [k for k in np.argsort(sc[:n]) if not hidden[k]][:2]
     elif span >= 360.0 and n >= 12:
         # a feature that breaks the symmetry (the cup's handle) hidden behind the body leaves a
@@ -786,6 +794,7 @@ def mesh_pose_rendered(points_cam, name, up_cam, depth, camera, mask, upright=Tr
             hi += 1
         if lo + hi + 1 >= 3 and lo + hi + 1 < n:
             plateau = (b + (hi - lo) // 2) % n
+            run_half = (lo + hi + 1) * step / 2.0
             top = [plateau] + [k for k in np.argsort(sc) if not good[k]][:2]
     if plateau is None and by_feature and FEATURE_HALF > 0 and n >= 12:
         # the feature terms are sharp (a spout 12 cm out moves 1 cm per 5 deg): the best few
@@ -803,6 +812,7 @@ def mesh_pose_rendered(points_cam, name, up_cam, depth, camera, mask, upright=Tr
     tc = np.concatenate([t[top], tr])
     sc = scores(Rc, tc, obs_f)
     k = int(np.argmin(sc))
+    spread = 0.0
     if plateau is not None and by_feature:
         # the feature is unseen: the middle of the hidden run (as found, or refined by CPD when the
         # refinement kept its yaw), unless another candidate shows the feature and scores better
@@ -813,11 +823,13 @@ def mesh_pose_rendered(points_cam, name, up_cam, depth, camera, mask, upright=Tr
         if not (sc[k] < sc[j] and fc.support[0] >= FEATURE_SEEN):
             k = j
             polish_deg = ()
+            spread = run_half
     elif plateau is not None:
         j = len(top)     # the refined middle of the run, unless another yaw is clearly better
         if sc[j] <= sc[k] + max(PLATEAU_FLOOR, plateau_tol * float(np.median(sc) - sc.min())):
             k = j
             polish_deg = ()
+            spread = run_half
     def polish(R_best, t_best, s_best):
         # coordinate descent on the yaw: at each step size, move while a turn either way scores better
         for deg in polish_deg:
@@ -847,7 +859,7 @@ def mesh_pose_rendered(points_cam, name, up_cam, depth, camera, mask, upright=Tr
                 R_best, t_best, s_best = Rj, tj, sj
             break
     T = make_pose(R_best, t_best)
-    return MeshPoseResult(T, s_best, float(_fit(name, obs_f, R_best[None], t_best[None])[0]), n)
+    return MeshPoseResult(T, s_best, float(_fit(name, obs_f, R_best[None], t_best[None])[0]), n, float(spread))
 
 
 def mesh_pose(points_cam, name: str, up_cam=None, depth=None, camera=None, n_yaw: int = 8,
