@@ -66,6 +66,14 @@ that keep it hidden (judged with the camera's actual pose and the measured depth
 view equally well: the middle of their run is taken, the choice that bounds the error by half the
 run, after a finer look at the run's ends, where a handle that just peeks out past the body fixes
 the yaw.
+
+Silhouette alignment (issue 17, session 10). The coarse yaws are placed by translation-only ICP,
+which slides along a partial view (a brick half hidden or half masked, a cup cut by a neighbour):
+the nearest-point fit hardly changes while the model moves 1-3 cm, and the best coarse yaw then
+explains the mask badly. Where even the best one leaves the render term above ``ALIGN_GATE``, every
+yaw is moved, round by round, by :meth:`RenderContext.visible_shift` (the mask's cells' centroid
+minus that of the cells where the posed model is seen and not hidden by a nearer surface; both
+pixel-uniform on the same grid) and keeps the best-scoring translation it has had.
 """
 from __future__ import annotations
 
@@ -250,6 +258,7 @@ class RenderContext:
         self.name = name
         pts, nrm, spacing = _render_points(name)
         self.pts, self.nrm = pts.astype(np.float32), nrm.astype(np.float32)   # float32: ~2x faster
+        self.pts_t, self.nrm_t = np.ascontiguousarray(self.pts.T), np.ascontiguousarray(self.nrm.T)
         z = max(float(centroid[2]), 0.2)
         self.s = s = max(1, int(np.ceil(1.25 * spacing * camera.fx / z)))
         h, w = depth.shape
@@ -267,6 +276,17 @@ class RenderContext:
         self.n_mask = max(1, int(self.m.sum()))
         d = np.where(np.isfinite(self.d), self.d, np.inf)   # no return: seen "infinitely far"
         self.d_inf = d
+        # the cells' viewing rays (x / z, y / z at the sampled pixel), and the mask's cells that
+        # clean_cloud keeps (within the object's half diagonal + 1 cm of the cleaned cloud's mean
+        # ``centroid``: a mask that spills onto a nearer occluder does not pull the silhouette)
+        self._cell_x = (u0 + s * np.arange(self.gw) - camera.cx) / camera.fx
+        self._cell_y = (v0 + s * np.arange(self.gh) - camera.cy) / camera.fy
+        dm = np.where(np.isfinite(self.d), self.d, 0.0)
+        cells = np.stack([self._cell_x[None, :] * dm, self._cell_y[:, None] * dm, dm], axis=2)
+        near = np.linalg.norm(cells - np.asarray(centroid, float), axis=2) < 0.5 * float(np.linalg.norm(spec(name).extents)) + 0.01
+        self._mc = self.m & np.isfinite(self.d) & near
+        self._mc_sum = cells[self._mc].sum(axis=0)
+        self._mc_n = int(self._mc.sum())
         f = _feature_points(name)
         self.fidx, self.fbody = (None, None) if f is None else f
         if self.fidx is not None:
@@ -280,23 +300,55 @@ class RenderContext:
             self.fd_near = minimum_filter(full, size=int(FEATURE_WINDOW), mode="nearest")
             self.fm = np.asarray(mask[v0:v1, u0:u1], bool)
 
+    def visible_shift(self, R, t) -> np.ndarray:
+        """(H, 3) the move that puts each pose's visible silhouette on the mask: the centroid of the
+        mask's cells (back-projected at the measured depth) minus the centroid of the cells where
+        the posed model would be seen (at the model's depth; cells where a nearer measured surface
+        hides the model are left out, so an occluder does not pull). Both are pixel-uniform on the
+        same grid, which the observed cloud's nearest-point fit (sliding along a partial view of a
+        long brick or a cut body) is not."""
+        R = np.asarray(R, float).reshape(-1, 3, 3)
+        t = np.asarray(t, float).reshape(-1, 3)
+        return self._shift(self.zbuffer(R, t))
+
+    def _shift(self, zb):
+        seen = np.isfinite(zb) & ~(self.d_inf[None] < zb - RENDER_TRUNC)
+        cnt = seen.sum(axis=(1, 2))
+        zs = np.where(seen, zb, np.float32(0.0))
+        model = np.stack([np.einsum("hij,j->h", zs, self._cell_x), np.einsum("hij,i->h", zs, self._cell_y),
+                          zs.sum(axis=(1, 2))], axis=1) / np.maximum(cnt, 1)[:, None]
+        # the observed side: the mask's kept cells, and the cells outside the mask where the model
+        # is seen and the depth agrees (a mask that leaves part of the object out)
+        with np.errstate(invalid="ignore"):      # inf - inf where neither sees anything
+            extra = seen & ~self._mc[None] & (np.abs(self.d_inf[None] - zb) < RENDER_TRUNC)
+        de = np.where(extra, self.d_inf[None], 0.0)
+        ne = extra.sum(axis=(1, 2)) + self._mc_n
+        obs = (self._mc_sum[None] + np.stack([np.einsum("hij,j->h", de, self._cell_x),
+                                              np.einsum("hij,i->h", de, self._cell_y), de.sum(axis=(1, 2))],
+                                             axis=1)) / np.maximum(ne, 1)[:, None]
+        out = obs - model
+        out[(cnt == 0) | (ne == 0)] = 0.0
+        return out
+
     def _project(self, R, t):
         """Posed dense points of a batch of poses: depth z (H, n), grid cells (iu, iv), the mask
-        ``ok`` of the points that face the camera and fall on the grid, and the points P (H, n, 3)."""
+        ``ok`` of the points that face the camera and fall on the grid, and their x, y (H, n)."""
         cam, s = self.camera, self.s
-        Rt = R.transpose(0, 2, 1).astype(np.float32)
-        P = self.pts[None] @ Rt + t[:, None, :].astype(np.float32)           # (H, n, 3)
-        Nn = self.nrm[None] @ Rt
+        H = R.shape[0]
+        # one matrix product for every pose and coordinate: rows c * H + h of (3H, 3) @ (3, n) are
+        # coordinate c of pose h (a batched (H, n, 3) @ (3, 3) product is several times slower)
+        Rs = np.ascontiguousarray(R.transpose(1, 0, 2).reshape(3 * H, 3), dtype=np.float32)
+        P = (Rs @ self.pts_t).reshape(3, H, -1)
+        P += t.T.astype(np.float32)[:, :, None]
+        Nn = (Rs @ self.nrm_t).reshape(3, H, -1)
+        x, y, z = P[0], P[1], P[2]
         # back faces cannot be nearest: culled (with a tolerance for thin parts and bad normals)
-        front = np.sum(Nn * P, axis=2) < 0.2 * P[..., 2]
-        z = P[..., 2]
+        front = Nn[0] * x + Nn[1] * y + Nn[2] * z < 0.2 * z
         zc = np.maximum(z, np.float32(1e-3))
-        iu = np.floor((P[..., 0] * np.float32(cam.fx / s) / zc + np.float32((cam.cx - self.u0 + 0.5) / s))
-                      ).astype(np.int64)
-        iv = np.floor((P[..., 1] * np.float32(cam.fy / s) / zc + np.float32((cam.cy - self.v0 + 0.5) / s))
-                      ).astype(np.int64)
+        iu = np.floor(x * np.float32(cam.fx / s) / zc + np.float32((cam.cx - self.u0 + 0.5) / s)).astype(np.int64)
+        iv = np.floor(y * np.float32(cam.fy / s) / zc + np.float32((cam.cy - self.v0 + 0.5) / s)).astype(np.int64)
         ok = front & (iu >= 0) & (iu < self.gw) & (iv >= 0) & (iv < self.gh) & (z > 0.05)
-        return z, iu, iv, ok, P
+        return z, iu, iv, ok, (x, y)
 
     def zbuffer(self, R, t, projected=None):
         """(H, gh, gw) nearest model depth per cell (inf = no model)."""
@@ -307,14 +359,17 @@ class RenderContext:
         flat = ((hidx * self.gh + iv) * self.gw + iu)[ok]
         zz = z[ok]
         # z-buffer: write far to near, so that the nearest point of a cell is written last
-        # (numpy's fancy assignment keeps the last of repeated indices; minimum.at is ~10x slower)
-        order = np.argsort(-zz, kind="stable")
+        # (numpy's fancy assignment keeps the last of repeated indices; minimum.at is ~10x slower).
+        # Points of equal depth write the same value, so the sort need not be stable (quicksort:
+        # ~3.5x faster than the stable sort, the same buffer)
+        order = np.argsort(zz)[::-1]
         zb[flat[order]] = zz[order]
         return zb.reshape(H, self.gh, self.gw)
 
-    def terms(self, R, t):
+    def terms(self, R, t, shift: bool = False):
         """The render score (H,) of :meth:`score` and the feature evidence (:class:`FeatureTerms`,
-        None for an object without features) of a batch of poses, from one projection."""
+        None for an object without features) of a batch of poses, from one projection; with
+        ``shift``, also :meth:`visible_shift` (H, 3) from the same z-buffer."""
         R = np.asarray(R, float).reshape(-1, 3, 3)
         t = np.asarray(t, float).reshape(-1, 3)
         proj = self._project(R, t)
@@ -328,7 +383,8 @@ class RenderContext:
         unexplained = m & ~sil
         violation = sil & ~m & (d > zb + RENDER_MARGIN)
         tot = err.sum(axis=(1, 2)) + unexplained.sum(axis=(1, 2)) + violation.sum(axis=(1, 2))
-        return tot / self.n_mask, self._features(zb, proj, R, t)
+        out = (tot / self.n_mask, self._features(zb, proj, R, t))
+        return out + (self._shift(zb),) if shift else out
 
     def score(self, R, t) -> np.ndarray:
         """(H,) render score: mean per mask cell of the depth disagreement (truncated, 0..1),
@@ -344,16 +400,17 @@ class RenderContext:
         FEATURE_FREE: the table, the floor). Counts as shares of the object's feature points."""
         if self.fidx is None:
             return None
-        z, iu, iv, ok, P = (a[:, self.fidx] for a in proj)
+        z, iu, iv, ok = (a[:, self.fidx] for a in proj[:4])
+        x, y = (a[:, self.fidx] for a in proj[4])
         H = z.shape[0]
         iu_c, iv_c = np.clip(iu, 0, self.gw - 1), np.clip(iv, 0, self.gh - 1)
         hidx = np.broadcast_to(np.arange(H)[:, None], z.shape)
         zb_at = zb[hidx, iv_c, iu_c]
         front = ok & (z <= zb_at + FEATURE_SELF)
-        zc = np.maximum(P[..., 2], np.float32(1e-3))
+        zc = np.maximum(z, np.float32(1e-3))
         cam = self.camera
-        pu = np.round(P[..., 0] * np.float32(cam.fx) / zc + np.float32(cam.cx - self.u0)).astype(np.int64)
-        pv = np.round(P[..., 1] * np.float32(cam.fy) / zc + np.float32(cam.cy - self.v0)).astype(np.int64)
+        pu = np.round(x * np.float32(cam.fx) / zc + np.float32(cam.cx - self.u0)).astype(np.int64)
+        pv = np.round(y * np.float32(cam.fy) / zc + np.float32(cam.cy - self.v0)).astype(np.int64)
         pu = np.clip(pu, 0, self.fd.shape[1] - 1)
         pv = np.clip(pv, 0, self.fd.shape[0] - 1)
         d = self.fd[pv, pu]
@@ -449,6 +506,11 @@ class MeshPoseResult:
     score: float           # lower is better (m)
     fit: float             # mean observed-to-model distance (m)
     hypotheses: int
+    #: how far the yaw can be trusted (deg): where the symmetry-breaking feature (the cup's handle) is
+    #: not seen and a run of yaws that keep it hidden explain the view equally well, half that run's
+    #: width (the middle is returned, so the yaw error is at most this); 0 where the view fixes the
+    #: yaw (up to the object's declared symmetry)
+    yaw_spread: float = 0.0
 
 
 def _score(T, name, obs, obs_tree_unused, depth, camera, n_model=400, margin=0.01):
@@ -488,6 +550,22 @@ PLATEAU_FLOOR = 0.001
 #: The final yaw polish (coordinate descent, deg per step size, at most POLISH_MOVES moves each).
 POLISH_DEG = (8.0, 4.0, 2.0, 1.0)
 POLISH_MOVES = 3
+
+
+#: Silhouette alignment of the coarse yaws (mesh_pose_rendered, session 10): where even the best
+#: coarse yaw leaves the render term above ALIGN_GATE (a partial view the ICP slid along), ALIGN_ROUNDS
+#: rounds of RenderContext.visible_shift, each followed by ALIGN_ICP translation-ICP steps, and each
+#: yaw keeps its best-scoring translation. Chosen on the cached pitch-30 detections of
+#: ``initialization`` development seeds 120-127 (527 objects; seeds 130-137 held out): rounds 0 ->
+#: 3 took the lego's rotation p90 81.3 -> 14.5 deg (teapot 1.7, cup 34.4 -> 23.0, jug 4.1 the same);
+#: 2 rounds 17.4; gate 0.3 cup 27.6 (a hidden-handle cup moved) at more CPU, gate 0.6 lego 14.7 but
+#: cup 34.4 and teapot 1.9 (a spilled teapot and a cup not reached). Tried first, on seeds 122-123
+#: with an earlier form of the shift (the whole mask, no cells outside it): unconditional alignment
+#: replacing the ICP's translation, 2 rounds: two teapots 87-101 deg off (masks spilling onto a
+#: neighbour) and ~0.3 s more CPU for 7 objects.
+ALIGN_ROUNDS = 3
+ALIGN_ICP = 1
+ALIGN_GATE = 0.4
 
 
 def _yaw_about(R, z) -> float:
@@ -630,12 +708,12 @@ def mesh_pose_rendered(points_cam, name, up_cam, depth, camera, mask, upright=Tr
         Re = Rotation.from_rotvec(np.radians(np.asarray(deg, float))[:, None] * z[None]).as_matrix() @ base
         return Re, ticp(Re, centre[None] - np.einsum("hij,j->hi", Re, c_model), obs_c)
 
-    def evals(R, t, obs):
-        r, f = ctx.terms(R, t)
+    def evals(R, t, obs, shift=False):
+        r, f, *sh = ctx.terms(R, t, shift=shift)
         s = _fit(name, obs, R, t) + render_weight * r
         if f is not None and feature_weight:
             s = s + feature_weight * f.cost()
-        return s, f
+        return (s, (f, sh[0], r)) if shift else (s, f)
 
     def scores(R, t, obs):
         return evals(R, t, obs)[0]
@@ -646,9 +724,23 @@ def mesh_pose_rendered(points_cam, name, up_cam, depth, camera, mask, upright=Tr
         Ts = [upright_projection(make_pose(R[k], t[k]), z, c_model) for k in range(len(R))]
         return np.array([T[:3, :3] for T in Ts]), snap(np.array([T[:3, 3] for T in Ts]))
 
-    sc, ft = evals(R, t, obs_c)
+    sc, (ft, sh, rc) = evals(R, t, obs_c, shift=True)
+    rounds = int(ALIGN_ROUNDS) if rc.min() > ALIGN_GATE else 0
+    ta, sha = t, sh
+    for _ in range(rounds):
+        # no yaw explains the mask well (a partial view: the ICP above slides along it): the yaws
+        # again, moved round by round so that their silhouette lies on the mask; each yaw keeps
+        # the best translation it has had
+        ta = ticp(R, snap(ta + sha), obs_c, iterations=ALIGN_ICP)
+        sa, (fa, sha, ra) = evals(R, ta, obs_c, shift=True)
+        b = sa < sc
+        t, sc = np.where(b[:, None], ta, t), np.where(b, sa, sc)
+        if ft is not None:
+            ft = FeatureTerms(*(np.where(b, u, v) for u, v in zip((fa.exposed, fa.support, fa.viol),
+                                                                  (ft.exposed, ft.support, ft.viol))))
     top = list(np.argsort(sc)[:3])
     plateau = None
+    run_half = 0.0
     if debug is not None:
         debug.update(yaws=np.degrees(yaws), coarse=sc.copy(), features=ft, R=R.copy(), t=t.copy())
     by_feature = ft is not None and bool(feature_weight)
@@ -669,6 +761,7 @@ def mesh_pose_rendered(points_cam, name, up_cam, depth, camera, mask, upright=Tr
                 hi += 1
             if lo + hi + 1 >= FEATURE_RUN:
                 plateau = int(round(b + (hi - lo) / 2.0)) % n
+                run_half = (lo + hi + 1) * step / 2.0
                 top = [plateau] + [k for k in np.argsort(sc) if not hidden[k]][:2]
             if plateau is not None and FEATURE_PEEK > 0 and lo + hi + 1 < n:
                 # at the run's ends the handle starts to peek out past the body: a finer look
@@ -685,6 +778,7 @@ def mesh_pose_rendered(points_cam, name, up_cam, depth, camera, mask, upright=Tr
                 peek = np.nonzero((net >= FEATURE_PEEK) & hid_all)[0]
                 if len(peek):
                     plateau = int(peek[np.argmin(sc[peek])])
+                    run_half = 0.0     # the peeking feature fixes the yaw
                     top = [plateau] + [k for k in np.argsort(sc[:n]) if not hidden[k]][:2]
     elif span >= 360.0 and n >= 12:
         # a feature that breaks the symmetry (the cup's handle) hidden behind the body leaves a
@@ -700,6 +794,7 @@ def mesh_pose_rendered(points_cam, name, up_cam, depth, camera, mask, upright=Tr
             hi += 1
         if lo + hi + 1 >= 3 and lo + hi + 1 < n:
             plateau = (b + (hi - lo) // 2) % n
+            run_half = (lo + hi + 1) * step / 2.0
             top = [plateau] + [k for k in np.argsort(sc) if not good[k]][:2]
     if plateau is None and by_feature and FEATURE_HALF > 0 and n >= 12:
         # the feature terms are sharp (a spout 12 cm out moves 1 cm per 5 deg): the best few
@@ -717,6 +812,7 @@ def mesh_pose_rendered(points_cam, name, up_cam, depth, camera, mask, upright=Tr
     tc = np.concatenate([t[top], tr])
     sc = scores(Rc, tc, obs_f)
     k = int(np.argmin(sc))
+    spread = 0.0
     if plateau is not None and by_feature:
         # the feature is unseen: the middle of the hidden run (as found, or refined by CPD when the
         # refinement kept its yaw), unless another candidate shows the feature and scores better
@@ -727,11 +823,13 @@ def mesh_pose_rendered(points_cam, name, up_cam, depth, camera, mask, upright=Tr
         if not (sc[k] < sc[j] and fc.support[0] >= FEATURE_SEEN):
             k = j
             polish_deg = ()
+            spread = run_half
     elif plateau is not None:
         j = len(top)     # the refined middle of the run, unless another yaw is clearly better
         if sc[j] <= sc[k] + max(PLATEAU_FLOOR, plateau_tol * float(np.median(sc) - sc.min())):
             k = j
             polish_deg = ()
+            spread = run_half
     def polish(R_best, t_best, s_best):
         # coordinate descent on the yaw: at each step size, move while a turn either way scores better
         for deg in polish_deg:
@@ -761,7 +859,7 @@ def mesh_pose_rendered(points_cam, name, up_cam, depth, camera, mask, upright=Tr
                 R_best, t_best, s_best = Rj, tj, sj
             break
     T = make_pose(R_best, t_best)
-    return MeshPoseResult(T, s_best, float(_fit(name, obs_f, R_best[None], t_best[None])[0]), n)
+    return MeshPoseResult(T, s_best, float(_fit(name, obs_f, R_best[None], t_best[None])[0]), n, float(spread))
 
 
 def mesh_pose(points_cam, name: str, up_cam=None, depth=None, camera=None, n_yaw: int = 8,
