@@ -557,7 +557,7 @@ POLISH_MOVES = 3
 #: rounds of RenderContext.visible_shift, each followed by ALIGN_ICP translation-ICP steps, and each
 #: yaw keeps its best-scoring translation. Chosen on the cached pitch-30 detections of
 #: ``initialization`` development seeds 120-127 (527 objects; seeds 130-137 held out): rounds 0 ->
-#: 3 took the lego's rotation p90 81.3 -> 14.5 deg (teapot 1.7, cup 34.4 -> 23.0, jug 4.1 the same);
+#: 3 took the lego's rotation p90 81.3 -> 14.4 deg (teapot 1.7, cup 34.4 -> 23.0, jug 4.1 the same);
 #: 2 rounds 17.4; gate 0.3 cup 27.6 (a hidden-handle cup moved) at more CPU, gate 0.6 lego 14.7 but
 #: cup 34.4 and teapot 1.9 (a spilled teapot and a cup not reached). Tried first, on seeds 122-123
 #: with an earlier form of the shift (the whole mask, no cells outside it): unconditional alignment
