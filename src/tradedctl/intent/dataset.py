@@ -103,7 +103,12 @@ def test_episodes(kind: str = "normal", per_user: int = 18, seed: int = 1000, ma
 # -- scenes of any number of objects, both user families (the per-object model) -----------
 
 #: Seeds of the set model's splits: (first user seed, persons, first layout seed).
-SPLITS = {"train": (1101, 16, 10000), "validation": (3101, 6, 50000), "test": (2101, 6, 70000)}
+SPLITS = {"train": (1101, 16, 10000), "validation": (3101, 6, 50000), "test": (2101, 6, 70000),
+          "validation_extra": (3225, 72, 80000)}
+#: ``validation_extra`` (session 10): more validation persons, to report the family a model was not
+#: trained on beside a choice (never to choose; ``experiments.intent_validation --extra``). The user
+#: seeds are session 9's scratch set's (3225-3296); its layout seeds were not kept, these are new
+#: (80000 + 1000 i + j, apart from every other split's).
 
 
 @dataclass
