@@ -80,3 +80,27 @@ def test_held_out_condition_c_is_seeded_and_not_family_b():
     assert len(c1.frames) != len(b.frames) or not np.allclose(c1.frames[-1].palm_center, b.frames[-1].palm_center)
     goal = c1.meta["goal_leap"]
     assert np.linalg.norm(np.mean([f.palm_center for f in c1.frames[-20:] if f.is_present], 0) - goal) < 0.02
+
+
+def test_held_out_condition_d_is_family_a_with_wider_persons():
+    """Family d (session 10, the held-out condition for a model trained on family c): family
+    A's motion model, persons from wider ranges than family A's and their own random streams;
+    seeded; episodes end near the grab point."""
+    from tradedctl.intent.users import Person
+    layout = random_layout(4)
+    d1 = make_user("d", "normal", 2101).episode(layout, layout.names[1], "top", seed=3)
+    d2 = make_user("d", "normal", 2101).episode(layout, layout.names[1], "top", seed=3)
+    a = make_user("a", "normal", 2101).episode(layout, layout.names[1], "top", seed=3)
+    assert d1.meta["family"] == "d" and a.meta["family"] == "a"
+    assert np.array_equal(d1.frames[-1].palm_center, d2.frames[-1].palm_center)
+    assert not np.allclose(d1.frames[-1].palm_center, a.frames[-1].palm_center)
+    goal = LeapMapping().to_leap(layout.grab_point(layout.names[1], "top"))
+    assert np.linalg.norm(np.asarray(d1.frames[-1].palm_center) - goal) < 0.08
+    rng = np.random.default_rng(0)
+    narrow = [Person.draw(rng) for _ in range(300)]
+    wide = [Person.draw_wide(rng) for _ in range(300)]
+    for k in ("reach_duration", "beta_a", "curvature", "turn_start"):
+        n, w = [getattr(p, k) for p in narrow], [getattr(p, k) for p in wide]
+        assert min(w) < min(n) - 1e-3 or k == "turn_start", k     # turn_start starts at 0 in both
+        assert max(w) > max(n) + 1e-3, k
+    assert all(p.turn_end > p.turn_start + 0.19 for p in wide)

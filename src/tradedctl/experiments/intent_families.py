@@ -8,7 +8,10 @@ calibration (ECE, reliability plot) on the held-out family.
 
 Test family ``c`` is a held-out condition: family B's motion model with
 persons drawn from wider ranges (:meth:`tradedctl.intent.users_b.PersonB.draw_wide`),
-which no model is trained on and no choice sees.
+which no model is trained on and no choice sees, except a model trained on it (session 10,
+``train_set --families b c``, named ``bc=DIR``: its rows on c are "within"). Test family
+``d`` (session 10) is held out for every model: family A's motion model with persons drawn
+from wider ranges (:meth:`tradedctl.intent.users.Person.draw_wide`).
 
 ``--models`` names each model directory by the family it was trained on
 (``python -m tradedctl.intent.train_set --families a --out ...``); ``ab``
@@ -125,8 +128,10 @@ def main(argv=None):
     ap.add_argument("--out", default="results/intent_families")
     ap.add_argument("--layouts", type=int, default=5, help="test layouts per person (6 persons, 4 reaches each)")
     ap.add_argument("--counts", nargs="+", type=int, default=[2, 3, 5, 7])
-    ap.add_argument("--test-families", nargs="+", default=["a", "b", "c"], choices=("a", "b", "c"),
-                    help="c: the held-out condition (family B's model, wider person ranges; never trained on)")
+    ap.add_argument("--test-families", nargs="+", default=["a", "b", "c", "d"], choices=("a", "b", "c", "d"),
+                    help="c: a held-out condition (family B's model, wider person ranges), unless a model was "
+                         "trained on it (--models bc=DIR: then 'within'); d (session 10): family A's model, "
+                         "wider person ranges, never trained on")
     ap.add_argument("--rules", nargs="+", default=["calibrated", "paper"],
                     choices=("calibrated", "paper", "calibrated_noheading"),
                     help="goal rules of the per-kind rows (calibrated_noheading: without the heading evidence)")

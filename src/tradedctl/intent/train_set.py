@@ -293,7 +293,10 @@ RECIPE_KEYS = ("epochs", "augment", "augment_tempo", "augment_validation", "stri
 
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--families", nargs="+", default=["a", "b"], choices=("a", "b"))
+    ap.add_argument("--families", nargs="+", default=["a", "b"], choices=("a", "b", "c"),
+                    help="c (session 10): family B's motion model with persons of the wider draw "
+                         "(users_b.PersonB.draw_wide; their own persons per split), trained beside b; for such "
+                         "a model family c is no longer held out (family d is, intent.families)")
     ap.add_argument("--seed", type=int, default=0, help="the data's seed (episodes, augmentation) and, unless "
                     "--init-seed is given, the network's")
     ap.add_argument("--init-seed", type=int, default=None, help="the network's seed (initial weights, frame phase "

@@ -160,6 +160,28 @@ class Person:
             turn_start=rng.uniform(0.0, 0.45), turn_end=rng.uniform(0.55, 0.9),
             yaw_follow=rng.uniform(0.3, 0.8), grab_final=rng.uniform(0.75, 1.0))
 
+    @classmethod
+    def draw_wide(cls, rng: np.random.Generator) -> "Person":
+        """A person of the held-out condition ``d`` (session 10): family A's motion model with
+        persons drawn from wider ranges than :meth:`draw`'s (shorter and longer reaches, a speed
+        peak from ~30 to ~50 % of the movement time, more path curvature and scatter, a palm turn
+        that may start as late as 70 % of the reach, more tremor). It stands for reaches from a
+        generator we do not have where family ``c`` (:meth:`tradedctl.intent.users_b.PersonB.
+        draw_wide`) no longer can, for a model trained on family c's wide draw; no training,
+        model or rule choice sees these persons. The ranges were set before any model was run
+        on them (about 1.3-1.5 times :meth:`draw`'s spans, kept physical)."""
+        turn_start = rng.uniform(0.0, 0.7)
+        return cls(
+            reach_duration=rng.uniform(2.2, 4.4), rest_mean=rng.uniform(0.4, 1.6),
+            hold=rng.uniform(0.3, 1.1), beta_a=rng.uniform(1.7, 3.0), beta_b=rng.uniform(2.5, 4.6),
+            curvature=rng.uniform(0.0, 0.06), curve_angle=rng.uniform(-1.2, 1.2),
+            bias=rng.normal(0.0, 0.01, 3), scatter_along=rng.uniform(0.004, 0.016),
+            scatter_across=rng.uniform(0.002, 0.01), tremor=rng.uniform(0.0002, 0.002),
+            tremor_hz=rng.uniform(6.0, 13.0), drop_rate=rng.uniform(0.001, 0.006),
+            top_pitch=rng.uniform(-0.95, -0.25), right_roll=rng.uniform(0.9, 1.8),
+            turn_start=turn_start, turn_end=rng.uniform(max(0.5, turn_start + 0.2), 0.97),
+            yaw_follow=rng.uniform(0.1, 1.0), grab_final=rng.uniform(0.6, 1.0))
+
 
 @dataclass
 class Episode:
@@ -220,10 +242,10 @@ class SimulatedUser:
     family = "a"
 
     def __init__(self, kind: str = "normal", seed: int = 0, mapping: LeapMapping | None = None,
-                 person: Person | None = None, rate: float = FRAME_RATE):
+                 person: Person | None = None, rate: float = FRAME_RATE, family: str = "a"):
         if kind not in USER_KINDS:
             raise ValueError(f"unknown user kind {kind!r}; known: {USER_KINDS}")
-        self.kind, self.seed, self.rate = kind, int(seed), float(rate)
+        self.kind, self.seed, self.rate, self.family = kind, int(seed), float(rate), family
         self.mapping = mapping or LeapMapping()
         self.person = person or Person.draw(np.random.default_rng([self.seed, 1]))
         self._rng = np.random.default_rng([self.seed, 2])
@@ -288,4 +310,4 @@ class SimulatedUser:
         moving = np.nonzero(speed > 0.05 * speed.max())[0]
         onset = int(moving[0]) if len(moving) else n_rest
         return Episode(frames, onset, target, direction, layout, self.kind,
-                       meta={"rest": rest, "reach": T, "hold": hold, "goal_leap": goal, "family": "a"})
+                       meta={"rest": rest, "reach": T, "hold": hold, "goal_leap": goal, "family": self.family})
