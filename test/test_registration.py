@@ -306,6 +306,14 @@ def test_a_hidden_handle_says_how_far_the_yaw_can_be_trusted():
             r = R.mesh_pose(cam.backproject(f.depth, m), "cup", up_cam=up, depth=f.depth, camera=cam, mask=m,
                             upright=True)
             out[off] = (round(M.rotation_error("cup", r.T, T_gt), 1), r.yaw_spread)
+            if off == 0:   # the initializer carries the spread and says it beside the pose
+                from tradedctl.perception.initializer import (GroundTruthDetector, ObjectInitializer,
+                                                              yaw_note)
+                det = GroundTruthDetector()
+                det.seg = f.seg
+                found = ObjectInitializer(det, camera=cam, mesh_kwargs={"upright": True}).find(
+                    f.rgb, f.depth, ["cup"]).found
+                note = (found[0].yaw_spread, yaw_note(found))
         poses = w.set_scene(["bowl"], seed=3)
         f = w.render()
         m = f.seg == spec("bowl").class_id
@@ -315,5 +323,6 @@ def test_a_hidden_handle_says_how_far_the_yaw_can_be_trusted():
     finally:
         w.close()
     assert out[0][1] >= 20 and out[0][0] <= out[0][1] + 5, out
+    assert note[0] >= 20 and note[1] == f"cup yaw +-{note[0]:.0f} deg", note
     assert out[90][1] == 0 and out[90][0] < 10, out
     assert bowl == 0

@@ -41,6 +41,15 @@ class FoundObject:
     fit: float              # CPD fit (mean observed-to-model distance, m)
     n_points: int
     mask: np.ndarray = field(repr=False)
+    #: how far the yaw can be trusted (deg, ``MeshPoseResult.yaw_spread``): 0 where the view fixes
+    #: it (up to the object's symmetry), else the half-width of the yaws that explain the view
+    yaw_spread: float = 0.0
+
+
+def yaw_note(found) -> str:
+    """'cup yaw +-35 deg' for the found objects whose yaw the view does not fix (a handle not
+    seen), '' when the view fixes every yaw: said beside the poses wherever they are reported."""
+    return ", ".join(f"{f.name} yaw +-{f.yaw_spread:.0f} deg" for f in found if f.yaw_spread > 0)
 
 
 @dataclass
@@ -157,7 +166,8 @@ class ObjectInitializer:
             except ValueError as e:
                 missing[name] = str(e)
                 continue
-            found.append(FoundObject(name, float(d.score), r.T, T_mask, float(r.fit), int(pts.shape[0]), d.mask))
+            found.append(FoundObject(name, float(d.score), r.T, T_mask, float(r.fit), int(pts.shape[0]), d.mask,
+                                     float(r.yaw_spread)))
         t2 = time.perf_counter()
         found.sort(key=lambda f: -f.score)
         return InitResult(found, missing, t1 - t0, t2 - t1, time.process_time() - c0)

@@ -21,7 +21,7 @@ import numpy as np
 from geometry_msgs.msg import TwistStamped
 
 from tradedctl.perception.frame_check import FrameCheckParams, check_depth, pose_in_view
-from tradedctl.perception.initializer import ObjectInitializer, check_names
+from tradedctl.perception.initializer import ObjectInitializer, check_names, yaw_note
 from tradedctl.ros.convert import (camera_from_info, pose_stamped,
                                    rgb_image_to_array)
 from tradedctl.scene.camera import CameraModel
@@ -202,6 +202,7 @@ class InitializerCore:
                                                    self.package, self.directory))
             resp.scores.append(f.score)
         why = "; ".join(f"{n}: {r}" for n, r in res.missing.items())
+        loose = yaw_note(res.found)
         if names:
             resp.success = not res.missing
         else:
@@ -210,6 +211,7 @@ class InitializerCore:
                         + (f" (after {t1 - t0:.2f} s for the RGB frame, {t2 - t1:.2f} s for the detector)"
                            if t2 - t0 >= 0.05 else "")
                         + (f"; missing {why}" if why else "")
+                        + (f"; handle not seen: {loose}" if loose else "")
                         + ("" if self.camera_pose_source == "tf" or self.camera_pose is None
                            else f"; camera pose: {self.camera_pose_source}"))
         return resp, res
