@@ -200,11 +200,11 @@ class PlannerCore:
             self._wait_for(lambda: settled() is not None)
             state = settled()
             if state is not None:
-                gripping, _, _, pos = state
+                gripping, _, stamp, pos = state
                 if gripping:
                     return ""
                 return (f"retrieve refused: the {arm} gripper reports it holds nothing (not gripping, "
-                        f"{pos:.0f} % open); grasp an object first")
+                        f"{pos:.0f} % open; its state of {stamp:.3f} s, asked at {asked:.3f} s); grasp an object first")
         from tradedctl.scene import baxter
         lims = baxter.joints()
         with self._lock:
