@@ -53,11 +53,12 @@ def test_sequences(family, kind, n_objects=3, layouts_per_user=5, seed=0, n_user
 
 
 def score(model, meta, seqs, rule_name="calibrated"):
-    """The row's figures, and the moving-part (confidence, correct) pairs of both heads."""
+    """The row's figures (and ``nll``: the mean -log P(true object) over the moving part), and the
+    moving-part (confidence, correct) pairs of both heads."""
     To, Td = float(meta.get("temperature_object", 1.0)), float(meta.get("temperature_direction", 1.0))
     rule = GoalRule(80, 300) if rule_name == "paper" else CalibratedGoalRule(**meta["rule"])
     heading = rule_name != "calibrated_noheading"      # an ablation: the heading evidence left out
-    dec, ro, rd, fo, fd, t_dec, f_dec = [], [], [], [], [], [], []
+    dec, ro, rd, fo, fd, t_dec, f_dec, nl = [], [], [], [], [], [], [], []
     conf = {"object": ([], []), "direction": ([], [])}
     for s in seqs:
         po, pd, net_obj = predict_set(model, s, To, Td, meta.get("geometry"), net_obj=True)
@@ -73,6 +74,7 @@ def score(model, meta, seqs, rule_name="calibrated"):
         m = s.index >= s.onset
         fo.append(po[m].argmax(1) == s.obj)
         fd.append(pd[m].argmax(1) == s.direction)
+        nl.append(-np.log(np.maximum(po[m, s.obj], 1e-12)))
         conf["object"][0].append(po[m].max(1)); conf["object"][1].append(fo[-1])
         conf["direction"][0].append(pd[m].max(1)); conf["direction"][1].append(fd[-1])
     ro, rd = np.array(ro), np.array(rd)
@@ -80,7 +82,8 @@ def score(model, meta, seqs, rule_name="calibrated"):
            "both": 100 * (ro & rd).mean(), "frame_object": 100 * np.concatenate(fo).mean(),
            "frame_direction": 100 * np.concatenate(fd).mean(),
            "decision_s": float(np.mean(t_dec)) if t_dec else float("nan"),
-           "decision_pct": float(np.mean(f_dec)) if f_dec else float("nan"), "episodes": len(seqs)}
+           "decision_pct": float(np.mean(f_dec)) if f_dec else float("nan"), "episodes": len(seqs),
+           "nll": float(np.concatenate(nl).mean())}
     return row, {k: (np.concatenate(a), np.concatenate(b)) for k, (a, b) in conf.items()}
 
 

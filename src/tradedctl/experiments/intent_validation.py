@@ -24,11 +24,9 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-import numpy as np
 import torch
 
 from tradedctl.intent import models
-from tradedctl.intent.predictor import predict_set
 from tradedctl.intent.users import USER_KINDS
 
 COLS = ("nll", "frame_object", "frame_direction", "decided", "both")
@@ -49,21 +47,10 @@ def extra_sequences(family: str, kind: str, seed: int = 0, n_users=None, layouts
                      n_users=n_users)
 
 
-def nll(model, meta, seqs) -> float:
-    """Mean -log P(true object) over the moving part, calibrated probabilities."""
-    To, Td = float(meta.get("temperature_object", 1.0)), float(meta.get("temperature_direction", 1.0))
-    out = []
-    for s in seqs:
-        po, _ = predict_set(model, s, To, Td, meta.get("geometry"))
-        m = s.index >= s.onset
-        out.append(-np.log(np.maximum(po[m, s.obj], 1e-12)))
-    return float(np.concatenate(out).mean())
-
-
 def evaluate(model, meta, seqs) -> dict:
     from tradedctl.experiments.intent_families import score
-    row, _ = score(model, meta, seqs, "calibrated")
-    return {"nll": nll(model, meta, seqs), **{k: row[k] for k in COLS[1:]}, "episodes": len(seqs)}
+    row, _ = score(model, meta, seqs, "calibrated")      # its nll: over the moving part, calibrated
+    return {k: row[k] for k in COLS + ("episodes",)}
 
 
 def main(argv=None):
