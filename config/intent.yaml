@@ -13,7 +13,7 @@ episode_gap: 0.5            # s without a frame (or time going back) starts a ne
 hand_topic: /hand
 leap_topic: /leap_motion/leap_device
 objects_topic: /particle_tracker/objects_state   # ObjectsState, poses in head_camera (or base)
-object_timeout: 1.0         # s: an object absent from the tracker output this long drops out
+object_timeout: 1.0         # s: an object absent from the tracker output this long drops out (a silent tracker drops none)
 # keep_missing: false       # true: keep every object ever seen (unset: true for mlp/gru, which need 3; false for set)
 # object_positions: {cup: [0.64, -0.32, -0.15], ...}   # base frame; set to use instead of the topic
 mapping:                    # Leap (m, y up, z toward the user) -> base:

@@ -7,8 +7,8 @@ goal_time_tolerance: 0.2                 # s, sent with each goal: the arm holds
 execute_service: /sim/execute_trajectory
 gripper_service: /sim/set_gripper
 service_timeout: 30.0                    # s per service call (a trajectory: its duration + this)
-max_pose_age: 0.5                        # s (ROS time): poses stamped longer ago are refused; 0 = any age
-max_pose_wait: 1.0                       # s a request with stale poses waits for fresher ones first
+max_pose_age: 2.0                        # s (ROS time): poses stamped longer ago are refused; 0 = any age (README: chosen on the tracker's latency under load)
+max_pose_wait: 2.0                       # s a request with stale poses waits for fresher ones first
 max_joint_age: 0.0
 planner:
   arm: right

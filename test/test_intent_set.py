@@ -200,6 +200,7 @@ def test_tracked_objects_drop_out_and_new_scenes_replace():
     t.update({"cup": [0, 0, 0], "bowl": [1, 0, 0]}, 0.5)          # the cube left the tracker output
     assert sorted(t.current(0.9)) == ["bowl", "cube", "cup"]
     assert sorted(t.current(1.2)) == ["bowl", "cup"]               # ... longer than the timeout
+    assert sorted(t.current(3.0)) == ["bowl", "cup"]               # a silent tracker drops nothing more
     t.update({"jug": [0, 1, 0], "teapot": [1, 1, 0]}, 1.3)         # no name in common: a new scene
     assert sorted(t.current(1.3)) == ["jug", "teapot"]
     assert sorted(t.current(1.25)) == ["bowl", "cup"]             # a late frame of the old scene

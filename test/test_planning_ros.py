@@ -116,6 +116,11 @@ def test_retrieve_needs_a_gripping_gripper():
     core.on_gripper_state(state(False, False, 99.5, 100.0))
     threading.Timer(0.1, core.on_gripper_state, [state(True, False, 100.0, 35.0)]).start()
     assert core.gripper_empty() == ""
+    # a settled 'not gripping' stamped after the request may still predate the close (the node's
+    # clock lags the sim's): a gripping one that comes within max_pose_wait wins
+    core.on_gripper_state(state(False, False, 100.2, 100.0))
+    threading.Timer(0.1, core.on_gripper_state, [state(True, False, 100.3, 100.0)]).start()
+    assert core.gripper_empty() == ""
     core.on_gripper_state(state(False, True, 100.0, 60.0))      # still moving, nothing settles: fingers decide
     assert core.gripper_empty() == ""
     assert "out of range" in core.on_gripper_state(state(5, False, 100.0, 10.0))

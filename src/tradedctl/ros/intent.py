@@ -88,7 +88,8 @@ class TrackedObjects:
 
     ``update(positions, now)`` with each ObjectsState's {name: position};
     ``current(now)`` -> {name: position} of the objects seen within ``timeout``
-    s. The intent node passes message stamps (the tracker's pose stamps, the
+    s, or in the newest message (an object drops out when the tracker reported
+    without it for that long, not when the tracker is silent). The intent node passes message stamps (the tracker's pose stamps, the
     hand frame's stamp), so a node that lags behind its input drops nothing
     it should keep. A message that shares no name with the objects held is a new scene and
     replaces them; ``keep_missing`` keeps every object ever seen instead
@@ -122,8 +123,13 @@ class TrackedObjects:
         return self._fresh(now)
 
     def _fresh(self, now: float) -> dict:
+        """The objects not left out of the tracker's output for over ``timeout`` s: seen within
+        ``timeout`` of ``now``, or in the newest message (a tracker that fell silent, e.g. on a
+        loaded machine, leaves its last layout in place; traded_control names a dead tracker,
+        ``objects_max_age``)."""
         src = self.previous if now < self.scene_start else self.seen
-        return {n: v[0] for n, v in src.items() if now - v[1] <= self.timeout}
+        latest = max((v[1] for v in src.values()), default=-np.inf)
+        return {n: v[0] for n, v in src.items() if now - v[1] <= self.timeout or v[1] >= latest}
 
     def on_table(self, now: float) -> set:
         """Names the tracker reported within ``timeout`` s of ``now`` (kept or

@@ -24,7 +24,7 @@ from tradedctl.scene.catalogue import OBJECT_NAMES, object_name_from_mesh
 NODE_PARAMS = {"planner": {}, "objects_topic": "/sim/objects_state", "joint_states_topic": "/joint_states",
                "execute_action": "/robot/limb/right/follow_joint_trajectory", "goal_time_tolerance": 0.2,
                "execute_service": "/sim/execute_trajectory", "gripper_service": "/sim/set_gripper",
-               "service_timeout": 30.0, "max_pose_age": 0.5, "max_pose_wait": 1.0, "max_joint_age": 0.0,
+               "service_timeout": 30.0, "max_pose_age": 2.0, "max_pose_wait": 2.0, "max_joint_age": 0.0,
                "gripper_state_topic": "/robot/end_effector/right_gripper/state"}
 
 
@@ -184,8 +184,12 @@ class PlannerCore:
         """Why the gripper holds nothing ('' = it holds something, or cannot tell).
 
         With the gripper's ``EndEffectorState`` (:meth:`on_gripper_state`): a settled
-        state stamped at or after the request (it waits up to ``max_pose_wait`` s for
-        one) that is not ``gripping`` refuses, open or closed. Without one, from the
+        state stamped at or after the request that is ``gripping`` lets it through; one
+        that is not refuses (open or closed) only once ``max_pose_wait`` s passed with no
+        gripping one. The wait is for a node whose clock lags its source's: under load the
+        planner's /clock can fall behind the sim by more than the gripper's settling time,
+        so a state stamped after the planner's "now" may still be one from before the
+        close that answered "holding cup" (the planner.test flake of session 10). Without one, from the
         finger joints: both fingers at their *closed* limit is a gripper shut on
         nothing; at the open limit they cannot tell (an object as wide as the opening,
         the lego brick across or the teapot, keeps them there when held)."""
@@ -197,7 +201,7 @@ class PlannerCore:
                 with self._lock:
                     g = self.gripper
                 return g if g[2] >= asked - 1e-6 and not g[1] else None
-            self._wait_for(lambda: settled() is not None)
+            self._wait_for(lambda: (settled() or (False,))[0])
             state = settled()
             if state is not None:
                 gripping, _, stamp, pos = state
