@@ -10,6 +10,8 @@ ignored_frames: 300         # ... after the first k frames of the episode
 #   min_frames: 90          #   minimum evidence: frames of the episode ...
 #   min_travel: 0.05        #   ... and palm travel from rest (m, base frame)
 episode_gap: 0.5            # s without a frame (or time going back) starts a new episode
+max_queue: 360              # hand frames waiting for the node at most (2 s): past it the oldest are dropped, counted, logged
+max_batch: 180              # frames answered in one batch at most when the node is behind (ros/intent_node.py)
 hand_topic: /hand
 leap_topic: /leap_motion/leap_device
 objects_topic: /particle_tracker/objects_state   # ObjectsState, poses in head_camera (or base)

@@ -475,3 +475,72 @@ def test_the_checkpoint_keeps_the_training_recipe(tmp_path):
                     ckpt=tmp_path / "intent_set.ckpt", ckpt_args=recipe)
     ck = torch.load(tmp_path / "intent_set.ckpt", weights_only=False)
     assert ck["args"] == recipe and ck["best"] is not None and len(ck["hist"]) == 1
+
+
+def _two_episodes_with_changes(layout, user):
+    """Frames of two reaches (3 and 4 objects: one appears), the second after an episode gap, with a
+    NaN frame, a picked object (not a candidate) and an object leaving the tracker's list inside
+    them: [(frame, positions, candidates)]."""
+    import dataclasses
+    pos = layout.as_dict()
+    three = {n: pos[n] for n in layout.names[:3]}
+    ep1 = user.episode(layout, layout.names[0], "right", seed=4)
+    ep2 = user.episode(layout, layout.names[2], "top", seed=5)
+    items = [(f, three if i < len(ep1.frames) // 2 else pos, None) for i, f in enumerate(ep1.frames)]
+    bad = dataclasses.replace(ep1.frames[len(ep1.frames) // 3], palm_velocity=np.full(3, np.nan))
+    items.insert(len(items) // 3, (bad, pos, None))
+    t0 = ep1.frames[-1].t + 1.0
+    for i, f in enumerate(ep2.frames):
+        g = dataclasses.replace(f, t=f.t + t0)
+        if i < len(ep2.frames) // 3:
+            items.append((g, pos, set(layout.names[1:])))                              # names[0] picked
+        else:
+            items.append((g, {n: pos[n] for n in layout.names[1:]}, None))             # and gone from the list
+    return items
+
+
+@pytest.mark.parametrize("ensemble", [False, True])
+def test_bursts_give_the_frame_by_frame_answers(tmp_path, ensemble):
+    """update_many (session 11: the intent node catching up on queued frames): bursts of 7 and 64
+    frames give every frame the probabilities, pair, run and goal that update gives it frame by
+    frame, through an episode gap, a NaN frame, a new object, a picked one and one leaving the
+    list; the committed model and an ensemble (each member reads each frame alone)."""
+    model_dir = None
+    if ensemble:
+        from tradedctl.intent.setmodel import IntentSetEnsemble
+        base = models.load("set")[1]
+        import copy
+        net = models.load("set")[0]                    # two members: the committed net and a perturbed copy
+        other = copy.deepcopy(net)
+        torch.manual_seed(3)
+        with torch.no_grad():
+            for w in other.parameters():
+                w.add_(0.01 * torch.randn_like(w))
+        models.save(IntentSetEnsemble([net, other]), {k: base[k] for k in (
+            "temperature_object", "temperature_direction", "rule", "geometry", "mapping")}, tmp_path)
+        model_dir = tmp_path
+    layout = random_layout(6, n=4)
+    items = _two_episodes_with_changes(layout, SimulatedUserB("normal", 2207))
+    ref = IntentPredictor("set", goal_rule="calibrated", model_dir=model_dir)
+    want = [ref.update(*it) for it in items]
+    want_skips = [ref.last_skip]
+    assert sum(r is None for r in want) >= 2 and any(r is not None and r.goal_identified for r in want)
+    assert not ensemble or ref.geometry           # the goal evidence's network agreement is exercised
+    for burst in (7, 64):                       # 1: update itself, the reference
+        p = IntentPredictor("set", goal_rule="calibrated", model_dir=model_dir)
+        got, skips = [], []
+        for k in range(0, len(items), burst):
+            got += p.update_many(items[k:k + burst])
+            skips += p.last_skips
+        assert len(got) == len(want) and skips[-1] == want_skips[-1]
+        for w, g in zip(want, got):
+            assert (w is None) == (g is None)
+            if w is None:
+                continue
+            assert g.object_names == w.object_names and (g.object_name, g.direction) == (w.object_name, w.direction)
+            assert np.allclose(g.object_probabilities, w.object_probabilities, atol=1e-6, rtol=0)
+            assert np.allclose(g.direction_probabilities, w.direction_probabilities, atol=1e-6, rtol=0)
+            assert (g.consecutive, g.goal_identified, g.frame, g.travel) == (w.consecutive, w.goal_identified,
+                                                                            w.frame, w.travel)
+        assert [i for i, r in enumerate(got) if r is not None and r.goal_identified] == \
+            [i for i, r in enumerate(want) if r is not None and r.goal_identified]

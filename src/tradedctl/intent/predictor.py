@@ -121,7 +121,7 @@ class IntentPredictor:
         self.T_direction = float(self.meta.get("temperature_direction", 1.0))
         self.geometry = self.meta.get("geometry") if model == "set" else None
         self.episode_gap = float(episode_gap)
-        self.last_skip = ""
+        self.last_skip, self.last_skips = "", []
         self._heights = None      # (names, their catalogue heights, grab points): goal evidence, geometry
         self._feat = SetFeaturizer(self.mapping) if model == "set" else None
         self.reset()
@@ -153,6 +153,11 @@ class IntentPredictor:
     def reset(self):
         """Start a new episode (the start key press)."""
         self.rule.reset()
+        self._reset_state()
+
+    def _reset_state(self):
+        """The episode's model state (not the goal rule's): recurrent state, last time and objects,
+        the set model's feature history."""
         self._h = None
         self._t = None
         self._names = None
@@ -163,73 +168,149 @@ class IntentPredictor:
         """One frame -> :class:`IntentResult`, or None (skipped; see ``last_skip``).
         ``candidates``: the objects the goal may be (those still on the table);
         None: every object of ``object_positions``. A frame with no candidate among
-        the objects is skipped."""
-        if not frame.is_present:
-            self.last_skip = "no hand in the frame (is_present false)"
-            return None
-        if not frame.is_valid():
-            self.last_skip = "hand frame has NaN/inf fields"
-            return None
-        try:
-            pos = {str(n): np.asarray(p, dtype=float).reshape(3) for n, p in object_positions.items()}
-        except (ValueError, AttributeError, TypeError):
-            self.last_skip = "object positions are not name -> (x, y, z)"
-            return None
-        if not all(np.all(np.isfinite(p)) for p in pos.values()):
-            self.last_skip = f"object positions must be finite, got {sorted(pos)}"
-            return None
-        want = self.n_objects
-        if (want is not None and len(pos) != want) or not pos:
-            self.last_skip = (f"need {want} finite object positions ({self.kind} model), got {sorted(pos)}"
-                              if want else "no object positions")
-            return None
-        names = order_objects(pos)
-        if self._t is not None and (frame.t < self._t or frame.t - self._t > self.episode_gap):
-            self.reset()
-        keep = np.ones(len(names), bool) if candidates is None else np.array([n in candidates for n in names])
-        if not keep.any():
-            self.last_skip = f"none of the objects {names} is a candidate (still on the table)"
-            return None
-        if self._names is not None and names != self._names:
-            if self.kind == "set":       # the hand's history holds; only the run of equal pairs starts over
-                self.rule.restart_run()
-            else:
-                self.reset()
-        self._t, self._names = frame.t, names
-        obj = np.array([pos[n] for n in names])
-        travel = shown = h = net_obj = None
+        the objects is skipped. The same as :meth:`update_many` of one frame."""
+        return self.update_many([(frame, object_positions, candidates)])[0]
+
+    def update_many(self, frames) -> list:
+        """Several frames in order, ``[(frame, object_positions, candidates), ...]`` -> one
+        :class:`IntentResult` or None (skipped) per frame, the same as :meth:`update` frame by
+        frame; ``last_skips``: the reason per frame ('' where not skipped), ``last_skip`` the
+        last one's. For the ``set`` model, whose network reads each frame alone, the frames are
+        featurised one at a time (the feature history is a stream), then run through the
+        network as one batch per run of frames with the same objects, and their probabilities
+        and goal evidence computed together; the goal rule then takes them one at a time, in
+        order. This is how the intent node catches up when frames queue: the network's and the
+        evidence's cost is mostly per call, not per frame. The 3-object models (``gru`` is
+        recurrent) run frame by frame."""
+        prepared = [self._prepare(*item) for item in frames]
+        if self.kind == "set":
+            runs, cur = [], []
+            for p in prepared:
+                if p.skip:
+                    continue
+                if cur and p.names != cur[-1].names:
+                    runs.append(cur)
+                    cur = []
+                cur.append(p)
+            for run in runs + ([cur] if cur else []):
+                self._set_outputs(run)
+        out = []
+        for p in prepared:
+            for op in p.ops:                     # the rule's episode bookkeeping, in frame order
+                self.rule.reset() if op == "reset" else self.rule.restart_run()
+            if p.skip:
+                out.append(None)
+                continue
+            oi, di = int(np.argmax(p.po)), int(np.argmax(p.pd))
+            ok = self.rule.update((p.names[oi], DIRECTIONS[di]), float(p.po[oi]), float(p.pd[di]), p.travel,
+                                  p.shown)
+            out.append(IntentResult(t=p.t, object_names=p.names, object_probabilities=p.po, directions=DIRECTIONS,
+                                    direction_probabilities=p.pd, object_name=p.names[oi],
+                                    direction=DIRECTIONS[di], consecutive=self.rule.consecutive,
+                                    goal_identified=ok, frame=self.rule.frames, travel=p.travel))
+        self.last_skips = [p.skip for p in prepared]
+        self.last_skip = self.last_skips[-1] if prepared else ""
+        return out
+
+    def _prepare(self, frame: HandFrame, object_positions: dict, candidates=None) -> "_Pending":
+        """One frame's checks and episode bookkeeping (the rule's part deferred to ``ops``), its
+        features (``set``: the stream's next row; the 3-object models: the whole forward pass)."""
+        p = _Pending()
+        p.skip = self._admit(frame, object_positions, candidates, p)
+        if p.skip:
+            return p
         with torch.no_grad():
             if self.kind == "set":
-                h, o = self._feat.step(frame, obj)
-                travel = self._feat.travel
-                if self._heights is None or self._heights[0] != names:
-                    self._heights = (names, object_heights(names), grab_offsets(names))
-                lo, ld = self.model(torch.as_tensor(h[None]), torch.as_tensor(o[None]), offsets=self._heights[2])
+                p.h, p.o = self._feat.step(frame, p.obj)
+                p.travel, p.reach, p.grab_before = self._feat.travel, self._feat.reach, self._feat.grab_before()
+                if self._heights is None or self._heights[0] != p.names:
+                    self._heights = (p.names, object_heights(p.names), grab_offsets(p.names))
+                p.heights = self._heights
+                return p
+            xt = torch.as_tensor(features(frame, p.obj, self.mapping)[None])
+            if self.kind == "gru":
+                lo, ld, self._h = self.model(xt[None], self._h)
+                lo, ld = lo[0], ld[0]
             else:
-                xt = torch.as_tensor(features(frame, obj, self.mapping)[None])
-                if self.kind == "gru":
-                    lo, ld, self._h = self.model(xt[None], self._h)
-                    lo, ld = lo[0], ld[0]
-                else:
-                    lo, ld = self.model(xt)
-            if self.kind == "set":
-                z = lo.double().numpy()[0]
-                po = softmax(object_logits(z, o, self.T_object, self.geometry, self._heights[2], h, self._feat.reach))
-                if self.geometry:             # the network's own first object among the candidates
-                    net_obj = [int(np.argmax(np.where(keep, z, -np.inf)))]
+                lo, ld = self.model(xt)
+            po = torch.softmax(lo.double() / self.T_object, -1)[0].numpy()
+            p.pd = torch.softmax(ld.double() / self.T_direction, -1)[0].numpy()
+        p.po = _restrict(po[None], p.keep[None])[0]
+        return p
+
+    def _admit(self, frame, object_positions, candidates, p) -> str:
+        """Checks one frame (the skip reason, or '') and keeps the episode's books: a new
+        episode or a changed object set resets the model state now and owes the rule its
+        reset / restart (``p.ops``); sets ``p.t, p.names, p.obj, p.keep``."""
+        if not frame.is_present:
+            return "no hand in the frame (is_present false)"
+        if not frame.is_valid():
+            return "hand frame has NaN/inf fields"
+        try:
+            pos = {str(n): np.asarray(q, dtype=float).reshape(3) for n, q in object_positions.items()}
+        except (ValueError, AttributeError, TypeError):
+            return "object positions are not name -> (x, y, z)"
+        if not all(np.all(np.isfinite(q)) for q in pos.values()):
+            return f"object positions must be finite, got {sorted(pos)}"
+        want = self.n_objects
+        if (want is not None and len(pos) != want) or not pos:
+            return (f"need {want} finite object positions ({self.kind} model), got {sorted(pos)}"
+                    if want else "no object positions")
+        names = order_objects(pos)
+        if self._t is not None and (frame.t < self._t or frame.t - self._t > self.episode_gap):
+            self._reset_state()
+            p.ops.append("reset")
+        keep = np.ones(len(names), bool) if candidates is None else np.array([n in candidates for n in names])
+        if not keep.any():
+            return f"none of the objects {names} is a candidate (still on the table)"
+        if self._names is not None and names != self._names:
+            if self.kind == "set":       # the hand's history holds; only the run of equal pairs starts over
+                p.ops.append("restart")
             else:
-                po = torch.softmax(lo.double() / self.T_object, -1)[0].numpy()
-            pd = torch.softmax(ld.double() / self.T_direction, -1)[0].numpy()
-        if not keep.all():               # the goal is among the candidates only
-            po = np.where(keep, po, 0.0)
-            po = po / po.sum() if po.sum() > 0 else keep / keep.sum()
-        oi, di = int(np.argmax(po)), int(np.argmax(pd))
-        if h is not None:
-            shown = bool(goal_evidence(h, o, oi, di, heights=self._heights[1],
-                                       grab_before=[self._feat.grab_before()], net_obj=net_obj)[0])
-        ok = self.rule.update((names[oi], DIRECTIONS[di]), float(po[oi]), float(pd[di]), travel, shown)
-        self.last_skip = ""
-        return IntentResult(t=frame.t, object_names=names, object_probabilities=po, directions=DIRECTIONS,
-                            direction_probabilities=pd, object_name=names[oi], direction=DIRECTIONS[di],
-                            consecutive=self.rule.consecutive, goal_identified=ok, frame=self.rule.frames,
-                            travel=travel)
+                self._reset_state()
+                p.ops.append("reset")
+        self._t, self._names = frame.t, names
+        p.t, p.names, p.obj, p.keep = frame.t, names, np.array([pos[n] for n in names]), keep
+        return ""
+
+    def _set_outputs(self, run):
+        """The set model's network, calibrated probabilities and goal evidence for a run of
+        prepared frames with the same objects, all at once (each frame's row is what that frame
+        alone gives, to float rounding: the network reads each frame alone)."""
+        heights = run[-1].heights
+        H, O = np.stack([p.h for p in run]), np.stack([p.o for p in run])
+        K = np.stack([p.keep for p in run])
+        with torch.no_grad():
+            lo, ld = self.model(torch.as_tensor(H), torch.as_tensor(O), offsets=heights[2])
+            z = lo.double().numpy()
+            po = softmax(object_logits(z, O, self.T_object, self.geometry, heights[2], H,
+                                       np.stack([p.reach for p in run])))
+            pd = torch.softmax(ld.double() / self.T_direction, -1).numpy()
+        net_obj = np.argmax(np.where(K, z, -np.inf), -1) if self.geometry else None   # the network's own first
+        po = _restrict(po, K)
+        shown = goal_evidence(H, O, po.argmax(-1), pd.argmax(-1), heights=heights[1],
+                              grab_before=[p.grab_before for p in run], net_obj=net_obj)
+        for i, p in enumerate(run):
+            p.po, p.pd, p.shown = po[i], pd[i], bool(shown[i])
+
+
+def _restrict(po, keep):
+    """Object probabilities (B, N) restricted to the candidates ``keep`` (B, N): the others set to
+    zero, the rest renormalised (rows with every object a candidate unchanged)."""
+    part = ~keep.all(-1)
+    if part.any():
+        q = np.where(keep, po, 0.0)
+        s = q.sum(-1, keepdims=True)
+        po = po.copy()
+        po[part] = np.where(s > 0, q / np.where(s > 0, s, 1.0), keep / keep.sum(-1, keepdims=True))[part]
+    return po
+
+
+class _Pending:
+    """One frame of :meth:`IntentPredictor.update_many` between its features and its goal rule."""
+    __slots__ = ("ops", "skip", "t", "names", "obj", "keep", "h", "o", "travel", "reach", "grab_before",
+                 "heights", "po", "pd", "shown")
+
+    def __init__(self):
+        self.ops, self.skip = [], ""
+        self.travel = self.shown = None
