@@ -18,6 +18,7 @@ QUICK = {
     "initialization": ["initialization", "--quick"],
     "intent": ["intent", "--quick"],
     "intent_families": ["intent_families", "--quick"],
+    "intent_cost": ["intent_cost", "--quick"],
     "picks": ["picks", "--quick"],
     "planning": ["planning", "--quick"],
     "sim_bench": ["sim_bench", "--quick"],
