@@ -37,10 +37,15 @@ from tradedctl.ros.leap import LeapDecoder, human_to_frame
 
 #: Frames waiting for the worker at most (param ``max_queue``): 2 s of 180 Hz hand frames. Past it
 #: the oldest are dropped (counted, logged): a node that far behind would answer for a hand that has
-#: long moved on. Not tuned: the node keeps up with a far shorter queue (experiments.intent_cost).
+#: long moved on. Not tuned: batched, the 4-member ensemble's frames waited 65 ms at most (12 frames;
+#: ``ros.intent_pace``, session 11, load 5-7); one frame at a time it filled this queue.
 MAX_QUEUE = 360
-#: Frames answered in one batch at most (param ``max_batch``): 1 s of frames; the cost a frame
-#: levels off well before (experiments.intent_cost: see README, session 11).
+#: Frames answered in one batch at most (param ``max_batch``): 1 s of frames. The cost a frame falls
+#: with the batch and levels off by then (``experiments.intent_cost``, session 11, ensemble, 3 / 7
+#: objects, load 1.7-3.6: 1 frame 4.9 / 5.3 ms, 8: 1.2 / 1.4, 32: 0.75 / 1.06, 180: 0.65 / 0.71 ms).
+#: A smaller bound gave no shorter lag (``ros.intent_pace --seed 0``, ensemble, load 2.0-2.6; 1 / 3 / 3
+#: runs): max_batch 8 / 32 / 180, frame age median 7.2 / 7.2-12.2 / 7.8-21.5 ms, p99 15 / 17-40 / 29-49
+#: ms, following the CPU share the process got (0.53-0.92), not the bound.
 MAX_BATCH = 180
 #: Seconds between two logged warnings of dropped frames (each drop is counted on /diagnostics).
 DROP_LOG_PERIOD = 5.0
