@@ -8,4 +8,3 @@ string object_name
 string direction
 uint32 consecutive
 bool goal_identified
-float32 age                  # s from the hand frame's arrival at the intent node to this message's publication (session 11)

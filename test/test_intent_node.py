@@ -144,16 +144,19 @@ def test_queued_frames_answered_in_bursts_get_the_frame_by_frame_intents():
     events = _reach_msgs()
     core, want, _ = _core("set")
     _feed(core, events)
-    assert any(m.goal_identified for m in want) and all(m.age >= 0 for m in want)
+    assert any(m.goal_identified for m in want)
     for burst in (7, 64):
-        clock, got, ages, n = [0.0], [], [], [0]
-        core = IntentCore(dict(load_config(), model="set"), constant_frames(), got.append, clock=lambda: clock[0])
+        clock, got, ages, told, n = [0.0], [], [], [], [0]
+        core = IntentCore(dict(load_config(), model="set"), constant_frames(), got.append, clock=lambda: clock[0],
+                          on_age=lambda m, a: told.append(a))
 
         def queue(m):
             clock[0] += 1.0 / 180                               # a frame arrives every 1/180 s
             n[0] += 1
+            k = len(told)
             out = core.submit(hand_msg_to_frame(m), m.header, answer=n[0] % burst == 0)
-            ages.extend((len(out), round(a.age * 180)) for a in out)
+            assert len(told) - k == len(out)                    # one age per Intent published
+            ages.extend((len(out), round(a * 180)) for a in told[k:])
         _feed(core, events, queue)
         core.drain()
         _same(want, got)

@@ -49,7 +49,6 @@ string object_name
 string direction
 uint32 consecutive
 bool goal_identified
-float32 age
 # RunObjectTracker.srv
 ObjectState object_state
 ---

@@ -15,7 +15,7 @@ class Lag:
     def __init__(self):
         self.lock = threading.Lock()
         self.hand, self.intent, self.present = {}, {}, 0
-        self.hand_t, self.intent_t, self.ros_lag, self.age = [], [], [], []
+        self.hand_t, self.intent_t, self.ros_lag = [], [], []
         rospy.Subscriber(rospy.get_param("~hand_topic", "/hand"), Hand, self.on_hand, queue_size=5000,
                          tcp_nodelay=True)
         rospy.Subscriber("/intent", Intent, self.on_intent, queue_size=5000, tcp_nodelay=True)
@@ -46,12 +46,11 @@ class Lag:
             self.intent_t.append(now)
             self.intent[msg.header.stamp.to_nsec()] = now
             self.ros_lag.append((rospy.Time.now() - msg.header.stamp).to_sec())
-            self.age.append(float(getattr(msg, "age", float("nan"))))    # the node's own (session 11)
 
     def summary(self):
         with self.lock:
             lags = np.array([self.intent[k] - self.hand[k] for k in self.intent if k in self.hand])
-            ros_lag, age = np.array(self.ros_lag), np.array(self.age)
+            ros_lag = np.array(self.ros_lag)
 
             def rate(ts):
                 ts = np.asarray(ts)
@@ -66,8 +65,6 @@ class Lag:
                     "lag_ms_median": 1e3 * pct(lags, 50), "lag_ms_p95": 1e3 * pct(lags, 95),
                     "lag_ms_p99": 1e3 * pct(lags, 99), "lag_ms_max": 1e3 * float(lags.max()) if len(lags) else None,
                     "ros_lag_ms_median": 1e3 * pct(ros_lag, 50), "ros_lag_ms_p95": 1e3 * pct(ros_lag, 95),
-                    "node_age_ms_median": 1e3 * pct(age, 50), "node_age_ms_p99": 1e3 * pct(age, 99),
-                    "node_age_ms_max": 1e3 * float(age.max()) if len(age) else None,
                     "hand_rate_hz": rate(self.hand_t), "intent_rate_hz": rate(self.intent_t),
                     "load_avg": os.getloadavg()}
 

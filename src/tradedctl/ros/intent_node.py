@@ -16,8 +16,8 @@ Hand frames are queued, not answered in the callback (session 11, issue 13): eac
 with the objects as they stand at its stamp, and one worker (``threaded``; the node) takes
 whatever is queued, at most ``max_batch`` frames, through ``IntentPredictor.update_many``
 (the set model's network and evidence as one batch, the goal rule frame by frame) and
-publishes one ``Intent`` per frame, in order, with ``age`` (s from the frame's arrival here
-to its publication). So a node that falls behind pays less a frame until it has caught up.
+publishes one ``Intent`` per frame, in order; a frame's age (s from its arrival here to its
+Intent's publication) goes to /diagnostics (the Intent message is the contract's, unchanged). So a node that falls behind pays less a frame until it has caught up.
 Over ``max_queue`` frames waiting, the oldest are dropped, counted on /diagnostics
 (``frames dropped (behind)``) and logged; /diagnostics also shows the queue and the ages.
 Without ``threaded`` (tests, scripts) each frame is answered before ``on_hand`` returns.
@@ -55,7 +55,8 @@ class IntentCore:
     def __init__(self, params: dict, frames, publish: Callable, diag=None,
                  log: Callable[[str], None] = lambda s: None, debug: Callable[[str], None] = lambda s: None,
                  now: Callable[[], float] = lambda: 0.0, keep_layout: Callable[[dict], None] = None,
-                 threaded: bool = False, clock: Callable[[], float] = time.monotonic):
+                 threaded: bool = False, clock: Callable[[], float] = time.monotonic,
+                 on_age: Callable = None):
         """``publish(Intent)``; ``diag``: a ``ros.health.NodeDiagnostics`` (or None);
         ``log`` warns once per reason, ``debug`` gets the repeats; ``now()`` is the
         fallback time of a frame without a stamp; ``keep_layout({name: [x, y, z]})`` is told the
@@ -63,7 +64,9 @@ class IntentCore:
         seeds them, so that a respawned node has the layout's objects after a pick (the node
         keeps them in its ``~known_objects`` parameter). ``threaded``: a worker thread answers the
         queued hand frames (the node; :meth:`close` stops it); otherwise :meth:`on_hand` answers
-        before it returns. ``clock``: wall-clock seconds for the ``age`` of each Intent.
+        before it returns. ``clock``: wall-clock seconds for the age of each Intent (its frame's
+        arrival to its publication: on /diagnostics, and told to ``on_age(Intent, age)``, a
+        benchmark's hook; the Intent message itself is the contract's and carries no age).
         ValueError for a bad predictor config."""
         self.params, self.frames, self.publish, self.diag = dict(params or {}), frames, publish, diag
         self.log, self.debug, self.now = log, debug, now
@@ -87,7 +90,7 @@ class IntentCore:
             except ValueError as e:
                 self.warn(f"object_positions ignored: {e}")
         self.decoder = LeapDecoder()
-        self.clock = clock
+        self.clock, self.on_age = clock, on_age
         self.max_queue = max(1, int(self.params.get("max_queue", MAX_QUEUE)))
         self.max_batch = max(1, int(self.params.get("max_batch", MAX_BATCH)))
         self.queue = collections.deque()
@@ -211,9 +214,11 @@ class IntentCore:
                 self.warn(f"frame skipped: {skip}")
                 continue
             m = intent_msg(res, Header(stamp=header.stamp, frame_id=header.frame_id))
-            m.age = self.clock() - arrived
+            age = self.clock() - arrived
             self.publish(m)
-            self.ages.append(m.age)
+            self.ages.append(age)
+            if self.on_age is not None:
+                self.on_age(m, age)
             msgs.append(m)
         if self.diag is not None and self.ages:
             a = sorted(self.ages)

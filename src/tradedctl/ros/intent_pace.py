@@ -9,7 +9,7 @@ this process's main thread, as rospy's callback threads would, and an ``ObjectsS
 (stamps); ``--reaches`` simulated family-B Normal reaches (user seeds ``seed*1000 + i``), one
 episode each. Per ``--max-batch`` (1: the node until session 10, one frame at a time, the trivial
 baseline; the default 180: the worker takes what is queued as one batch), alternated over
-``--rounds``: each Intent's ``age`` (its frame's arrival to its publication: the node's own lag,
+``--rounds``: each Intent's age (``IntentCore``'s ``on_age``: its frame's arrival to its publication: the node's own lag,
 which ``scripts/intent_lag`` cannot separate from the transport), the frames dropped past
 ``max_queue``, the seconds the worker needs after the last frame to answer the rest, and the CPU
 share this process got (CPU s per wall s; on the shared machine the load decides it, so it is
@@ -57,7 +57,8 @@ def run(evs, params: dict, timeout: float = 120.0) -> dict:
     from tradedctl.ros.frames import constant_frames
     from tradedctl.ros.intent_node import IntentCore
     got = []
-    core = IntentCore(params, constant_frames(), got.append, threaded=True)
+    ages = []
+    core = IntentCore(params, constant_frames(), got.append, threaded=True, on_age=lambda m, a: ages.append(a))
     c0, w0 = time.process_time(), time.monotonic()
     due, hands = w0, 0
     try:
@@ -78,7 +79,7 @@ def run(evs, params: dict, timeout: float = 120.0) -> dict:
     finally:
         core.close()
     wall, cpu = time.monotonic() - w0, time.process_time() - c0
-    age = np.array([m.age for m in got])
+    age = np.array(ages)
     pct = (lambda q: 1e3 * float(np.percentile(age, q)) if len(age) else float("nan"))
     return dict(hand_frames=hands, intents=len(got), dropped=core.dropped, age_ms_median=pct(50), age_ms_p95=pct(95),
                 age_ms_p99=pct(99), age_ms_max=1e3 * float(age.max()) if len(age) else float("nan"),
