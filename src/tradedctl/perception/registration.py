@@ -77,6 +77,7 @@ pixel-uniform on the same grid) and keeps the best-scoring translation it has ha
 """
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass
 from functools import lru_cache
 
@@ -88,6 +89,10 @@ from tradedctl.geometry import make_pose
 from tradedctl.scene.catalogue import load_mesh, spec
 
 MASK_Z_OFFSET = 0.02
+
+
+#: exp(x) is exactly 0.0 in float64 for every x below this (the least subnormal is exp(-744.4))
+EXP_ZERO = -746.0
 
 
 def cpd_rigid(X, Y, R0, t0, iterations: int = 20, w: float = 0.1, sigma2=None):
@@ -106,13 +111,15 @@ def cpd_rigid(X, Y, R0, t0, iterations: int = 20, w: float = 0.1, sigma2=None):
     N, D = X.shape
     M = Y.shape[0]
     xx = np.sum(X * X, axis=1)
+    # -2 X: the cross term comes out of the product already scaled (a power of two: the same
+    # numbers, bit for bit, one pass over the (H, N, M) array fewer)
+    Xm2 = -2.0 * X
     # layout (H, N, M): the normalisation over the centroids runs along the
     # contiguous last axis
     TY = Y[None] @ R.transpose(0, 2, 1) + t[:, None, :]            # (H, M, 3)
 
     def neg_half_d2(TY, s2):
-        d2 = X[None] @ TY.transpose(0, 2, 1)                        # (H, N, M)
-        d2 *= -2.0
+        d2 = Xm2[None] @ TY.transpose(0, 2, 1)                      # (H, N, M)
         d2 += xx[None, :, None]
         d2 += np.sum(TY * TY, axis=2)[:, None, :]
         np.maximum(d2, 0.0, out=d2)
@@ -124,7 +131,12 @@ def cpd_rigid(X, Y, R0, t0, iterations: int = 20, w: float = 0.1, sigma2=None):
     else:
         s2 = np.full(R.shape[0], float(sigma2))
     for _ in range(int(iterations)):
-        P = np.exp(neg_half_d2(TY, s2), out=None)
+        # exp underflows to exactly 0 below EXP_ZERO, and libm's underflow path is ~3x slower than
+        # its normal one: those entries are left 0 (most of them once sigma shrinks to a few mm;
+        # the same P, bit for bit; session 11: 15 iterations for 3 poses x 150 x 225 points, 72 -> 62 ms)
+        e = neg_half_d2(TY, s2)
+        P = np.zeros_like(e)
+        np.exp(e, out=P, where=e > EXP_ZERO)
         c = (2.0 * np.pi * s2) ** (D / 2.0) * w / (1.0 - w) * M / N
         den = P.sum(axis=2) + c[:, None]                            # (H, N)
         den[den == 0] = np.finfo(float).eps
@@ -357,13 +369,10 @@ class RenderContext:
         zb = np.full(H * self.gh * self.gw, np.inf, np.float32)
         hidx = np.broadcast_to(np.arange(H)[:, None], z.shape)
         flat = ((hidx * self.gh + iv) * self.gw + iu)[ok]
-        zz = z[ok]
-        # z-buffer: write far to near, so that the nearest point of a cell is written last
-        # (numpy's fancy assignment keeps the last of repeated indices; minimum.at is ~10x slower).
-        # Points of equal depth write the same value, so the sort need not be stable (quicksort:
-        # ~3.5x faster than the stable sort, the same buffer)
-        order = np.argsort(zz)[::-1]
-        zb[flat[order]] = zz[order]
+        # z-buffer: the nearest point of each cell. np.minimum.at (numpy >= 1.25 made ufunc.at fast:
+        # with numpy 2.4, 36 poses x 8000 points, 5.3-6.2 ms against 18.6-20.9 ms for sorting far to
+        # near and a fancy assignment, session 11); the same buffer, bit for bit
+        np.minimum.at(zb, flat, z[ok])
         return zb.reshape(H, self.gh, self.gw)
 
     def terms(self, R, t, shift: bool = False):
@@ -590,13 +599,18 @@ def _model_tree(name: str):
     return cKDTree(model_points(name))
 
 
-def _nearest(name, obs, R, t):
+def _nearest(name, obs, R, t, upper=np.inf):
     """Observed points (N, 3) against a batch of poses: (distances (H, N), offsets obs - nearest
-    posed model point (H, N, 3))."""
+    posed model point (H, N, 3)). With ``upper``, a point whose nearest model point is not within
+    it gets the distance inf and an offset that means nothing (the tree search is cut there: the
+    translation ICP skips such pairs anyway)."""
     H, N = R.shape[0], obs.shape[0]
     obs_o = (obs[None] - t[:, None, :]) @ R                                    # R^T (x - t)
-    d, j = _model_tree(name).query(obs_o.reshape(-1, 3), k=1)
-    near_o = model_points(name)[j].reshape(H, N, 3)
+    pts = model_points(name)
+    d, j = _model_tree(name).query(obs_o.reshape(-1, 3), k=1, distance_upper_bound=upper)
+    if np.isfinite(upper):
+        j = np.minimum(j, len(pts) - 1)       # "none within upper" is index len(pts)
+    near_o = pts[j].reshape(H, N, 3)
     off = (obs_o - near_o) @ R.transpose(0, 2, 1)
     return d.reshape(H, N), off
 
@@ -606,7 +620,9 @@ def _translate_icp(name, obs, R, t, iterations=4, max_d=0.02):
     the observed points to their nearest posed model points (pairs farther than ``max_d`` skipped)."""
     t = np.array(t, float)
     for _ in range(iterations):
-        d, off = _nearest(name, obs, R, t)
+        # the search is bounded just beyond max_d (the same pairs within max_d, the same offsets;
+        # session 11: 6.9 -> 3.7 ms for 3600 points of 36 yaws on a 2000-point tree, far pairs pruned)
+        d, off = _nearest(name, obs, R, t, upper=max_d * (1.0 + 1e-9))
         ok = d < max_d
         cnt = np.maximum(ok.sum(1), 1)
         t += (off * ok[..., None]).sum(1) / cnt[:, None]
@@ -657,8 +673,21 @@ def resting_height(points_cam, name, up_cam, depth, camera, mask):
     percentile) at most the object's upright height plus :data:`REST_TOL` above it (a lifted
     object, or a table misread, fails one of them). The lowest points are not required to touch
     the table: a bulging body (teapot, jug) or a neighbour in front hides the base."""
-    from tradedctl.perception.shape_labels import table_height
-    table, _ = table_height(np.asarray(mask, bool), np.asarray(depth), camera, up_cam)
+    from tradedctl.perception.shape_labels import RING_PX, table_height
+    mask, depth = np.asarray(mask, bool), np.asarray(depth)
+    # table_height dilates its mask over the whole image (two dilations of 640 x 480 per object);
+    # it is given the band of rows around the mask instead, wide enough for its ring (at least its
+    # ring width in rows, plus one), with the camera's cy moved with the band. The width, hence
+    # the ring, is the image's, and the ring, the rows in front and the points are the same: the
+    # same table height, bit for bit (session 11: the same poses on the cached scenes of world
+    # seeds 120-123, head and pitch 30; 20 -> 6.3 ms CPU an object, 35 objects of the head scenes)
+    rows = np.nonzero(mask.any(axis=1))[0]
+    if len(rows):
+        pad = max(3, int(np.ceil(RING_PX * depth.shape[1] / 640.0))) + 1
+        r0, r1 = max(0, int(rows[0]) - pad), min(depth.shape[0], int(rows[-1]) + 1 + pad)
+        mask, depth = mask[r0:r1], depth[r0:r1]
+        camera = dataclasses.replace(camera, height=r1 - r0, cy=camera.cy - r0)
+    table, _ = table_height(mask, depth, camera, up_cam)
     if not np.isfinite(table):
         return None
     h = np.asarray(points_cam, float).reshape(-1, 3) @ up_cam
