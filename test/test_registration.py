@@ -329,3 +329,56 @@ def test_a_hidden_handle_says_how_far_the_yaw_can_be_trusted():
     assert note[0] >= 20 and note[1] == f"cup yaw +-{note[0]:.0f} deg", note
     assert out[90][1] == 0 and out[90][0] < 10, out
     assert bowl == 0
+
+
+def test_circular_runs_of_the_coarse_yaws():
+    """``circular_runs`` (session 11): the runs of True of a circular sequence, a run across the end
+    read as one."""
+    assert R.circular_runs([1, 1, 0, 0, 1, 1, 1, 0, 1]) == [(4, 3), (8, 3)]     # 8, 0, 1 wraps
+    assert R.circular_runs([0, 1, 1, 0]) == [(1, 2)]
+    assert R.circular_runs([1, 1, 1]) == [(0, 3)]
+    assert R.circular_runs([0, 0]) == []
+    assert sorted(R.circular_runs([1, 0, 1, 0])) == [(0, 1), (2, 1)]
+
+
+def test_two_disjoint_runs_of_hidden_handle_yaws_give_a_spread_of_180():
+    """``MeshPoseResult.yaw_spread`` (session 11): where the yaws that hide the cup's handle form two
+    disjoint runs, the view does not say which run holds the handle: the spread is 180. Hand-made
+    view: the cup of the hidden-handle test (pitch 30, Kinect noise) and a hand-made pole in front of
+    its lower middle (a band of the depth image 8 cm nearer, cut from the mask as a detector would).
+    A handle behind the body and one turned toward the camera behind the pole both fit; with the
+    handle toward the camera the middle of the run behind the body is returned (176 deg off, where the
+    session-10 code said 40). With the handle to the side (seen) the spread stays 0."""
+    from tradedctl.scene.catalogue import spec
+    from tradedctl.sim.world import World
+    from tradedctl.perception.dataset import random_camera_pose
+    w = World(seed=0, noise=True)
+    w.camera = w.camera.with_pose(random_camera_pose(np.random.default_rng(0), "pitch30"))
+    out = {}
+    try:
+        T0 = w.set_scene(["cup"], seed=3)["cup"]
+        cam_base = np.asarray(w.camera.T_base_camera)[:3, 3]
+        away = np.degrees(np.arctan2(*(T0[:2, 3] - cam_base[:2])[::-1]))    # handle (+x) pointing away
+        for off in (0, 180, 90):
+            poses = w.set_object_poses({"cup": make_pose(rot_z(np.radians(away + off)), T0[:3, 3])}, settle=0.05)
+            f = w.render()
+            cam = f.camera
+            T_gt = invert(cam.T_base_camera) @ poses["cup"]
+            up = np.asarray(cam.T_base_camera)[:3, :3].T @ np.array([0.0, 0.0, 1.0])
+            m0 = f.seg == spec("cup").class_id
+            ys, xs = np.nonzero(m0)
+            zc = float(np.median(f.depth[m0]))
+            uc, hw = int(round(np.median(xs))), int(round(0.03 * cam.fx / zc))
+            pole = np.zeros_like(m0)
+            pole[int(ys.max() - 0.7 * (ys.max() - ys.min())):, uc - hw:uc + hw + 1] = True
+            depth = np.where(pole, zc - 0.08, f.depth)
+            m = m0 & ~pole
+            dbg = {}
+            r = R.mesh_pose_rendered(cam.backproject(depth, m), "cup", up, depth, cam, m, upright=True, debug=dbg)
+            runs = [k for k in R.circular_runs(dbg["features"].exposed < R.FEATURE_HIDDEN) if k[1] >= R.FEATURE_RUN]
+            out[off] = (round(M.rotation_error("cup", r.T, T_gt), 1), r.yaw_spread, len(runs))
+    finally:
+        w.close()
+    assert out[0][2] == 2 and out[0][1] == 180.0, out
+    assert out[180][1] == 180.0 and out[180][0] <= out[180][1], out
+    assert out[90][1] == 0 and out[90][0] < 10, out

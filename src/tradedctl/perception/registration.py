@@ -517,8 +517,9 @@ class MeshPoseResult:
     hypotheses: int
     #: how far the yaw can be trusted (deg): where the symmetry-breaking feature (the cup's handle) is
     #: not seen and a run of yaws that keep it hidden explain the view equally well, half that run's
-    #: width (the middle is returned, so the yaw error is at most this); 0 where the view fixes the
-    #: yaw (up to the object's declared symmetry)
+    #: width (the middle is returned, so the yaw error is at most this); 180 where the yaws that keep
+    #: it hidden form two disjoint runs (a neighbour hides it too: the view does not say which run);
+    #: 0 where the view fixes the yaw (up to the object's declared symmetry)
     yaw_spread: float = 0.0
 
 
@@ -575,6 +576,28 @@ POLISH_MOVES = 3
 ALIGN_ROUNDS = 3
 ALIGN_ICP = 1
 ALIGN_GATE = 0.4
+
+
+def circular_runs(flags) -> list:
+    """The runs of True in a circular sequence (the coarse yaws): [(start, length)], a run that
+    wraps past the end starting at its first index before the end (its indices are start,
+    start + 1, ... mod len); [(0, n)] when all are True, [] when none."""
+    f = np.asarray(flags, bool)
+    n = len(f)
+    if not f.any():
+        return []
+    if f.all():
+        return [(0, n)]
+    k0 = int(np.argmin(f))        # a False: the runs are read from there, so none is cut in two
+    out, start = [], None
+    for i in range(1, n + 1):
+        j = (k0 + i) % n
+        if f[j] and start is None:
+            start = j
+        if not f[j] and start is not None:
+            out.append((start, (j - start) % n))
+            start = None
+    return out
 
 
 def _yaw_about(R, z) -> float:
@@ -792,6 +815,10 @@ def mesh_pose_rendered(points_cam, name, up_cam, depth, camera, mask, upright=Tr
                 plateau = int(round(b + (hi - lo) / 2.0)) % n
                 run_half = (lo + hi + 1) * step / 2.0
                 top = [plateau] + [k for k in np.argsort(sc) if not hidden[k]][:2]
+                if any(length >= FEATURE_RUN and (b - start) % n >= length for start, length in circular_runs(hidden)):
+                    # another run of hidden yaws, apart from this one (a neighbour hides the handle
+                    # there too): the view cannot tell the two runs apart, so the yaw is not known
+                    run_half = 180.0
             if plateau is not None and FEATURE_PEEK > 0 and lo + hi + 1 < n:
                 # at the run's ends the handle starts to peek out past the body: a finer look
                 # there (quarter steps); a yaw whose handle pixels the camera sees (support above
