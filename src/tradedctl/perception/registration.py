@@ -93,6 +93,13 @@ MASK_Z_OFFSET = 0.02
 
 #: exp(x) is exactly 0.0 in float64 for every x below this (the least subnormal is exp(-744.4))
 EXP_ZERO = -746.0
+#: cpd_rigid's E-step exponentials in float32 (the exponent computed in float64, its exp rounded to
+#: float32: numpy's float32 exp is vectorised, ~6.5x faster here; entries below exp(-103) become 0,
+#: against the outlier term's (2 pi sigma^2)^1.5 w / (1 - w) M / N of 1e-8 or more). Session 11:
+#: 15 iterations for 3 poses x 150 x 225 points 62 -> 34 ms; on the cached detections of world
+#: seeds 120-123 (head and pitch 30, 560 entries) the poses move by at most 3.8e-9 (37 entries over
+#: 1e-9, none over 1e-6: no choice of a candidate changed); False: the float64 exps (EXP_ZERO)
+CPD_EXP32 = True
 
 
 def cpd_rigid(X, Y, R0, t0, iterations: int = 20, w: float = 0.1, sigma2=None):
@@ -131,12 +138,15 @@ def cpd_rigid(X, Y, R0, t0, iterations: int = 20, w: float = 0.1, sigma2=None):
     else:
         s2 = np.full(R.shape[0], float(sigma2))
     for _ in range(int(iterations)):
-        # exp underflows to exactly 0 below EXP_ZERO, and libm's underflow path is ~3x slower than
-        # its normal one: those entries are left 0 (most of them once sigma shrinks to a few mm;
-        # the same P, bit for bit; session 11: 15 iterations for 3 poses x 150 x 225 points, 72 -> 62 ms)
         e = neg_half_d2(TY, s2)
-        P = np.zeros_like(e)
-        np.exp(e, out=P, where=e > EXP_ZERO)
+        if CPD_EXP32:
+            P = np.exp(e.astype(np.float32)).astype(np.float64)
+        else:
+            # float64: exp underflows to exactly 0 below EXP_ZERO, and libm's underflow path is ~3x
+            # slower than its normal one: those entries are left 0 (the same P, bit for bit;
+            # session 11: 15 iterations for 3 poses x 150 x 225 points, 72 -> 62 ms)
+            P = np.zeros_like(e)
+            np.exp(e, out=P, where=e > EXP_ZERO)
         c = (2.0 * np.pi * s2) ** (D / 2.0) * w / (1.0 - w) * M / N
         den = P.sum(axis=2) + c[:, None]                            # (H, N)
         den[den == 0] = np.finfo(float).eps
