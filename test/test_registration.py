@@ -1,5 +1,7 @@
 """mask_pose / mesh_pose on synthetic partial views, and the initialiser
 (library and its ROS core, no master) on a rendered frame."""
+import contextlib
+
 import numpy as np
 import pytest
 
@@ -283,6 +285,34 @@ def test_a_partial_mask_of_the_brick_is_put_where_its_silhouette_fits():
     assert all(t < 0.5 and rot < 10 for _, t, rot in out), out
 
 
+@contextlib.contextmanager
+def _pitch30_world():
+    """The hidden-handle tests' world: the camera pitched 30 deg (``initialization``'s pitch-30
+    condition), Kinect noise; closed after."""
+    from tradedctl.perception.dataset import random_camera_pose
+    from tradedctl.sim.world import World
+    w = World(seed=0, noise=True)
+    w.camera = w.camera.with_pose(random_camera_pose(np.random.default_rng(0), "pitch30"))
+    try:
+        yield w
+    finally:
+        w.close()
+
+
+def _cup_views(w, offsets):
+    """The cup alone (scene seed 3), its handle turned ``off`` deg from pointing straight away from
+    the camera, for each of ``offsets``: yields (off, frame, its true pose and the table's up, both
+    in the camera frame)."""
+    T0 = w.set_scene(["cup"], seed=3)["cup"]
+    cam_base = np.asarray(w.camera.T_base_camera)[:3, 3]
+    away = np.degrees(np.arctan2(*(T0[:2, 3] - cam_base[:2])[::-1]))    # handle (+x) pointing away
+    for off in offsets:
+        poses = w.set_object_poses({"cup": make_pose(rot_z(np.radians(away + off)), T0[:3, 3])}, settle=0.05)
+        f = w.render()
+        yield (off, f, invert(f.camera.T_base_camera) @ poses["cup"],
+               np.asarray(f.camera.T_base_camera)[:3, :3].T @ np.array([0.0, 0.0, 1.0]))
+
+
 def test_a_hidden_handle_says_how_far_the_yaw_can_be_trusted():
     """``MeshPoseResult.yaw_spread`` (issue 17, session 10): the cup alone, the camera pitched 30 deg
     (``initialization``'s pitch-30 condition; from the head camera's 58 deg the handle shows over the
@@ -290,21 +320,10 @@ def test_a_hidden_handle_says_how_far_the_yaw_can_be_trusted():
     yaws that keep it hidden explain the view equally, the spread is at least 20 deg and bounds the
     error; handle to the side (seen): spread 0 and the yaw within 10 deg. The symmetric bowl: 0."""
     from tradedctl.scene.catalogue import spec
-    from tradedctl.sim.world import World
-    from tradedctl.perception.dataset import random_camera_pose
-    w = World(seed=0, noise=True)
-    w.camera = w.camera.with_pose(random_camera_pose(np.random.default_rng(0), "pitch30"))
     out = {}
-    try:
-        T0 = w.set_scene(["cup"], seed=3)["cup"]
-        cam_base = np.asarray(w.camera.T_base_camera)[:3, 3]
-        away = np.degrees(np.arctan2(*(T0[:2, 3] - cam_base[:2])[::-1]))    # handle (+x) pointing away
-        for off in (0, 90):
-            poses = w.set_object_poses({"cup": make_pose(rot_z(np.radians(away + off)), T0[:3, 3])}, settle=0.05)
-            f = w.render()
+    with _pitch30_world() as w:
+        for off, f, T_gt, up in _cup_views(w, (0, 90)):
             cam = f.camera
-            T_gt = invert(cam.T_base_camera) @ poses["cup"]
-            up = np.asarray(cam.T_base_camera)[:3, :3].T @ np.array([0.0, 0.0, 1.0])
             m = f.seg == spec("cup").class_id
             r = R.mesh_pose(cam.backproject(f.depth, m), "cup", up_cam=up, depth=f.depth, camera=cam, mask=m,
                             upright=True)
@@ -323,8 +342,6 @@ def test_a_hidden_handle_says_how_far_the_yaw_can_be_trusted():
         up = np.asarray(f.camera.T_base_camera)[:3, :3].T @ np.array([0.0, 0.0, 1.0])
         bowl = R.mesh_pose(f.camera.backproject(f.depth, m), "bowl", up_cam=up, depth=f.depth, camera=f.camera,
                            mask=m, upright=True).yaw_spread
-    finally:
-        w.close()
     assert out[0][1] >= 20 and out[0][0] <= out[0][1] + 5, out
     assert note[0] >= 20 and note[1] == f"cup yaw +-{note[0]:.0f} deg", note
     assert out[90][1] == 0 and out[90][0] < 10, out
@@ -350,21 +367,10 @@ def test_two_disjoint_runs_of_hidden_handle_yaws_give_a_spread_of_180():
     handle toward the camera the middle of the run behind the body is returned (176 deg off, where the
     session-10 code said 40). With the handle to the side (seen) the spread stays 0."""
     from tradedctl.scene.catalogue import spec
-    from tradedctl.sim.world import World
-    from tradedctl.perception.dataset import random_camera_pose
-    w = World(seed=0, noise=True)
-    w.camera = w.camera.with_pose(random_camera_pose(np.random.default_rng(0), "pitch30"))
     out = {}
-    try:
-        T0 = w.set_scene(["cup"], seed=3)["cup"]
-        cam_base = np.asarray(w.camera.T_base_camera)[:3, 3]
-        away = np.degrees(np.arctan2(*(T0[:2, 3] - cam_base[:2])[::-1]))    # handle (+x) pointing away
-        for off in (0, 180, 90):
-            poses = w.set_object_poses({"cup": make_pose(rot_z(np.radians(away + off)), T0[:3, 3])}, settle=0.05)
-            f = w.render()
+    with _pitch30_world() as w:
+        for off, f, T_gt, up in _cup_views(w, (0, 180, 90)):
             cam = f.camera
-            T_gt = invert(cam.T_base_camera) @ poses["cup"]
-            up = np.asarray(cam.T_base_camera)[:3, :3].T @ np.array([0.0, 0.0, 1.0])
             m0 = f.seg == spec("cup").class_id
             ys, xs = np.nonzero(m0)
             zc = float(np.median(f.depth[m0]))
@@ -377,8 +383,6 @@ def test_two_disjoint_runs_of_hidden_handle_yaws_give_a_spread_of_180():
             r = R.mesh_pose_rendered(cam.backproject(depth, m), "cup", up, depth, cam, m, upright=True, debug=dbg)
             runs = [k for k in R.circular_runs(dbg["features"].exposed < R.FEATURE_HIDDEN) if k[1] >= R.FEATURE_RUN]
             out[off] = (round(M.rotation_error("cup", r.T, T_gt), 1), r.yaw_spread, len(runs))
-    finally:
-        w.close()
     assert out[0][2] == 2 and out[0][1] == 180.0, out
     assert out[180][1] == 180.0 and out[180][0] <= out[180][1], out
     assert out[90][1] == 0 and out[90][0] < 10, out
