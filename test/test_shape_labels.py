@@ -362,3 +362,49 @@ def test_the_depth_residual_names_no_gripper_over_the_table_no_pillar_beside_it_
     with pytest.MonkeyPatch.context() as mp:
         mp.setattr(R, "RES_STAND", 0)
         assert sorted(x.name for x in S.label_by_shape(dets, depth, cam, up, 0.5)) == ["cube", "cup", "sphere"]
+
+
+def _cube_behind_the_bowl():
+    """The cube at pitch 35 with the bowl 6 cm in front of it, towards the camera (the cube about
+    65 % visible, its lower part hidden), Kinect noise; (camera, depth, cube mask, bowl mask, up)."""
+    from tradedctl.scene.camera import camera_pose
+    tgt = np.asarray(HEAD_CAMERA_TARGET, float)
+    p = np.array(SPOTS[OBJECT_NAMES.index("cube")])
+    towards = camera_pose(35, 1.1)[:2, 3] - (tgt[:2] + p)
+    spots = list(SPOTS)
+    spots[OBJECT_NAMES.index("bowl")] = tuple(p + 0.06 * towards / np.linalg.norm(towards))
+    cam, depth, seg, up = _scene(35, yaw_seed=1, noise_seed=1, names=("cube", "bowl"), spots=spots)
+    return cam, depth, seg == OBJECT_NAMES.index("cube") + 1, seg == OBJECT_NAMES.index("bowl") + 1, up
+
+
+def test_a_half_hidden_cube_the_detector_calls_lego_is_not_named_lego(monkeypatch):
+    """Session 11 (issue 17), the look-alike wrong label of the validation renders: a cube partly
+    hidden behind a nearer object, its top 4.2 cm above the table, that the detector calls lego
+    0.55 / cube 0.5. The lego's side height (3.2 cm) fitted that top, and it was named lego (the
+    session-10 code, asserted below). The lego rests upright (2.8 cm), so the shape now favours the
+    cube, but not by NAME_MARGIN over the detector's lego: the region is left unnamed. With the
+    detector leaning the right way (cube 0.9 / lego 0.2) it is named cube."""
+    cam, depth, m, mb, up = _cube_behind_the_bowl()
+    full = _scene(35, yaw_seed=1, names=("cube",))[2] == OBJECT_NAMES.index("cube") + 1
+    assert m.sum() > 100 and 0.4 < m.sum() / full.sum() < 0.9       # partly hidden
+
+    def box(mask):
+        ys, xs = np.nonzero(mask)
+        return np.array([xs.min(), ys.min(), xs.max() + 1, ys.max() + 1], float)
+
+    def names(s_cube, s_lego):
+        dets = [Detection(7, "bowl", 0.99, box(mb), mb), Detection(1, "cube", s_cube, box(m), m),
+                Detection(3, "lego_toy", s_lego, box(m), m)]
+        return {d.name for d in S.label_by_shape(dets, depth, cam, up, 0.5) if S._iou(d.mask, m) > 0.9}
+
+    ev = S.describe(m, depth, cam, up, others=mb)
+    assert abs(ev.top - 0.042) < 0.004
+    ll = S.shape_loglik(ev)
+    assert ll[OBJECT_NAMES.index("cube")] > ll[OBJECT_NAMES.index("lego_toy")] + 0.5
+    assert names(0.5, 0.55) == set()                      # ambiguous: no name rather than a wrong one
+    assert names(0.9, 0.2) == {"cube"}
+    monkeypatch.setattr(S, "LEGO_UPRIGHT", 0)
+    monkeypatch.setattr(S, "NAME_MARGIN", -np.inf)
+    assert names(0.5, 0.55) == {"lego_toy"}               # the session-10 step's wrong label
+    monkeypatch.setattr(S, "LEGO_UPRIGHT", 1)
+    assert names(0.5, 0.55) == {"cube"}                   # the upright lego alone

@@ -184,11 +184,12 @@ def _trust(total, c) -> float:
     return float(RES_TRUST * p[c] / p.sum())
 
 
-def residual_regions(regs, pieces, lab, raw_dets, depth, camera, up_cam, floor):
+def residual_regions(regs, pieces, lab, raw_dets, depth, camera, up_cam, floor, seen=()):
     """[(Region, ShapeEvidence, log-likelihood, class id)] of the clusters the step names (module
     doc); ``regs`` / ``pieces`` / ``lab``: the shape step's regions, their surface pieces and
     names ({region index: class id}); ``raw_dets``: the detector's raw output (its scores over a
-    cluster are the class prior, floored at ``floor``)."""
+    cluster are the class prior, floored at ``floor``); ``seen`` (session 11): the indices of regions
+    left unnamed as ambiguous, objects seen whose points are explained as the named ones' are."""
     from tradedctl.perception import shape_labels as S
     from tradedctl.scene.catalogue import OBJECT_NAMES
     free = [c for c in range(1, len(OBJECT_NAMES) + 1) if c not in lab.values()]
@@ -197,7 +198,7 @@ def residual_regions(regs, pieces, lab, raw_dets, depth, camera, up_cam, floor):
     up = np.asarray(up_cam, float)
     up = up / np.linalg.norm(up)
     depth = np.asarray(depth, float)
-    named = [i for i in lab]
+    named = [i for i in lab] + [i for i in seen if i not in lab]
     masks = np.zeros(depth.shape, bool)
     kept = np.zeros(depth.shape, bool)
     for i in named:

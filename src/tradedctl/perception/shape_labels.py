@@ -69,6 +69,10 @@ round. This module combines the two.
    Session 10: where a class is still free, the depth points above the table that no named
    region explains are grouped into clusters and named where their shape fits a free class
    (``perception.residual``: an object the detector proposed nothing for).
+   Session 11: a name that does not lead every other class's total by :data:`NAME_MARGIN` is
+   not given (the region stays unnamed), and the lego brick rests upright only
+   (:data:`LEGO_UPRIGHT`): a partly hidden cube, a lego brick and a sphere's cap were the
+   main source of wrong labels.
 
 Written here because it is a few lines of geometry on the catalogue's own
 dimensions and meshes; no library classifies point clouds by them.
@@ -189,12 +193,47 @@ WEAK_SURFACE = 0
 #: 3 wrong labels fewer on seed 4301 (the code: commit bd01597, ``SURE_DUP``).
 
 
+#: _resting_heights (session 11, issue 17): the lego brick rests upright only (studs up), as the
+#: catalogue declares (its symmetry "z2": "studs up, so no flip"), as every scene places it
+#: (``scene.scenes``: upright, a random yaw) and as registration fits it (yaws about the up axis);
+#: 0: also on its side and end (3.2, 6.4 cm), as in sessions 5-10. Those heights let a cube's top
+#: (4.1-4.3 cm measured) fit the lego's side at -0.8 to -1.2 and a sphere whose mask spilled onto
+#: a taller neighbour (a 6.2 cm top) its end: on the session-10 tuning validation sets (seeds
+#: 5301, 4301, 10301; 816 objects; ``datasets/s11/diag.py`` on the cached raw detections, the
+#: computation of ``experiments.detection``) 10 of the 19 wrong labels were cube / lego / sphere
+#: look-alikes, and 6 of them went with this: by the session-5 rule (found - 10 x wrong, pooled)
+#: 65.95 (91.42 % / 2.55 %, 19 wrong, 34 false positives) -> 74.43 (91.79 / 1.74 %, 13, 38);
+#: held-out beside (seeds 6301, 6401, 6501, 10401; 1123 objects): 81.08 (94.30 / 1.32 %, 14) ->
+#: 84.21 (94.57 / 1.04 %, 11).
+LEGO_UPRIGHT = 1
+#: shape_assignment (session 11, issue 17): a region keeps its name only where that name's total
+#: (log detector score, floored, + shape log-likelihood) leads by at least NAME_MARGIN the total of
+#: every other class that no other region is named with (each object exists once); else it is left
+#: unnamed, marked ``ambiguous``: a partly hidden cube against a lego, a sphere's cap against a cube,
+#: where neither the detector nor the shape tells them apart, costs a miss rather than a wrong label
+#: (the rule weighs a wrong label ten misses). Applied before the depth residual, which counts such a
+#: region as seen (it does not name its points again); a request may still name it
+#: (:func:`for_the_request`). -inf: off. Chosen by the same rule on the same tuning sets, with
+#: LEGO_UPRIGHT: off 74.43 (91.79 / 1.74 %, 13 wrong, 38 false positives); 1.5 81.38 (89.58 / 0.82 %,
+#: 6, 26); **2.0 81.95** (88.85 / 0.69 %, 5, 27); 2.5 80.10 (87.13 / 0.70 %, 5, 26); applied after the
+#: residual instead (its points free for it): 1.5 / 2.0 / 2.5 79.74 / 80.30 / 78.29. Not kept: the
+#: margin over all seven classes, held by another region or not (as ``residual.RES_MARGIN``), after
+#: the residual: 0.5 / 1.0 / 1.25 / 1.5 / 2.0 80.96 / 80.84 / 82.55 (88.11 / 0.56 %, 4 wrong) / 82.27 /
+#: 81.28, but it leaves unnamed every object whose paint lies (``test_shape_overrules_a_confident_
+#: wrong_name``: the right class at detector score 0.1 trails the lie's 0.9 whatever the shape says;
+#: only the matching, the lie's class being held by its own object, settles it), which the swapped and
+#: held-out colour conditions need. Its cost is found objects (2.9 points on the tuning sets, nearly
+#: all on the two occlusion sets).
+NAME_MARGIN = 2.0
+
+
 @dataclass
 class Region:
     mask: np.ndarray            # (H, W) bool: the best detection's mask
     box: np.ndarray             # (4,) of the best detection
     scores: np.ndarray          # (7,) best detector score per catalogue class (0: not proposed)
     best: float                 # the best score of any class
+    ambiguous: bool = False     # named, but not by NAME_MARGIN: an object whose name is not settled
 
     @property
     def objectness(self) -> float:
@@ -376,8 +415,7 @@ def describe(region_mask, depth, camera, up_cam, others: Optional[np.ndarray] = 
 
 def _resting_heights(name: str) -> List[float]:
     dx, dy, dz = CATALOGUE[name].extents
-    sym = CATALOGUE[name].symmetry
-    if name == "lego_toy" or sym == "cube":
+    if CATALOGUE[name].symmetry == "cube" or (name == "lego_toy" and not LEGO_UPRIGHT):
         return sorted({dx, dy, dz})
     return [dz]
 
@@ -496,9 +534,11 @@ def label_by_shape(raw_dets: Sequence, depth, camera, up_cam, score_threshold: f
     :func:`for_the_request`."""
     from tradedctl.perception.detector import Detection
     from tradedctl.scene.catalogue import name_of_class
-    regs, _, lls, lab = shape_assignment(raw_dets, depth, camera, up_cam, score_threshold, floor, min_total)
-    if wanted is not None and lls is not None:
-        lab = for_the_request(regs, lls, lab, [OBJECT_NAMES.index(n) + 1 for n in wanted])
+    wanted_ids = None if wanted is None else [OBJECT_NAMES.index(n) + 1 for n in wanted]
+    regs, _, lls, lab = shape_assignment(raw_dets, depth, camera, up_cam, score_threshold, floor, min_total,
+                                         wanted_ids)
+    if wanted_ids is not None and lls is not None:
+        lab = for_the_request(regs, lls, lab, wanted_ids)
     out = [Detection(c, name_of_class(c), regs[i].best, regs[i].box, regs[i].mask) for i, c in lab.items()]
     return sorted(out, key=lambda d: -d.score)
 
@@ -513,6 +553,7 @@ def for_the_request(regs, lls, lab, wanted_ids) -> Dict[int, int]:
     detector proposed the requested class there with a score of at least REQUEST_SCORE and
     its shape log-likelihood is at least -LOW_LL (the best such class; regions in the order
     of their best score). Regions already named with a requested class are kept as they are.
+    Session 11: a region left unnamed as ``ambiguous`` (:data:`NAME_MARGIN`) is a candidate too.
     Session 9, found on Table III's episode seed 3 (jug, lego_toy, sphere; a look-alike pair):
     the lego behind the jug scored cube 0.70 / lego 0.36 with the lego's shape the best fit
     (log-likelihood 0.0 against -0.5), was named cube and, as no cube was asked for, the lego
@@ -522,7 +563,9 @@ def for_the_request(regs, lls, lab, wanted_ids) -> Dict[int, int]:
     if not missing:
         return lab
     lab = dict(lab)
-    for i in sorted((i for i, c in lab.items() if c not in wanted_ids), key=lambda i: -regs[i].best):
+    cand = [i for i, c in lab.items() if c not in wanted_ids] + [i for i, r in enumerate(regs)
+                                                                if r.ambiguous and i not in lab]
+    for i in sorted(cand, key=lambda i: -regs[i].best):
         ok = [c for c in missing if regs[i].scores[c - 1] >= REQUEST_SCORE and lls[i][c - 1] >= -LOW_LL]
         if ok:
             c = max(ok, key=lambda c: np.log(regs[i].scores[c - 1]) + lls[i][c - 1])
@@ -537,17 +580,19 @@ def _depth_share(mask, depth) -> float:
 
 
 def shape_assignment(raw_dets: Sequence, depth, camera, up_cam, score_threshold: float = 0.5,
-                     floor: float = SCORE_FLOOR, min_total: float = -np.inf):
+                     floor: float = SCORE_FLOOR, min_total: float = -np.inf, wanted_ids=None):
     """The steps of :func:`label_by_shape`, for it and for diagnosis: (regions, their shape
     evidence, their class log-likelihoods, {region index: class id}). Without an up axis the
-    evidence and log-likelihoods are None and each region takes its best class not yet taken."""
+    evidence and log-likelihoods are None and each region takes its best class not yet taken.
+    ``wanted_ids``: the class ids a caller asks for (None: all); the depth residual does not run
+    when every one of them is already named (it only adds names of free classes)."""
     low_thr = min(score_threshold, LOW_OBJECTNESS)
     regs_all = regions(raw_dets, low_thr)
     regs = [r for r in regs_all if r.objectness >= score_threshold]
     low = [r for r in regs_all if r.objectness < score_threshold]
     if up_cam is not None and not regs:
         # nothing proposed at the threshold: the depth residual may still hold objects
-        return _add_residual([], [], [], {}, [], raw_dets, depth, camera, up_cam, floor)
+        return _add_residual([], [], [], {}, [], raw_dets, depth, camera, up_cam, floor, wanted_ids)
     if up_cam is None:
         seen, lab = set(), {}
         for i, r in enumerate(regs):
@@ -606,18 +651,43 @@ def shape_assignment(raw_dets: Sequence, depth, camera, up_cam, score_threshold:
     lab.update({len(sure) + i: c for i, c in lab2.items()})
     if low and len(set(lab.values())) < len(OBJECT_NAMES):
         regs, evs, lls, lab = _name_low(regs, evs, lls, lab, low, depth, camera, up_cam, floor, min_total, pieces)
-    return _add_residual(regs, evs, lls, lab, pieces, raw_dets, depth, camera, up_cam, floor)
+    lab = _unambiguous(regs, lls, lab, floor)
+    return _add_residual(regs, evs, lls, lab, pieces, raw_dets, depth, camera, up_cam, floor, wanted_ids)
 
 
-def _add_residual(regs, evs, lls, lab, pieces, raw_dets, depth, camera, up_cam, floor):
+def _unambiguous(regs, lls, lab, floor):
+    """``lab`` less the regions whose name does not lead, by NAME_MARGIN, the total of every other
+    class that no other region is named with (each object exists once: a class another region
+    holds is no alternative); those regions are marked ``ambiguous`` (the depth residual counts
+    them as seen, a request may still name them: :func:`for_the_request`)."""
+    if lls is None or not np.isfinite(NAME_MARGIN):
+        return lab
+    out = {}
+    for i, c in lab.items():
+        held = {k for j, k in lab.items() if j != i}
+        alt = [k - 1 for k in range(1, len(OBJECT_NAMES) + 1) if k != c and k not in held]
+        tot = class_totals(regs[i], lls[i], floor)
+        if not alt or tot[c - 1] - np.max(tot[alt]) >= NAME_MARGIN:
+            out[i] = c
+        else:
+            regs[i].ambiguous = True
+    return out
+
+
+def _add_residual(regs, evs, lls, lab, pieces, raw_dets, depth, camera, up_cam, floor, wanted_ids=None):
     """Session 10: the depth-residual proposals (``perception.residual``) appended to the named
     regions, their evidence and log-likelihoods, where a class is still free. ``pieces``: the
-    surface pieces of the first regions (the rest are computed here)."""
+    surface pieces of the first regions (the rest are computed here). ``wanted_ids`` (session 11):
+    the requested class ids (None: all); where every one is already named the step does not run,
+    since it only names free classes, which nobody asked for."""
     if not residual.RESIDUAL or len(set(lab.values())) >= len(OBJECT_NAMES):
+        return regs, evs, lls, lab
+    if wanted_ids is not None and all(c in lab.values() for c in wanted_ids):
         return regs, evs, lls, lab
     pieces = list(pieces) + [surface_piece(r.mask, depth) for r in regs[len(pieces):]]
     base = len(regs)
-    add = residual.residual_regions(regs, pieces, lab, raw_dets, depth, camera, up_cam, floor)
+    seen = [i for i, r in enumerate(regs) if r.ambiguous]
+    add = residual.residual_regions(regs, pieces, lab, raw_dets, depth, camera, up_cam, floor, seen)
     regs, evs, lls, lab = list(regs), list(evs), list(lls), dict(lab)
     for k, (r, e, ll, c) in enumerate(add):
         regs.append(r)
