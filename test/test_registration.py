@@ -198,9 +198,6 @@ def test_mesh_pose_stands_the_object_on_the_table(frame):
         r = R.mesh_pose(pts, n, up_cam=up, depth=f.depth, camera=cam, mask=m, upright=True)
         assert abs(r.T[:3, 3] @ up - gt) < 0.005, n
         assert R.resting_height(pts + 0.10 * up, n, up, f.depth, cam, m) is None, n
-        # read on the band of rows around the mask (session 11): the table of the whole image, bit for bit
-        from tradedctl.perception.shape_labels import table_height
-        assert table == table_height(m, f.depth, cam, up)[0], n
 
 
 def test_the_cups_handle_seen_or_hidden_on_renders():

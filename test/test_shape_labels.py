@@ -408,3 +408,27 @@ def test_a_half_hidden_cube_the_detector_calls_lego_is_not_named_lego(monkeypatc
     assert names(0.5, 0.55) == {"lego_toy"}               # the session-10 step's wrong label
     monkeypatch.setattr(S, "LEGO_UPRIGHT", 1)
     assert names(0.5, 0.55) == {"cube"}                   # the upright lego alone
+
+
+def test_the_tables_ring_on_the_masks_box_is_the_whole_images():
+    """``_ring`` (session 11) dilates on the mask's padded bounding box only: the same ring as the two
+    whole-image dilations, bit for bit, for masks anywhere, at the image's edges and corners, of one
+    pixel, in pieces, and empty."""
+    from scipy.ndimage import binary_dilation
+    rng = np.random.default_rng(0)
+    H, W = 120, 160
+    masks = [np.zeros((H, W), bool)]
+    for k in range(40):
+        m = np.zeros((H, W), bool)
+        for _ in range(1 + k % 3):
+            r, c = rng.integers(0, H), rng.integers(0, W)
+            h, w = rng.integers(1, 30), rng.integers(1, 30)
+            m[max(0, r - h):r + h, max(0, c - w):c + w] = True
+        masks.append(m & (rng.random((H, W)) < 0.9))
+    corner = np.zeros((H, W), bool)
+    corner[:3, -2:] = True
+    masks += [corner, np.eye(H, W, dtype=bool)]
+    for m in masks:
+        for k in (3, 8):
+            want = binary_dilation(m, iterations=k) & ~binary_dilation(m, iterations=2)
+            assert np.array_equal(S._ring(m, k), want)

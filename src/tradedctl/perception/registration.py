@@ -706,20 +706,8 @@ def resting_height(points_cam, name, up_cam, depth, camera, mask):
     percentile) at most the object's upright height plus :data:`REST_TOL` above it (a lifted
     object, or a table misread, fails one of them). The lowest points are not required to touch
     the table: a bulging body (teapot, jug) or a neighbour in front hides the base."""
-    from tradedctl.perception.shape_labels import RING_PX, table_height
+    from tradedctl.perception.shape_labels import table_height
     mask, depth = np.asarray(mask, bool), np.asarray(depth)
-    # table_height dilates its mask over the whole image (two dilations of 640 x 480 per object);
-    # it is given the band of rows around the mask instead, wide enough for its ring (at least its
-    # ring width in rows, plus one), with the camera's cy moved with the band. The width, hence
-    # the ring, is the image's, and the ring, the rows in front and the points are the same: the
-    # same table height, bit for bit (session 11: the same poses on the cached scenes of world
-    # seeds 120-123, head and pitch 30; 20 -> 6.3 ms CPU an object, 35 objects of the head scenes)
-    rows = np.nonzero(mask.any(axis=1))[0]
-    if len(rows):
-        pad = max(3, int(np.ceil(RING_PX * depth.shape[1] / 640.0))) + 1
-        r0, r1 = max(0, int(rows[0]) - pad), min(depth.shape[0], int(rows[-1]) + 1 + pad)
-        mask, depth = mask[r0:r1], depth[r0:r1]
-        camera = dataclasses.replace(camera, height=r1 - r0, cy=camera.cy - r0)
     table, _ = table_height(mask, depth, camera, up_cam)
     if not np.isfinite(table):
         return None

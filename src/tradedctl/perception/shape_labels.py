@@ -314,6 +314,24 @@ def _mode(x, bin_m: float = 0.004) -> float:
     return float(np.median(sel))
 
 
+def _ring(mask: np.ndarray, ring_px: int) -> np.ndarray:
+    """``binary_dilation(mask, ring_px) & ~binary_dilation(mask, 2)`` over the whole image, the two
+    dilations computed on the mask's bounding box padded by ``ring_px + 1`` only: a dilation by
+    ``ring_px`` (the cross, ``ring_px`` iterations) reaches no farther, so the box holds all of it,
+    bit for bit (session 11: the two whole-image dilations cost ~20 ms an object on 640 x 480, about
+    0.14 s of a 7-object find; ``test_shape_labels``' ring test checks the identity, edges included)."""
+    rows, cols = np.nonzero(mask.any(axis=1))[0], np.nonzero(mask.any(axis=0))[0]
+    out = np.zeros_like(mask)
+    if len(rows) == 0:
+        return out
+    pad = ring_px + 1
+    r0, r1 = max(0, int(rows[0]) - pad), min(mask.shape[0], int(rows[-1]) + 1 + pad)
+    c0, c1 = max(0, int(cols[0]) - pad), min(mask.shape[1], int(cols[-1]) + 1 + pad)
+    box = mask[r0:r1, c0:c1]
+    out[r0:r1, c0:c1] = binary_dilation(box, iterations=ring_px) & ~binary_dilation(box, iterations=2)
+    return out
+
+
 def table_height(region_mask, depth, camera, up_cam, others: Optional[np.ndarray] = None):
     """(height, noise) of the table under a region, along the unit ``up_cam`` in the camera frame
     (the dot product of its points with ``up_cam``; nan, nan where too little is seen): the mode of
@@ -323,7 +341,7 @@ def table_height(region_mask, depth, camera, up_cam, others: Optional[np.ndarray
     up = np.asarray(up_cam, float)
     up = up / np.linalg.norm(up)
     ring_px = max(3, int(round(RING_PX * depth.shape[1] / 640.0)))
-    ring = binary_dilation(region_mask, iterations=ring_px) & ~binary_dilation(region_mask, iterations=2)
+    ring = _ring(np.asarray(region_mask, bool), ring_px)
     if others is not None:
         ring &= ~others
     # the table in front of the object (image rows below its centre), where a camera above the
