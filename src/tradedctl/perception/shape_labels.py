@@ -223,7 +223,11 @@ LEGO_UPRIGHT = 1
 #: wrong_name``: the right class at detector score 0.1 trails the lie's 0.9 whatever the shape says;
 #: only the matching, the lie's class being held by its own object, settles it), which the swapped and
 #: held-out colour conditions need. Its cost is found objects (2.9 points on the tuning sets, nearly
-#: all on the two occlusion sets).
+#: all on the two occlusion sets). The integrator added a swapped-colour validation set (seed 7301, head
+#: camera, 60 renders, 227 objects; the tuning sets have no swapped colours, the test's swapped condition
+#: lost found objects with the margin) to the pool, LEGO_UPRIGHT on: -inf 77.98 (93.38 / 1.54 %, 15),
+#: 1.0 82.46, 1.5 84.87, **2.0 85.21** (90.51 / 0.53 %, 5), 2.5 83.69; that set alone -inf 90.23 (99.12 /
+#: 0.89 %, 2 wrong) against 2.0 96.48 (96.48 / 0 %): the same choice.
 NAME_MARGIN = 2.0
 
 
