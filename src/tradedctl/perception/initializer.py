@@ -174,19 +174,10 @@ class ObjectInitializer:
 
 
 def _erode(mask, iterations: int):
-    """``binary_erosion(mask, iterations=iterations)``, computed on the mask's bounding box plus a
-    margin of ``iterations + 1`` pixels (outside the mask nothing erodes into it, and the image's
-    edge erodes as the box's does): the same mask, bit for bit, without eroding the whole image."""
-    m = np.asarray(mask, bool)
-    ys, xs = np.nonzero(m.any(axis=1))[0], np.nonzero(m.any(axis=0))[0]
-    out = np.zeros_like(m)
-    if len(ys) == 0:
-        return out
-    p = int(iterations) + 1
-    v0, v1 = max(0, ys[0] - p), min(m.shape[0], ys[-1] + 1 + p)
-    u0, u1 = max(0, xs[0] - p), min(m.shape[1], xs[-1] + 1 + p)
-    out[v0:v1, u0:u1] = binary_erosion(m[v0:v1, u0:u1], iterations=int(iterations))
-    return out
+    """``binary_erosion(mask, iterations=iterations)`` on the mask's box
+    (``shape_labels.on_mask_box``): the same mask, bit for bit, without eroding the whole image."""
+    it = int(iterations)
+    return shape_labels.on_mask_box(mask, it, lambda box: binary_erosion(box, iterations=it))
 
 
 class ReinitPolicy:

@@ -77,7 +77,6 @@ pixel-uniform on the same grid) and keeps the best-scoring translation it has ha
 """
 from __future__ import annotations
 
-import dataclasses
 from dataclasses import dataclass
 from functools import lru_cache
 
@@ -707,8 +706,7 @@ def resting_height(points_cam, name, up_cam, depth, camera, mask):
     object, or a table misread, fails one of them). The lowest points are not required to touch
     the table: a bulging body (teapot, jug) or a neighbour in front hides the base."""
     from tradedctl.perception.shape_labels import table_height
-    mask, depth = np.asarray(mask, bool), np.asarray(depth)
-    table, _ = table_height(mask, depth, camera, up_cam)
+    table, _ = table_height(np.asarray(mask, bool), np.asarray(depth), camera, up_cam)
     if not np.isfinite(table):
         return None
     h = np.asarray(points_cam, float).reshape(-1, 3) @ up_cam

@@ -318,22 +318,30 @@ def _mode(x, bin_m: float = 0.004) -> float:
     return float(np.median(sel))
 
 
-def _ring(mask: np.ndarray, ring_px: int) -> np.ndarray:
-    """``binary_dilation(mask, ring_px) & ~binary_dilation(mask, 2)`` over the whole image, the two
-    dilations computed on the mask's bounding box padded by ``ring_px + 1`` only: a dilation by
-    ``ring_px`` (the cross, ``ring_px`` iterations) reaches no farther, so the box holds all of it,
-    bit for bit (session 11: the two whole-image dilations cost ~20 ms an object on 640 x 480, about
-    0.14 s of a 7-object find; ``test_shape_labels``' ring test checks the identity, edges included)."""
-    rows, cols = np.nonzero(mask.any(axis=1))[0], np.nonzero(mask.any(axis=0))[0]
-    out = np.zeros_like(mask)
+def on_mask_box(mask: np.ndarray, reach: int, fn) -> np.ndarray:
+    """``fn`` of a mask, computed on the mask's bounding box padded by ``reach + 1`` pixels and put
+    back in an image of zeros: for a binary morphology that reaches at most ``reach`` pixels from
+    the mask (a dilation or an erosion by ``reach`` iterations of the cross; the image's edge is the
+    box's where they meet), the whole image's result bit for bit, without working on the whole
+    image (session 11: used by the table's ring here and the initializer's erosion)."""
+    m = np.asarray(mask, bool)
+    rows, cols = np.nonzero(m.any(axis=1))[0], np.nonzero(m.any(axis=0))[0]
+    out = np.zeros_like(m)
     if len(rows) == 0:
         return out
-    pad = ring_px + 1
-    r0, r1 = max(0, int(rows[0]) - pad), min(mask.shape[0], int(rows[-1]) + 1 + pad)
-    c0, c1 = max(0, int(cols[0]) - pad), min(mask.shape[1], int(cols[-1]) + 1 + pad)
-    box = mask[r0:r1, c0:c1]
-    out[r0:r1, c0:c1] = binary_dilation(box, iterations=ring_px) & ~binary_dilation(box, iterations=2)
+    pad = int(reach) + 1
+    r0, r1 = max(0, int(rows[0]) - pad), min(m.shape[0], int(rows[-1]) + 1 + pad)
+    c0, c1 = max(0, int(cols[0]) - pad), min(m.shape[1], int(cols[-1]) + 1 + pad)
+    out[r0:r1, c0:c1] = fn(m[r0:r1, c0:c1])
     return out
+
+
+def _ring(mask: np.ndarray, ring_px: int) -> np.ndarray:
+    """``binary_dilation(mask, ring_px) & ~binary_dilation(mask, 2)``, on the mask's box
+    (:func:`on_mask_box`: the two whole-image dilations cost ~20 ms an object on 640 x 480, about
+    0.14 s of a 7-object find; ``test_shape_labels``' ring test checks the identity, edges included)."""
+    return on_mask_box(mask, ring_px, lambda box: binary_dilation(box, iterations=ring_px)
+                       & ~binary_dilation(box, iterations=2))
 
 
 def table_height(region_mask, depth, camera, up_cam, others: Optional[np.ndarray] = None):
