@@ -28,6 +28,7 @@ or :func:`load_config` in-process): the one place that configures the rule.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from itertools import groupby
 
 import numpy as np
 import torch
@@ -183,17 +184,9 @@ class IntentPredictor:
         evidence's cost is mostly per call, not per frame. The 3-object models (``gru`` is
         recurrent) run frame by frame."""
         prepared = [self._prepare(*item) for item in frames]
-        if self.kind == "set":
-            runs, cur = [], []
-            for p in prepared:
-                if p.skip:
-                    continue
-                if cur and p.names != cur[-1].names:
-                    runs.append(cur)
-                    cur = []
-                cur.append(p)
-            for run in runs + ([cur] if cur else []):
-                self._set_outputs(run)
+        if self.kind == "set":           # one batch per run of usable frames with the same objects
+            for _, run in groupby((p for p in prepared if not p.skip), key=lambda p: p.names):
+                self._set_outputs(list(run))
         out = []
         for p in prepared:
             for op in p.ops:                     # the rule's episode bookkeeping, in frame order
